@@ -1,0 +1,1 @@
+"""The annotated Find-task corpus: schema, JSONL I/O, the synthetic generator, augmentation."""

@@ -1,0 +1,313 @@
+"""The corpus schema: a trial is the world, ELD's target and knowledge, and the moves in order.
+
+One trial is one JSON object (one line of a JSONL file)::
+
+    {"id": "find_study-0-00000", "task": "find_study", "source": "synthetic",
+     "placement": {"red_cup": "drawer", ...}, "target": "red_cup",
+     "eld_knows_location": false, "augmented": false,
+     "moves": [
+       {"speaker": "ELD", "text": "I need my red mug.", "da": "instruct", "action": "give_ot",
+        "ot": "red_cup", "l": null, "o": null, "pointing": null,
+        "ho_action": null, "ho_target": null, "belief": [1, 0, 0]},
+       ...]}
+
+``belief`` is ELD's belief of HEL's knowledge of (O_T, L, O) after the move: 0 HEL does not
+know, 1 knows (matches ELD's), 2 has a wrong one. ``ot`` is an object name or a bare kind name
+(ELD said only "my cup"); ``l`` a location; ``o`` the object HEL took out. ``gold`` holds
+optional gold annotations (what was really said, the intended DA, ...) that evaluation uses;
+the same schema stores interactive sessions, whose ``text`` is what the robot recognised.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from findrl.task import FindTask, HoAction, Speaker
+
+
+class TrialSource(enum.StrEnum):
+    synthetic = "synthetic"
+    human = "human"
+    session = "session"
+
+
+#: Keys allowed in a move's ``gold`` annotations.
+GOLD_KEYS = ("text", "da", "action", "ot", "l", "pointing")
+
+
+@dataclass
+class Move:
+    speaker: Speaker
+    text: str
+    da: str
+    action: str
+    belief: tuple[int, int, int]
+    ot: str | None = None
+    l: str | None = None
+    o: str | None = None
+    pointing: str | None = None
+    ho_action: HoAction | None = None
+    ho_target: str | None = None
+    gold: dict[str, str | None] | None = None
+    augmented: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {
+            "speaker": self.speaker.value,
+            "text": self.text,
+            "da": self.da,
+            "action": self.action,
+            "ot": self.ot,
+            "l": self.l,
+            "o": self.o,
+            "pointing": self.pointing,
+            "ho_action": self.ho_action.value if self.ho_action else None,
+            "ho_target": self.ho_target,
+            "belief": list(self.belief),
+        }
+        if self.gold:
+            d["gold"] = dict(self.gold)
+        if self.augmented:
+            d["augmented"] = True
+        return d
+
+
+@dataclass
+class Trial:
+    id: str
+    task: str
+    placement: dict[str, str]
+    target: str
+    eld_knows_location: bool
+    moves: list[Move] = field(default_factory=list)
+    source: TrialSource = TrialSource.synthetic
+    augmented: bool = False
+
+    @property
+    def success(self) -> bool:
+        """HEL showed the target and ELD affirmed (the Find task's success)."""
+        for prev, nxt in zip(self.moves, self.moves[1:], strict=False):
+            if (
+                prev.speaker is Speaker.HEL
+                and prev.action == "verify_o"
+                and prev.o == self.target
+                and nxt.speaker is Speaker.ELD
+                and nxt.action == "affirm"
+            ):
+                return True
+        return False
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {
+            "id": self.id,
+            "task": self.task,
+            "source": self.source.value,
+            "placement": dict(self.placement),
+            "target": self.target,
+            "eld_knows_location": self.eld_knows_location,
+        }
+        if self.augmented:
+            d["augmented"] = True
+        d["moves"] = [m.to_dict() for m in self.moves]
+        return d
+
+
+# ------------------------------------------------------------------------------------------
+# Validation against a task
+# ------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Problem:
+    """One thing wrong with a trial: the field (e.g. ``moves[3].da``), its value, the rule."""
+
+    field: str
+    value: Any
+    message: str
+
+    def __str__(self) -> str:
+        return f"field '{self.field}' = {self.value!r}: {self.message}"
+
+
+_TRIAL_KEYS = {
+    "id",
+    "task",
+    "source",
+    "placement",
+    "target",
+    "eld_knows_location",
+    "moves",
+    "augmented",
+}
+_TRIAL_REQUIRED = _TRIAL_KEYS - {"source", "augmented"}
+_MOVE_KEYS = {
+    "speaker",
+    "text",
+    "da",
+    "action",
+    "ot",
+    "l",
+    "o",
+    "pointing",
+    "ho_action",
+    "ho_target",
+    "belief",
+    "gold",
+    "augmented",
+}
+_MOVE_REQUIRED = {"speaker", "text", "da", "action", "belief"}
+
+
+def _allowed(values: Any) -> str:
+    return "allowed: " + ", ".join(map(str, values))
+
+
+def check_trial(raw: Any, task: FindTask) -> list[Problem]:
+    """Every problem of one parsed trial against ``task`` (empty when it is valid)."""
+    out: list[Problem] = []
+    if not isinstance(raw, Mapping):
+        return [Problem("<trial>", raw, "expected a JSON object")]
+    for k in sorted(set(raw) - _TRIAL_KEYS):
+        out.append(Problem(k, raw[k], f"unknown field; {_allowed(sorted(_TRIAL_KEYS))}"))
+    for k in sorted(_TRIAL_REQUIRED - set(raw)):
+        out.append(Problem(k, None, "required field is missing"))
+    if out:
+        return out
+
+    if not isinstance(raw["id"], str) or not raw["id"]:
+        out.append(Problem("id", raw["id"], "expected a non-empty string"))
+    if raw["task"] != task.name:
+        out.append(Problem("task", raw["task"], f"the corpus is read against task '{task.name}'"))
+    if raw.get("source", "synthetic") not in [s.value for s in TrialSource]:
+        out.append(Problem("source", raw["source"], _allowed([s.value for s in TrialSource])))
+    for k in ("eld_knows_location", "augmented"):
+        if k in raw and not isinstance(raw[k], bool):
+            out.append(Problem(k, raw[k], "expected true or false"))
+
+    placement = raw["placement"]
+    if not isinstance(placement, Mapping) or not placement:
+        out.append(
+            Problem("placement", placement, "expected a non-empty object {object: location}")
+        )
+        placement = {}
+    for obj, loc in placement.items():
+        if not task.has("object", obj):
+            out.append(Problem(f"placement.{obj}", obj, _allowed(task.object_names)))
+        if not task.has("location", loc):
+            out.append(Problem(f"placement.{obj}", loc, _allowed(task.location_names)))
+    if not task.has("object", raw["target"]):
+        out.append(Problem("target", raw["target"], _allowed(task.object_names)))
+    elif placement and raw["target"] not in placement:
+        out.append(Problem("target", raw["target"], "the target must be placed in the room"))
+
+    moves = raw["moves"]
+    if not isinstance(moves, list) or not moves:
+        out.append(Problem("moves", moves, "expected a non-empty list of moves"))
+        return out
+    for i, m in enumerate(moves):
+        out.extend(_check_move(f"moves[{i}]", m, task))
+    return out
+
+
+def _check_move(p: str, m: Any, task: FindTask) -> list[Problem]:
+    out: list[Problem] = []
+    if not isinstance(m, Mapping):
+        return [Problem(p, m, "expected a JSON object")]
+    for k in sorted(set(m) - _MOVE_KEYS):
+        out.append(Problem(f"{p}.{k}", m[k], f"unknown field; {_allowed(sorted(_MOVE_KEYS))}"))
+    for k in sorted(_MOVE_REQUIRED - set(m)):
+        out.append(Problem(f"{p}.{k}", None, "required field is missing"))
+    if out:
+        return out
+    speaker = m["speaker"]
+    if speaker not in ("ELD", "HEL"):
+        out.append(Problem(f"{p}.speaker", speaker, _allowed(["ELD", "HEL"])))
+    else:
+        names = task.hel_action_names if speaker == "HEL" else task.eld_action_names
+        if m["action"] not in names:
+            out.append(
+                Problem(f"{p}.action", m["action"], f"not a {speaker} action; {_allowed(names)}")
+            )
+    if not isinstance(m["text"], str):
+        out.append(Problem(f"{p}.text", m["text"], "expected a string"))
+    if not task.has("da", m["da"]):
+        out.append(Problem(f"{p}.da", m["da"], _allowed(task.dialogue_acts)))
+    elif isinstance(m["text"], str) and m["text"].strip() and m["da"] == "none":
+        out.append(Problem(f"{p}.da", m["da"], "a move with speech needs a dialogue act"))
+
+    kinds = [k.name for k in task.object_kinds]
+    for slot, ok in (
+        ("ot", lambda v: task.has("object", v) or v in kinds),
+        ("o", lambda v: task.has("object", v)),
+        ("l", lambda v: task.has("location", v)),
+        ("pointing", lambda v: task.has("location", v) or task.has("object", v)),
+        ("ho_target", lambda v: task.has("location", v) or task.has("object", v)),
+    ):
+        v = m.get(slot)
+        if v is not None and (not isinstance(v, str) or not ok(v)):
+            allowed = {
+                "ot": [*task.object_names, *kinds],
+                "o": task.object_names,
+                "l": task.location_names,
+            }.get(slot, [*task.location_names, *task.object_names])
+            out.append(Problem(f"{p}.{slot}", v, _allowed(allowed)))
+    ho = m.get("ho_action")
+    if ho is not None and ho not in [h.value for h in HoAction]:
+        out.append(Problem(f"{p}.ho_action", ho, _allowed([h.value for h in HoAction])))
+    if (ho is None) != (m.get("ho_target") is None):
+        out.append(
+            Problem(f"{p}.ho_target", m.get("ho_target"), "'ho_action' and 'ho_target' go together")
+        )
+
+    b = m["belief"]
+    if not (
+        isinstance(b, list) and len(b) == 3 and all(type(x) is int and x in (0, 1, 2) for x in b)
+    ):
+        out.append(Problem(f"{p}.belief", b, "expected [O_T, L, O], each 0, 1 or 2"))
+    gold = m.get("gold")
+    if gold is not None:
+        if not isinstance(gold, Mapping):
+            out.append(Problem(f"{p}.gold", gold, "expected an object"))
+        else:
+            for k in sorted(set(gold) - set(GOLD_KEYS)):
+                out.append(
+                    Problem(f"{p}.gold.{k}", gold[k], f"unknown gold field; {_allowed(GOLD_KEYS)}")
+                )
+            if "da" in gold and gold["da"] is not None and not task.has("da", gold["da"]):
+                out.append(Problem(f"{p}.gold.da", gold["da"], _allowed(task.dialogue_acts)))
+    if "augmented" in m and not isinstance(m["augmented"], bool):
+        out.append(Problem(f"{p}.augmented", m["augmented"], "expected true or false"))
+    return out
+
+
+def trial_from_dict(raw: Mapping[str, Any]) -> Trial:
+    """Build a :class:`Trial` from a mapping that :func:`check_trial` accepted."""
+    moves = [
+        Move(
+            speaker=Speaker(m["speaker"]),
+            text=m["text"],
+            da=m["da"],
+            action=m["action"],
+            belief=tuple(m["belief"]),
+            ot=m.get("ot"),
+            l=m.get("l"),
+            o=m.get("o"),
+            pointing=m.get("pointing"),
+            ho_action=HoAction(m["ho_action"]) if m.get("ho_action") else None,
+            ho_target=m.get("ho_target"),
+            gold=dict(m["gold"]) if m.get("gold") else None,
+            augmented=bool(m.get("augmented", False)),
+        )
+        for m in raw["moves"]
+    ]
+    return Trial(
+        id=raw["id"],
+        task=raw["task"],
+        placement=dict(raw["placement"]),
+        target=raw["target"],
+        eld_knows_location=raw["eld_knows_location"],
+        moves=moves,
+        source=TrialSource(raw.get("source", "synthetic")),
+        augmented=bool(raw.get("augmented", False)),
+    )

@@ -1,0 +1,119 @@
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from findrl.corpus.__main__ import main as corpus_cli
+from findrl.corpus.generator import SyntheticCorpusConfig, generate_corpus
+from findrl.corpus.io import (
+    CorpusError,
+    dumps_trial,
+    load_trials,
+    read_trials,
+    validate_file,
+    write_trials,
+)
+from findrl.corpus.schema import check_trial
+
+
+@pytest.fixture(scope="module")
+def trials(study_task):
+    return generate_corpus(study_task, SyntheticCorpusConfig(n_trials=12, seed=3))
+
+
+def test_write_read_round_trip_is_identical(tmp_path, trials, study_task):
+    path = write_trials(tmp_path / "c.jsonl", trials)
+    back = load_trials(path, study_task)
+    assert [dumps_trial(t) for t in back] == [dumps_trial(t) for t in trials]
+    assert back[0].moves[0].belief == trials[0].moves[0].belief
+
+
+def _corrupt(tmp_path, trials, line_no, edit):
+    lines = [t.to_dict() for t in trials]
+    edit(lines[line_no - 1])
+    p = tmp_path / "bad.jsonl"
+    p.write_text("".join(json.dumps(x) + "\n" for x in lines))
+    return p
+
+
+@pytest.mark.parametrize(
+    ("edit", "field", "value"),
+    [
+        (lambda t: t["moves"][2].update(da="shout"), "moves[2].da", "shout"),
+        (lambda t: t["moves"][1].update(action="give_ot"), "moves[1].action", "give_ot"),
+        (lambda t: t["moves"][0].update(belief=[0, 3, 0]), "moves[0].belief", [0, 3, 0]),
+        (lambda t: t["moves"][0].update(l="attic"), "moves[0].l", "attic"),
+        (lambda t: t["moves"][0].update(speaker="ROBOT"), "moves[0].speaker", "ROBOT"),
+        (lambda t: t.update(target="purple_cup"), "target", "purple_cup"),
+        (lambda t: t["placement"].update(red_cup="garage"), "placement.red_cup", "garage"),
+        (lambda t: t.pop("moves"), "moves", None),
+        (lambda t: t.update(colour="x"), "colour", "x"),
+        (lambda t: t["moves"][0].update(gold={"mood": "happy"}), "moves[0].gold.mood", "happy"),
+    ],
+)
+def test_bad_line_names_file_line_field_and_value(tmp_path, trials, study_task, edit, field, value):
+    p = _corrupt(tmp_path, trials, 5, edit)
+    with pytest.raises(CorpusError) as e:
+        list(read_trials(p, study_task))
+    assert e.value.line == 5 and e.value.problem.field == field and e.value.problem.value == value
+    assert str(p) in str(e.value) and ":5:" in str(e.value) and field in str(e.value)
+
+
+def test_reading_streams_until_the_bad_line(tmp_path, trials, study_task):
+    p = _corrupt(tmp_path, trials, 4, lambda t: t.update(task="kitchen"))
+    it = read_trials(p, study_task)
+    assert [next(it).id for _ in range(3)] == [t.id for t in trials[:3]]
+    with pytest.raises(CorpusError, match=":4:"):
+        next(it)
+
+
+def test_invalid_json_and_duplicate_ids(tmp_path, trials, study_task):
+    p = tmp_path / "c.jsonl"
+    p.write_text(dumps_trial(trials[0]) + "\n{not json\n" + dumps_trial(trials[0]) + "\n")
+    problems = validate_file(p, study_task)
+    assert [(x.line, x.problem.field) for x in problems] == [(2, "<json>"), (3, "id")]
+
+
+def test_validate_reports_every_problem_and_cli_exits_nonzero(tmp_path, trials, study_task, capsys):
+    lines = [t.to_dict() for t in trials]
+    lines[1]["moves"][0]["da"] = "shout"
+    lines[1]["moves"][1]["belief"] = [9, 9, 9]
+    lines[6]["target"] = "unicorn"
+    p = tmp_path / "bad.jsonl"
+    p.write_text("".join(json.dumps(x) + "\n" for x in lines))
+    problems = validate_file(p, study_task)
+    assert [(x.line, x.problem.field) for x in problems] == [
+        (2, "moves[0].da"),
+        (2, "moves[1].belief"),
+        (7, "target"),
+    ]
+    assert corpus_cli(["validate", str(p)]) == 1
+    out = capsys.readouterr().out
+    assert "3 problem(s)" in out and "line 7" in out and "unicorn" in out
+    good = write_trials(tmp_path / "good.jsonl", trials)
+    assert corpus_cli(["validate", str(good)]) == 0
+
+
+def test_empty_file_is_an_error(tmp_path, study_task):
+    p = tmp_path / "empty.jsonl"
+    p.write_text("\n")
+    with pytest.raises(CorpusError, match="no trial"):
+        load_trials(p, study_task)
+
+
+def test_write_is_atomic(tmp_path, trials, study_task):
+    p = write_trials(tmp_path / "c.jsonl", trials[:2])
+
+    def exploding():
+        yield trials[0]
+        raise RuntimeError("disk on fire")
+
+    with pytest.raises(RuntimeError):
+        write_trials(p, exploding())
+    assert len(load_trials(p, study_task)) == 2  # the old file is intact
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["c.jsonl"]  # no temp file left
+
+
+def test_check_trial_accepts_every_generated_trial(trials, study_task):
+    assert all(check_trial(t.to_dict(), study_task) == [] for t in trials)
