@@ -18,3 +18,41 @@ def study_task() -> FindTask:
 @pytest.fixture(scope="session")
 def kitchen_task() -> FindTask:
     return load_task("kitchen")
+
+
+@pytest.fixture(scope="session")
+def study_corpus(study_task):
+    from findrl.corpus.generator import SyntheticCorpusConfig, generate_corpus
+
+    return generate_corpus(study_task, SyntheticCorpusConfig(n_trials=100, seed=0))
+
+
+@pytest.fixture(scope="session")
+def study_simulator(study_task, study_corpus):
+    """A user simulator trained here on the default synthetic corpus (about a second)."""
+    from findrl.trainers import SimulatorTrainer
+
+    trainer = SimulatorTrainer(study_task, study_corpus)
+    trainer.fit()
+    return trainer.model
+
+
+@pytest.fixture(scope="session")
+def study_opening(study_task, study_corpus):
+    from findrl.envs import EldOpening
+
+    return EldOpening.from_trials(study_corpus, study_task)
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _cache_in_tmp(tmp_path_factory):
+    """Trained default simulators are cached in a session folder, not in ~/.cache."""
+    import os
+
+    old = os.environ.get("FINDRL_CACHE")
+    os.environ["FINDRL_CACHE"] = str(tmp_path_factory.mktemp("findrl-cache"))
+    yield
+    if old is None:
+        os.environ.pop("FINDRL_CACHE", None)
+    else:
+        os.environ["FINDRL_CACHE"] = old

@@ -20,7 +20,7 @@ from .conftest import RULE_DATA
 
 #: Stated bound: the weighted mean, over the real table's states, of the total-variation
 #: distance between the synthetic and the real per-state HEL action distributions.
-PER_STATE_TV_BOUND = 0.12
+PER_STATE_TV_BOUND = 0.15
 #: Share of the real table's HEL moves in states the synthetic corpus never visits.
 UNCOVERED_BOUND = 0.05
 

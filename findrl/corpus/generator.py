@@ -163,6 +163,7 @@ class _TrialSimulation:
         self.hel_l: str | None = None
         self.hel_o: str | None = None
         self.seen: set[str] = set()  # locations whose contents HEL has seen
+        self.confirmed_l: str | None = None  # HEL verified it and ELD affirmed: no need again
         # ELD's belief of HEL's knowledge, the annotation
         self.belief = [0, 0, 0]
         self._reveal: str | None = None  # the HEL action that reveals an injected error
@@ -389,12 +390,14 @@ class _TrialSimulation:
             # HEL opened it: ELD sees whether the target is there.
             if here:
                 self.belief[1] = 1
+                self.confirmed_l = self.hel_l
                 self.eld_simple("affirm")
                 return
             self.eliminated.add(self.hel_l)
             self.belief[1] = 2
         elif self.hel_l == self._eld_guess():
             self.belief[1] = 1
+            self.confirmed_l = self.hel_l
             self.eld_simple("affirm")
             return
         else:
@@ -438,6 +441,9 @@ class _TrialSimulation:
         last = self.moves[-1]
         if action == "verify_ot":
             return self.hel_ot is not None
+        if action == "verify_l":
+            # a human helper does not check again a place ELD has just confirmed
+            return self.hel_l is None or self.hel_l != self.confirmed_l
         if action == "verify_o":
             return self.hel_ot is not None and self._verify_o_location(pick=False) is not None
         if action == "acknowledge":

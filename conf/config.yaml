@@ -1,0 +1,21 @@
+# findrl's root config: one entry per config group (see findrl/config.py for the schemas).
+defaults:
+  - task: find_study
+  - corpus: synthetic
+  - simulator: default
+  - env: default
+  - observation: paper
+  - error: paper
+  - preconditions: penalty
+  - reward: paper
+  - _self_
+
+# The run's seed: every random source (corpus, simulator training, env, agent) derives from it.
+seed: 0
+
+hydra:
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}

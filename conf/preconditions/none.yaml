@@ -1,0 +1,6 @@
+# The paper's three preconditions: not enforced (ablation)
+defaults:
+  - schema_preconditions
+  - _self_
+mode: none
+z: 50.0

@@ -1,0 +1,128 @@
+"""Typed schemas of the Hydra config groups, registered in Hydra's ConfigStore.
+
+Each group's YAML under ``conf/`` starts from its schema (``defaults: [schema_NAME]``), so a
+misspelt key or a value outside an enum fails at compose time with the allowed names. The
+dataclasses are also what the builders take: ``build_env(cfg.env, ...)``.
+
+=============  =====================================  ===========================================
+group          schema                                 what it chooses
+=============  =====================================  ===========================================
+task           (validated by :func:`task_from_dict`)  the room, inventories, tag set
+corpus         :class:`CorpusConfig`                  synthetic generator or a JSONL file
+simulator      :class:`SimulatorConfig`               network sizes, training, a checkpoint
+env            :class:`~findrl.envs.FindEnvConfig`    batch, M turns, observation, ELD sampling
+error          :class:`ErrorConfig`                   error injection per slot
+preconditions  :class:`PreconditionConfig`            penalty (paper), mask, or none
+reward         :class:`~findrl.envs.RewardConfig`     the reward function
+=============  =====================================  ===========================================
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra import compose as hydra_compose
+from hydra import initialize_config_dir
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig, OmegaConf
+
+from findrl.envs.find_env import FindEnvConfig
+from findrl.envs.rewards import RewardConfig
+from findrl.modules.user_simulator import UserSimulatorConfig
+from findrl.paths import CONF_DIR
+from findrl.trainers.simulator_trainer import SimulatorTrainerConfig
+
+
+class CorpusSource(enum.StrEnum):
+    synthetic = "synthetic"  # findrl's generator (findrl.corpus.generator)
+    file = "file"  # a validated JSONL corpus (e.g. real annotated data)
+
+
+@dataclass
+class CorpusConfig:
+    """Where the corpus comes from (the ``corpus`` group)."""
+
+    source: CorpusSource = CorpusSource.synthetic
+    #: The JSONL file, for ``source: file``.
+    path: str | None = None
+    n_trials: int = 100
+    seed: int = 0
+    #: Augmented trials per trial (paper §3.3), for the synthetic corpus.
+    augment_ratio: float = 0.5
+
+    def __post_init__(self) -> None:
+        self.source = CorpusSource(self.source)
+        if self.source is CorpusSource.file and not self.path:
+            raise ValueError("corpus.path = None: 'source: file' needs the path of a JSONL corpus")
+
+
+@dataclass
+class SimulatorConfig:
+    """The user simulator (the ``simulator`` group): train one, or load ``checkpoint``."""
+
+    model: UserSimulatorConfig = field(default_factory=UserSimulatorConfig)
+    trainer: SimulatorTrainerConfig = field(default_factory=SimulatorTrainerConfig)
+    checkpoint: str | None = None
+
+
+@dataclass
+class ErrorConfig:
+    """Error injection (paper: 0.25 on O_T and L; 0 turns it off)."""
+
+    p_ot: float = 0.25
+    p_l: float = 0.25
+
+    def __post_init__(self) -> None:
+        for name in ("p_ot", "p_l"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"error.{name} = {v!r}: expected a probability in [0, 1]")
+
+
+class PreconditionMode(enum.StrEnum):
+    penalty = "penalty"  # the paper: reward -Z, the move has no other effect
+    mask = "mask"  # TorchRL ActionMask: a breaking move cannot be chosen
+    none = "none"  # no preconditions (ablation)
+
+
+@dataclass
+class PreconditionConfig:
+    mode: PreconditionMode = PreconditionMode.penalty
+    z: float = 50.0
+
+    def __post_init__(self) -> None:
+        self.mode = PreconditionMode(self.mode)
+        if self.z < 0:
+            raise ValueError(f"preconditions.z = {self.z!r}: expected >= 0")
+
+
+#: group -> schema; the one list the ConfigStore registration and the docs read.
+SCHEMAS: dict[str, type] = {
+    "corpus": CorpusConfig,
+    "simulator": SimulatorConfig,
+    "env": FindEnvConfig,
+    "error": ErrorConfig,
+    "preconditions": PreconditionConfig,
+    "reward": RewardConfig,
+}
+
+
+def compose(overrides: list[str] | None = None, config_name: str = "config") -> DictConfig:
+    """Compose the config from ``conf/`` outside a Hydra app (tests, notebooks)."""
+    register_schemas()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        return hydra_compose(config_name=config_name, overrides=overrides or [])
+
+
+def group(cfg: DictConfig, name: str) -> Any:
+    """The dataclass of config group ``name`` (its ``__post_init__`` checks the values)."""
+    return OmegaConf.to_object(cfg[name])
+
+
+def register_schemas() -> None:
+    """Register each group's schema as ``<group>/schema_<group>`` (idempotent)."""
+    cs = ConfigStore.instance()
+    for group, schema in SCHEMAS.items():
+        cs.store(group=group, name=f"schema_{group}", node=schema)

@@ -1,0 +1,228 @@
+from __future__ import annotations
+
+import itertools
+
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from findrl.build import build_env
+from findrl.config import ErrorConfig, PreconditionConfig, PreconditionMode
+from findrl.corpus.expert_table import ExpertTable
+from findrl.envs import Col, FindEnv, FindEnvConfig, RewardConfig
+from findrl.policies import CorpusExpertPolicy, RandomPolicy
+from findrl.task import EldAction
+
+from .conftest import RULE_DATA
+
+#: Measured with the fixtures' simulator (100-trial corpus, seed 0), batch 2048, 20 turns:
+#: expert success 0.70 at error 0 and 0.62 at error 0.25; random 0.52 and 0.50.
+EXPERT_SUCCESS_BOUND = {0.0: 0.55, 0.25: 0.5}
+
+
+def _env(
+    task,
+    sim,
+    opening,
+    *,
+    batch=8,
+    p=0.25,
+    mode="penalty",
+    obs="paper",
+    reward=None,
+    seed=0,
+    max_turns=20,
+):
+    return build_env(
+        task,
+        sim,
+        opening,
+        FindEnvConfig(batch_size=batch, max_turns=max_turns, observation=obs),
+        ErrorConfig(p_ot=p, p_l=p),
+        PreconditionConfig(mode=mode),
+        reward,
+        seed=seed,
+    )
+
+
+@pytest.mark.parametrize(
+    ("p", "mode", "obs", "reward"),
+    list(
+        itertools.product(
+            [0.0, 0.25],
+            list(PreconditionMode),
+            ["paper", "realistic"],
+            [RewardConfig(), RewardConfig(step=0.0, success=1.0, failure=0.0)],
+        )
+    ),
+)
+def test_every_combination_passes_check_env_specs(
+    study_task, study_simulator, study_opening, p, mode, obs, reward
+):
+    env = _env(study_task, study_simulator, study_opening, p=p, mode=mode, obs=obs, reward=reward)
+    check_env_specs(env, seed=0)
+
+
+def test_base_env_passes_check_env_specs(study_task, study_simulator, study_opening):
+    check_env_specs(
+        FindEnv(FindEnvConfig(batch_size=5), study_simulator, study_task, study_opening)
+    )
+
+
+def _rollout(env, policy, steps=20):
+    return env.rollout(steps, policy, break_when_any_done=False)
+
+
+def test_seeded_rollouts_repeat_exactly(study_task, study_simulator, study_opening):
+    def run(seed):
+        env = _env(study_task, study_simulator, study_opening, batch=32, seed=seed)
+        return _rollout(env, RandomPolicy(env.base_env.n_pairs, seed=seed), 30)
+
+    a, b, c = run(3), run(3), run(4)
+    assert (a == b).all()
+    assert not torch.equal(a["next", "state"], c["next", "state"])
+
+
+def _episode_stats(td):
+    """Success and turns of each env's first episode in a rollout."""
+    done = td["next", "done"].squeeze(-1)
+    term = td["next", "terminated"].squeeze(-1)
+    first = done.float().argmax(1)
+    ended = done.any(1)
+    success = term.gather(1, first.unsqueeze(1)).squeeze(1) & ended
+    return success.float().mean().item(), (first + 1)[ended].float().mean().item()
+
+
+@pytest.mark.parametrize("p", [0.0, 0.25])
+def test_corpus_expert_succeeds_and_beats_random(
+    study_task, study_simulator, study_opening, study_corpus, p
+):
+    env = _env(study_task, study_simulator, study_opening, batch=2048, p=p, max_turns=20)
+    expert = CorpusExpertPolicy(
+        ExpertTable.from_trials(study_corpus, study_task), study_task, env.base_env.pairs
+    )
+    s_exp, turns_exp = _episode_stats(_rollout(env, expert, 20))
+    env.set_seed(0)
+    s_rand, turns_rand = _episode_stats(_rollout(env, RandomPolicy(env.base_env.n_pairs), 20))
+    assert s_exp >= EXPERT_SUCCESS_BOUND[p] and s_exp > s_rand
+    assert 2 <= turns_exp <= 20 and 2 <= turns_rand <= 20
+    assert turns_exp < turns_rand
+
+
+def test_expert_table_from_the_published_format_drives_the_env(
+    study_task, study_simulator, study_opening
+):
+    if not RULE_DATA.exists():
+        pytest.skip(f"{RULE_DATA} is absent")
+    env = _env(study_task, study_simulator, study_opening, batch=256)
+    expert = CorpusExpertPolicy(
+        ExpertTable.from_rule_data(RULE_DATA), study_task, env.base_env.pairs
+    )
+    td = _rollout(env, expert, 20)
+    # (ELD gave O_T, state (1, 0, 0)) -> the real helpers' commonest move: request L
+    pairs = env.base_env.pairs
+    first = td[:, 0]
+    in_state = (first["hel_state"] == torch.tensor([1, 0, 0])).all(-1)
+    gave_ot = (first["eld_move"][:, 0] == EldAction.give_ot) & in_state
+    assert gave_ot.any()
+    assert {pairs[a][0] for a in first["action"][gave_ot].tolist()} <= {"request_l", "acknowledge"}
+
+
+def test_episodes_end_at_success_or_after_m_turns(study_task, study_simulator, study_opening):
+    env = _env(study_task, study_simulator, study_opening, batch=64, max_turns=5, mode="none")
+    td = _rollout(env, RandomPolicy(env.base_env.n_pairs), 12)
+    nxt = td["next"]
+    turn = nxt["state"][..., Col.TURN]
+    done, term, trunc = (nxt[k].squeeze(-1) for k in ("done", "terminated", "truncated"))
+    assert torch.equal(done, term | trunc) and not (term & trunc).any()
+    assert (turn <= 5).all() and torch.equal(trunc, (turn == 5) & ~term)
+    reward = nxt["reward"].squeeze(-1)
+    assert (reward[term] == 2).all() and (reward[trunc] == -2).all()
+    assert (reward[~done] == -1).all()
+    # after a done the env auto-resets: the next step is turn 1 of a new episode
+    after = torch.zeros_like(done)
+    after[:, 1:] = done[:, :-1]
+    assert (turn[after] == 1).all()
+
+
+def test_partial_reset_keeps_the_other_episodes(study_task, study_simulator, study_opening):
+    env = _env(study_task, study_simulator, study_opening, batch=6)
+    td = env.reset()
+    policy = RandomPolicy(env.base_env.n_pairs)
+    for _ in range(3):
+        td = env.step(policy(td))["next"]
+    reset = torch.tensor([True, False, True, False, False, False]).unsqueeze(-1)
+    td.set("_reset", reset)
+    out = env.reset(td.clone())
+    keep = ~reset.squeeze(-1)
+    assert torch.equal(out["state"][keep], td["state"][keep])
+    assert (out["state"][~keep][:, Col.TURN] == 0).all()
+    assert not out["done"][~keep].any()
+    assert torch.equal(out["done"][keep], td["done"][keep])
+
+
+def test_error_injection_corrupts_first_utterances(study_task, study_simulator, study_opening):
+    for p, obs, expect_two in (
+        (1.0, "paper", True),
+        (1.0, "realistic", False),
+        (0.0, "paper", False),
+    ):
+        env = _env(study_task, study_simulator, study_opening, batch=512, p=p, obs=obs)
+        td = env.reset()
+        gave = (td["eld_move"][:, 0] == EldAction.give_ot) | (
+            td["eld_move"][:, 0] == EldAction.give_ot_l
+        )
+        assert gave.any()
+        s = td["state"]
+        wrong = s[:, Col.HEL_OT] != s[:, Col.TARGET]
+        assert bool(wrong[gave].all()) == (p == 1.0)
+        assert bool((td["hel_state"][gave, 0] == 2).all()) == expect_two
+        if obs == "realistic":
+            assert (td["hel_state"][gave, 0] == 1).all()  # the robot does not know yet
+
+
+def test_asking_again_repairs_a_misheard_type(study_task, study_simulator, study_opening):
+    env = _env(study_task, study_simulator, study_opening, batch=512, p=1.0, mode="none")
+    td = env.reset()
+    ask = env.base_env.pair_index("request_ot")
+    for _ in range(3):
+        td.set("action", torch.full((512,), ask))
+        td = env.step(td)["next"]
+    s = td["state"]
+    heard = (s[:, Col.OT_GIVEN] == 1) & (s[:, Col.HEL_OT] >= 0)
+    # ELD gave O_T again after HEL asked: only first utterances are corrupted, so most of
+    # these are right now (p = 1 made every first one wrong)
+    assert heard.sum() > 100
+    assert (s[heard, Col.HEL_OT] == s[heard, Col.TARGET]).float().mean() > 0.5
+
+
+def test_precondition_penalty_and_mask(study_task, study_simulator, study_opening):
+    env = _env(study_task, study_simulator, study_opening, batch=256, p=0.0, mode="penalty")
+    td = env.reset()
+    no_l = td["state"][:, Col.L_GIVEN] == 0
+    assert no_l.any()
+    vo = env.base_env.pair_index("verify_o")
+    td.set("action", torch.full((256,), vo))
+    out = env.step(td)["next"]
+    viol = out["precondition_violation"].squeeze(-1)
+    assert torch.equal(viol, no_l | (td["state"][:, Col.OT_GIVEN] == 0))
+    assert (out["reward"].squeeze(-1)[viol] == -50).all()
+    assert (out["reward"].squeeze(-1)[~viol] != -50).all()
+    # the move had no other effect: nothing was shown
+    assert (out["state"][viol, Col.HEL_SHOWN] == -1).all()
+    assert (td["action"] == vo).all()  # the agent's choice stays in the data
+    masked = _env(study_task, study_simulator, study_opening, batch=256, mode="mask")
+    td = masked.reset()
+    for _ in range(5):
+        td = masked.rand_step(td)
+        assert td["action_mask"].gather(-1, td["action"].unsqueeze(-1)).all()
+        td = td["next"]
+
+
+def test_bad_env_config_names_the_field():
+    with pytest.raises(ValueError, match=r"env.observation = 'oracle': allowed: paper, realistic"):
+        FindEnvConfig(observation="oracle")
+    with pytest.raises(ValueError, match=r"env\.batch_size"):
+        FindEnvConfig(batch_size=0)
+    with pytest.raises(ValueError, match=r"error\.p_ot"):
+        ErrorConfig(p_ot=2.0)
