@@ -8,6 +8,9 @@ defaults:
   - error: paper
   - preconditions: penalty
   - reward: paper
+  - agent: dqn
+  - buffer: fifo
+  - trainer: default
   - _self_
 
 # The run's seed: every random source (corpus, simulator training, env, agent) derives from it.

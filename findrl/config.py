@@ -14,6 +14,9 @@ env            :class:`~findrl.envs.FindEnvConfig`    batch, M turns, observatio
 error          :class:`ErrorConfig`                   error injection per slot
 preconditions  :class:`PreconditionConfig`            penalty (paper), mask, or none
 reward         :class:`~findrl.envs.RewardConfig`     the reward function
+agent          :class:`AgentConfig`                   DQN (warm or cold), DAgger, a baseline
+buffer         :class:`~findrl.trainers.dqn.BufferConfig`  DQN's FIFO memory: size, sampler
+trainer        :class:`TrainerConfig`                 resume, evaluation, logging
 =============  =====================================  ===========================================
 """
 
@@ -30,8 +33,11 @@ from omegaconf import DictConfig, OmegaConf
 
 from findrl.envs.find_env import FindEnvConfig
 from findrl.envs.rewards import RewardConfig
+from findrl.modules.qnet import HelQNetworkConfig
 from findrl.modules.user_simulator import UserSimulatorConfig
 from findrl.paths import CONF_DIR
+from findrl.trainers.dagger import DaggerConfig
+from findrl.trainers.dqn import BufferConfig, DqnConfig
 from findrl.trainers.simulator_trainer import SimulatorTrainerConfig
 
 
@@ -98,6 +104,47 @@ class PreconditionConfig:
             raise ValueError(f"preconditions.z = {self.z!r}: expected >= 0")
 
 
+class AgentKind(enum.StrEnum):
+    dqn = "dqn"  # DAgger warm-up (unless warm_start is false), then DQN
+    dagger = "dagger"  # DAgger only
+    hbatn = "hbatn"  # the hand-crafted HBATN-style baseline (nothing to train)
+    expert = "expert"  # the corpus expert (nothing to train)
+
+
+@dataclass
+class AgentConfig:
+    """HEL's agent (the ``agent`` group)."""
+
+    kind: AgentKind = AgentKind.dqn
+    #: Initialise DQN from the DAgger warm-up checkpoint (false: the cold ablation).
+    warm_start: bool = True
+    network: HelQNetworkConfig = field(default_factory=HelQNetworkConfig)
+    dagger: DaggerConfig = field(default_factory=DaggerConfig)
+    dqn: DqnConfig = field(default_factory=DqnConfig)
+
+    def __post_init__(self) -> None:
+        self.kind = AgentKind(self.kind)
+
+
+@dataclass
+class TrainerConfig:
+    """The run (the ``trainer`` group): resume, evaluation, logging."""
+
+    #: Continue an interrupted run from the checkpoints in its run folder.
+    resume: bool = False
+    #: Episodes of the final evaluation (and of each periodic one).
+    eval_episodes: int = 1000
+    #: The success criterion of the evaluation: within this many turns (the paper: 20).
+    eval_max_turns: int = 20
+    tensorboard: bool = True
+    threads: int = 2
+
+    def __post_init__(self) -> None:
+        for name in ("eval_episodes", "eval_max_turns", "threads"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"trainer.{name} = {getattr(self, name)!r}: expected >= 1")
+
+
 #: group -> schema; the one list the ConfigStore registration and the docs read.
 SCHEMAS: dict[str, type] = {
     "corpus": CorpusConfig,
@@ -106,6 +153,9 @@ SCHEMAS: dict[str, type] = {
     "error": ErrorConfig,
     "preconditions": PreconditionConfig,
     "reward": RewardConfig,
+    "agent": AgentConfig,
+    "buffer": BufferConfig,
+    "trainer": TrainerConfig,
 }
 
 

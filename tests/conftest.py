@@ -3,8 +3,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import torch
 
 from findrl.task import FindTask, load_task
+
+# pytest-xdist runs two workers on two cores: one torch thread each avoids oversubscription
+torch.set_num_threads(1)
 
 #: The authors' published expert table; tests that read it skip when it is absent.
 RULE_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "find_rule_data.json"

@@ -34,6 +34,7 @@ Example::
 from __future__ import annotations
 
 import enum
+import math
 from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -45,7 +46,16 @@ from torchrl.envs import EnvBase
 
 from findrl.corpus.schema import Trial
 from findrl.envs.rewards import RewardConfig
-from findrl.modules.features import HO_CODE, Match, OtCode, PointingKind, Seen, SimulatorFeatures
+from findrl.modules.features import (
+    BELIEF_HEADS,
+    HEAD_NAMES,
+    HO_CODE,
+    Match,
+    OtCode,
+    PointingKind,
+    Seen,
+    SimulatorFeatures,
+)
 from findrl.modules.user_simulator import UserSimulator
 from findrl.task import CLOSED_KINDS, EldAction, FindTask, HelAction, HoAction, Speaker
 
@@ -142,7 +152,12 @@ class EldOpening:
 
 
 class FindEnv(EnvBase):
-    """The Find task, batched; see the module docstring for the spec tree."""
+    """The Find task, batched; see the module docstring for the spec tree.
+
+    Speed (DESIGN §4): a step is a few hundred vector ops over the batch. Equal simulator
+    inputs, common in a large batch, go through the network once; lookup tables replace
+    one-hot scatters; a partial reset computes only the rows it resets.
+    """
 
     batch_locked = True
 
@@ -174,6 +189,7 @@ class FindEnv(EnvBase):
         self._open_keys, self._open_w = opening.tensors()
         self.obs_dim = 9 + len(EldAction) + self.n_da
         self.state_dim = N_COLS + 2 * self.n_obj + 2 * self.n_loc
+        self._build_observation_tables()
         B = cfg.batch_size
         self.observation_spec = Composite(
             observation=Unbounded((B, self.obs_dim), dtype=torch.float32),
@@ -227,6 +243,35 @@ class FindEnv(EnvBase):
         self._closed = torch.tensor([loc.kind in CLOSED_KINDS for loc in task.locations])
         kinds = [k.name for k in task.object_kinds]
         self._kind_of = torch.tensor([kinds.index(o.kind) for o in task.objects])
+        # HEL's choice of object (see _hel_move): its score by believed type, for an object
+        # not shown yet (fresh) and for one already shown
+        exact = torch.eye(self.n_obj, dtype=torch.long) * 8
+        same_kind = (self._kind_of.unsqueeze(1) == self._kind_of.unsqueeze(0)).long()
+        self._score_fresh, self._score_shown = exact + same_kind * 4 + 2, exact
+        # simulator inputs as one integer (mixed radix over the feature blocks), so that equal
+        # inputs are found with one sort; None if the product of the block sizes overflows
+        sizes = [s for _, s in self.features.blocks]
+        radix = [math.prod(sizes[i + 1 :]) for i in range(len(sizes))]
+        self._radix = radix if math.prod(sizes) < 2**62 else None
+
+    def _build_observation_tables(self) -> None:
+        # the observation of every (HEL state, ELD action, ELD DA): a lookup, not a scatter
+        n_act, n_da = len(EldAction), self.n_da
+        i = torch.arange(27 * n_act * n_da)
+        hot = torch.stack(
+            [
+                i // (9 * n_act * n_da),
+                3 + i // (3 * n_act * n_da) % 3,
+                6 + i // (n_act * n_da) % 3,
+                9 + i // n_da % n_act,
+                9 + n_act + i % n_da,
+            ],
+            -1,
+        )
+        self._obs_table = torch.zeros(len(i), self.obs_dim).scatter_(1, hot, 1.0)
+        # the preconditions' mask for (O_T given, L given)
+        given = torch.tensor([[0, 0], [0, 1], [1, 0], [1, 1]], dtype=torch.bool)
+        self._mask_table = (~self._need_ot | given[:, :1]) & (~self._need_l | given[:, 1:])
 
     # -- views into the packed state ------------------------------------------------------
     def _split(self, state: torch.Tensor) -> tuple[torch.Tensor, ...]:
@@ -239,8 +284,30 @@ class FindEnv(EnvBase):
             state[:, o + n_obj + 2 * n_loc :],
         )
 
+    @staticmethod
+    def _at(x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+        """``x[b, idx[b]]`` for each row ``b``."""
+        return x.gather(1, idx.unsqueeze(1)).squeeze(1)
+
+    @staticmethod
+    def _mark(x: torch.Tensor, idx: torch.Tensor, rows: torch.Tensor) -> None:
+        """``x[b, idx[b]] = 1`` where ``rows[b]`` (``x`` a 0/1 block of the state)."""
+        x.scatter_reduce_(1, idx.unsqueeze(1), rows.unsqueeze(1).long(), "amax")
+
+    @staticmethod
+    def _argmax(x: torch.Tensor) -> torch.Tensor:
+        """``x.argmax(1)`` for a few columns."""
+        return x.argmax(1)
+
     def _rand(self, *shape: int) -> torch.Tensor:
         return torch.rand(shape, generator=self._rng)
+
+    def _rands(self, n: int, *widths: int) -> list[torch.Tensor]:
+        """Uniforms ``(n, w)`` for each width: the numbers of one ``torch.rand`` per width, in
+        order, from a single call."""
+        flat = torch.rand(n * sum(widths), generator=self._rng)
+        parts = flat.split([n * w for w in widths])
+        return [u.view(n, w) for u, w in zip(parts, widths, strict=True)]
 
     def _set_seed(self, seed: int | None) -> None:
         self._rng.manual_seed(0 if seed is None else seed)
@@ -249,18 +316,14 @@ class FindEnv(EnvBase):
     def hel_state(self, state: torch.Tensor) -> torch.Tensor:
         """HEL's (O_T, L, O) from the world: 0 undetermined, 1 matches ELD's, 2 differs."""
         c, _, _, elim, _ = self._split(state)
-        ar = torch.arange(state.shape[0])
-        ot = torch.where(
-            c[:, Col.HEL_OT] < 0, 0, torch.where(c[:, Col.HEL_OT] == c[:, Col.TARGET], 1, 2)
-        )
-        hl = c[:, Col.HEL_LOC]
-        bad_l = (hl != c[:, Col.INTENDED]) | elim[ar, hl.clamp_min(0)].bool()
+        target, ot, hl, sh = (c[:, k] for k in (Col.TARGET, Col.HEL_OT, Col.HEL_LOC, Col.HEL_SHOWN))
+        ot = torch.where(ot < 0, 0, torch.where(ot == target, 1, 2))
+        bad_l = (hl != c[:, Col.INTENDED]) | (self._at(elim, hl.clamp_min(0)) != 0)
         l = torch.where(hl < 0, 0, torch.where(bad_l, 2, 1))
-        sh = c[:, Col.HEL_SHOWN]
-        o = torch.where(sh < 0, 0, torch.where(sh == c[:, Col.TARGET], 1, 2))
+        o = torch.where(sh < 0, 0, torch.where(sh == target, 1, 2))
         s = torch.stack([ot, l, o], -1)
         if self.cfg.observation == "realistic":
-            revealed = c[:, Col.REV_OT : Col.REV_O + 1].bool()
+            revealed = c[:, Col.REV_OT : Col.REV_O + 1] != 0
             s = torch.where((s == 2) & ~revealed, 1, s)
         return s
 
@@ -268,175 +331,190 @@ class FindEnv(EnvBase):
         """The observation entries of a state (transforms that change the state call this)."""
         c = state[:, :N_COLS]
         hs = self.hel_state(state)
-        B = state.shape[0]
-        obs = torch.zeros(B, self.obs_dim)
-        offs = torch.tensor([0, 3, 6])
-        obs.scatter_(1, hs + offs, 1.0)
-        obs.scatter_(1, (9 + c[:, Col.ELD_ACTION]).unsqueeze(1), 1.0)
-        obs.scatter_(1, (9 + len(EldAction) + c[:, Col.ELD_DA]).unsqueeze(1), 1.0)
-        ot_ok, l_ok = c[:, Col.OT_GIVEN].bool(), c[:, Col.L_GIVEN].bool()
-        mask = (~self._need_ot | ot_ok.unsqueeze(1)) & (~self._need_l | l_ok.unsqueeze(1))
+        n_act, n_da = len(EldAction), self.n_da
+        key = torch.add(hs[:, 2], hs[:, 1], alpha=3).add_(hs[:, 0], alpha=9).mul_(n_act * n_da)
+        key.add_(c[:, Col.ELD_ACTION], alpha=n_da).add_(c[:, Col.ELD_DA])
+        given = torch.add(c[:, Col.L_GIVEN], c[:, Col.OT_GIVEN], alpha=2)
         return {
-            "observation": obs,
+            "observation": self._obs_table.index_select(0, key),
             "hel_state": hs,
             "eld_move": c[:, Col.ELD_ACTION : Col.ELD_DA + 1].clone(),
-            "action_mask": mask,
+            "action_mask": self._mask_table.index_select(0, given),
         }
 
     def _out(
-        self, state: torch.Tensor, reward: torch.Tensor | None, success: torch.Tensor | None
-    ) -> TensorDict:
-        B = state.shape[0]
+        self, state: torch.Tensor, reward: torch.Tensor | None = None, success=None, trunc=None
+    ):
         d = dict(self.observe(state), state=state)
         if reward is None:
-            zero = torch.zeros(B, 1, dtype=torch.bool)
+            zero = torch.zeros(state.shape[0], 1, dtype=torch.bool)
             d.update(done=zero, terminated=zero.clone(), truncated=zero.clone())
         else:
-            turn = state[:, Col.TURN]
-            trunc = (turn >= self.cfg.max_turns) & ~success
             d.update(
                 reward=reward.unsqueeze(-1),
                 terminated=success.unsqueeze(-1),
                 truncated=trunc.unsqueeze(-1),
                 done=(success | trunc).unsqueeze(-1),
             )
-        return TensorDict(d, batch_size=[B])
+        return d
 
     # -- reset ----------------------------------------------------------------------------
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         B = self.cfg.batch_size
-        rows = None
-        if tensordict is not None and "_reset" in tensordict.keys():  # noqa: SIM118 - TensorDict has no `in`
-            rows = tensordict.get("_reset").reshape(B).nonzero().squeeze(-1)
-        n = B if rows is None else int(rows.numel())
-        fresh = self._new_episodes(n)
-        if rows is None:
-            state = fresh
-        else:
-            state = torch.zeros(B, self.state_dim, dtype=torch.long)
-            state[rows] = fresh
-            # rows that are not reset are taken from the input by TorchRL; fill them with a
-            # valid state so the observation is well formed
-            if rows.numel() < B:
-                keep = torch.ones(B, dtype=torch.bool)
-                keep[rows] = False
-                prev = tensordict.get("state", None)
-                state[keep] = (
-                    prev[keep] if prev is not None else fresh[:1].expand(int(keep.sum()), -1)
-                )
-        return self._out(state, None, None)
+        reset = None if tensordict is None else tensordict.get("_reset", None)
+        if reset is None or bool(reset.all()):
+            return TensorDict(self._out(self._new_episodes(B)), batch_size=[B])
+        # Only the reset rows are computed. TorchRL takes the other rows from the input
+        # (EnvBase.reset -> _update_during_reset): they are placeholders (zeros) here.
+        rows = reset.reshape(B).nonzero().squeeze(-1)
+        part = self._out(self._new_episodes(rows.numel()))
+        full = {k: v.new_zeros((B, *v.shape[1:])).index_copy_(0, rows, v) for k, v in part.items()}
+        return TensorDict(full, batch_size=[B])
 
     def _new_episodes(self, n: int) -> torch.Tensor:
         state = torch.zeros(n, self.state_dim, dtype=torch.long)
         c, placement, _, _, _ = self._split(state)
-        placement.copy_((self._rand(n, self.n_obj) * self.n_loc).long())
-        target = (self._rand(n) * self.n_obj).long()
+        u_place, u_target, u_knows = self._rands(n, self.n_obj, 1, 1)
+        placement.copy_((u_place * self.n_loc).long())
+        target = (u_target.squeeze(1) * self.n_obj).long()
         c[:, Col.TARGET] = target
-        c[:, Col.TARGET_LOC] = placement.gather(1, target.unsqueeze(1)).squeeze(1)
-        knows = self._rand(n) < self.task.eld_knows_location_prob
-        c[:, Col.ELD_KNOWS] = knows.long()
+        c[:, Col.TARGET_LOC] = self._at(placement, target)
+        knows = u_knows.squeeze(1) < self.task.eld_knows_location_prob
+        c[:, Col.ELD_KNOWS] = knows
         c[:, Col.INTENDED] = torch.where(knows, c[:, Col.TARGET_LOC], -1)
-        c[:, Col.HEL_OT] = c[:, Col.HEL_LOC] = c[:, Col.HEL_SHOWN] = -1
+        c[:, Col.HEL_OT : Col.HEL_SHOWN + 1] = -1
         c[:, Col.LAST_HEL] = 0
         c[:, Col.LAST_LOC] = -1
         # ELD's opening move, drawn from the corpus' openings
         pick = torch.multinomial(self._open_w, n, replacement=True, generator=self._rng)
         opening = self._open_keys[pick]
-        self._ground_eld(state, opening[:, 0], opening[:, 1], opening[:, 2:5])
+        u_guess = self._rand(n, self.n_loc)
+        self._ground_eld(state, opening[:, 0], opening[:, 1], opening[:, 2:5], u_guess)
         return state
 
     # -- step -----------------------------------------------------------------------------
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         state = tensordict.get("state").clone()
+        B = state.shape[0]
         pair = tensordict.get("action").reshape(-1)
-        act, da = self._pair_action[pair], self._pair_da[pair]
-        codes = self._hel_move(state, act, da)
-        eld_action, eld_da, beliefs = self._simulate(self.features.encode(codes, check=False))
+        act = self._pair_action[pair]
+        n_sim = len(HEAD_NAMES) if self.cfg.simulator_mode == "sample" else 0
+        u_pick, u_obj, u_sim, u_guess = self._rands(B, self.n_loc, self.n_obj, n_sim, self.n_loc)
+        codes = self._hel_move(state, act, self._pair_da[pair], u_pick, u_obj)
+        eld_action, eld_da, beliefs = self._simulate(codes, u_sim)
         c = state[:, :N_COLS]
         shown_target = (act == HelAction.verify_o) & (c[:, Col.HEL_SHOWN] == c[:, Col.TARGET])
         success = shown_target & (eld_action == EldAction.affirm)
-        self._ground_eld(state, eld_action, eld_da, beliefs, hel_act=act)
-        c[:, Col.TURN] += 1
+        self._ground_eld(state, eld_action, eld_da, beliefs, u_guess, hel_act=act)
+        turn = c[:, Col.TURN] + 1
+        c[:, Col.TURN] = turn
+        trunc = (turn >= self.cfg.max_turns) & ~success
         r = self.reward_cfg
-        turn = c[:, Col.TURN]
-        reward = torch.full((state.shape[0],), float(r.step))
-        reward = torch.where((turn >= self.cfg.max_turns) & ~success, float(r.failure), reward)
-        reward = torch.where(success, float(r.success), reward)
-        return self._out(state, reward, success)
+        reward = torch.where(
+            success, float(r.success), torch.where(trunc, float(r.failure), float(r.step))
+        )
+        return TensorDict(self._out(state, reward, success, trunc), batch_size=[B])
 
     @torch.no_grad()
-    def _simulate(self, feats: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def _simulate(
+        self, codes: list[torch.Tensor], u: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """ELD's answer: action, then a DA among those the task allows for it, and beliefs.
 
         The heads are drawn (or argmax-ed) separately, except that the DA is restricted to the
-        action's DAs (an "affirm" is not uttered as a "reply_n").
+        action's DAs (an "affirm" is not uttered as a "reply_n"). The network sees each
+        distinct input once (with a random policy about 1,500 of 8,192). A draw is by inverse
+        CDF, from one uniform per head (``u``: beliefs, action, DA).
         """
-        heads = self.simulator.split(self.simulator.logits(feats))
-        if self.cfg.simulator_mode == "sample":
-            heads = {
-                k: v
-                - torch.log(-torch.log(torch.rand(v.shape, generator=self._rng).clamp_min(1e-20)))
-                for k, v in heads.items()
-            }
-        action = heads["action"].argmax(-1)
-        da = torch.where(self._eld_das[action], heads["da"], -torch.inf).argmax(-1)
-        beliefs = torch.stack(
-            [heads[h].argmax(-1) for h in ("belief_ot", "belief_l", "belief_o")], -1
+        if self._radix is None:
+            inputs, inv = torch.unique(torch.stack(codes, -1), dim=0, return_inverse=True)
+        else:
+            key = codes[-1]
+            for code, r in zip(codes[:-1], self._radix[:-1], strict=True):
+                key = torch.add(key, code, alpha=r)
+            key, inv = torch.unique(key, return_inverse=True)
+            inputs = key.unsqueeze(1) // torch.tensor(self._radix) % self.features.sizes
+        heads = self.simulator.split(
+            self.simulator.logits(self.features.encode(inputs, check=False))
         )
+        allowed = self._eld_das
+        if self.cfg.simulator_mode == "argmax":
+            action = heads["action"].argmax(-1)
+            da = torch.where(allowed[action], heads["da"], -torch.inf).argmax(-1)
+            beliefs = torch.stack([heads[h].argmax(-1) for h in BELIEF_HEADS], -1)
+            return action[inv], da[inv], beliefs[inv]
+        # the CDF of each free head, padded to one width, then of the DA given each action
+        free = [heads[h] for h in (*BELIEF_HEADS, "action")]
+        width = max(h.shape[-1] for h in free)
+        cdf = torch.stack(
+            [torch.nn.functional.pad(_cdf(h), (0, width - h.shape[-1]), value=2.0) for h in free], 1
+        )
+        n = inv.shape[0]
+        drawn = (
+            cdf.flatten(1).index_select(0, inv).view(n, len(free), width) <= u[:, :4, None]
+        ).sum(-1)
+        beliefs, action = drawn[:, :3], drawn[:, 3]
+        da_cdf = _cdf(torch.where(allowed, heads["da"].unsqueeze(1), -torch.inf)).flatten(0, 1)
+        row = torch.add(action, inv, alpha=allowed.shape[0])
+        da = (da_cdf.index_select(0, row) <= u[:, 4:]).sum(-1)
         return action, da, beliefs
 
-    def _hel_move(self, state: torch.Tensor, act: torch.Tensor, da: torch.Tensor) -> torch.Tensor:
-        """Apply HEL's move to the world; return the simulator's feature codes for it."""
+    def _hel_move(
+        self,
+        state: torch.Tensor,
+        act: torch.Tensor,
+        da: torch.Tensor,
+        u_pick: torch.Tensor,
+        u_obj: torch.Tensor,
+    ) -> list[torch.Tensor]:
+        """Apply HEL's move to the world; return the simulator's feature codes for it, one
+        tensor per block in :class:`SimulatorFeatures` order."""
         c, placement, seen, elim, shown = self._split(state)
         B = state.shape[0]
-        ar = torch.arange(B)
         is_vot, is_vl, is_vo = (
             act == HelAction.verify_ot,
             act == HelAction.verify_l,
             act == HelAction.verify_o,
         )
-        hel_ot, hel_loc = c[:, Col.HEL_OT], c[:, Col.HEL_LOC]
+        looks = is_vl | is_vo
         # Asking again means HEL's value is undetermined (and ELD will give it again).
-        hel_ot.masked_fill_(act == HelAction.request_ot, -1)
-        hel_loc.masked_fill_(act == HelAction.request_l, -1)
+        hel_ot = torch.where(act == HelAction.request_ot, -1, c[:, Col.HEL_OT])
+        hel_loc = torch.where(act == HelAction.request_l, -1, c[:, Col.HEL_LOC])
         # verify_l / verify_o without a usable location: HEL picks one it has not seen yet
-        # (verify_o: one that holds something)
+        # (verify_o: one that holds something); ties are broken at random
         occupied = torch.zeros(B, self.n_loc, dtype=torch.bool).scatter_(1, placement, True)
-        unusable = (hel_loc < 0) | elim[ar, hel_loc.clamp_min(0)].bool()
-        pref = (~seen.bool()).float() * 2 + torch.where(
-            is_vo.unsqueeze(1), occupied.float() * 4, 0.0
-        )
-        pick = (pref + self._rand(B, self.n_loc)).argmax(1)
-        need = (is_vl | is_vo) & unusable
+        unusable = (hel_loc < 0) | (self._at(elim, hel_loc.clamp_min(0)) != 0)
+        pref = (seen == 0) * 2 + (occupied & is_vo.unsqueeze(1)) * 4
+        pick = self._argmax(pref + u_pick)
+        need = looks & unusable
         moved = need & (pick != hel_loc)
-        hel_loc.copy_(torch.where(need, pick, hel_loc))
-        c[:, Col.HEL_SHOWN].masked_fill_(moved, -1)
+        hel_loc = torch.where(need, pick, hel_loc)
+        hel_shown = torch.where(moved, -1, c[:, Col.HEL_SHOWN])
         loc = hel_loc.clamp_min(0)
-        seen[ar[is_vl | is_vo], loc[is_vl | is_vo]] = 1
+        self._mark(seen, loc, looks)
         # verify_o: take out an object of the believed type, one not shown yet if possible
-        at_loc = placement == loc.unsqueeze(1)
         ot_c = hel_ot.clamp_min(0)
-        exact = torch.arange(self.n_obj).unsqueeze(0) == ot_c.unsqueeze(1)
-        same_kind = self._kind_of.unsqueeze(0) == self._kind_of[ot_c].unsqueeze(1)
-        fresh = ~shown.bool()
-        score = (
-            exact.float() * 8
-            + (same_kind & fresh).float() * 4
-            + fresh.float() * 2
-            + self._rand(B, self.n_obj)
+        score = torch.where(
+            shown == 0,
+            self._score_fresh.index_select(0, ot_c),
+            self._score_shown.index_select(0, ot_c),
         )
-        score = torch.where(at_loc, score, -1.0)
-        obj = score.argmax(1)
-        obj = torch.where(at_loc.any(1), obj, -1)
-        c[:, Col.HEL_SHOWN] = torch.where(is_vo, obj, c[:, Col.HEL_SHOWN])
-        shown[ar[is_vo & (obj >= 0)], obj[is_vo & (obj >= 0)]] = 1
+        score = torch.where(placement == loc.unsqueeze(1), score + u_obj, -1.0)
+        obj = self._argmax(score)
+        obj = torch.where(self._at(score, obj) >= 0, obj, -1)  # -1: nothing at the location
+        hel_shown = torch.where(is_vo, obj, hel_shown)
+        self._mark(shown, obj.clamp_min(0), is_vo & (obj >= 0))
         # verify_ot: HEL holds up an object of the type it believes
-        held = torch.where(is_vot, hel_ot, torch.where(is_vo, c[:, Col.HEL_SHOWN], -1))
+        held = torch.where(is_vot, hel_ot, torch.where(is_vo, hel_shown, -1))
         # negate after looking: "it's not here" (HEL saw its type is not at its location)
-        hel_obj_loc = placement.gather(1, ot_c.unsqueeze(1)).squeeze(1)
-        absent = (hel_loc >= 0) & seen[ar, loc].bool() & (hel_ot >= 0) & (hel_obj_loc != hel_loc)
+        absent = (
+            (hel_loc >= 0)
+            & (self._at(seen, loc) != 0)
+            & (hel_ot >= 0)
+            & (self._at(placement, ot_c) != hel_loc)
+        )
         neg_absent = (act == HelAction.negate) & absent
-        about_loc = is_vl | is_vo | neg_absent
+        about_loc = looks | neg_absent
         # -- the simulator's view of this move (see findrl.modules.features) --
         target, intended = c[:, Col.TARGET], c[:, Col.INTENDED]
         loc_match = torch.where(
@@ -445,17 +523,17 @@ class FindEnv(EnvBase):
             torch.where(hel_loc == intended, int(Match.same), int(Match.other)),
         )
         obj_match = torch.where(held == target, int(Match.same), int(Match.other))
-        ho = self._ho_of[act]
-        ho = torch.where(is_vl & ~self._closed[loc], HO_CODE[HoAction.touch], ho)
+        pointing = self._pointing_of[act]
+        ho = torch.where(is_vl & ~self._closed[loc], HO_CODE[HoAction.touch], self._ho_of[act])
         codes = {
             "belief_ot": c[:, Col.B_OT],
             "belief_l": c[:, Col.B_L],
             "belief_o": c[:, Col.B_O],
             "hel_action": act,
             "hel_da": da,
-            "pointing_kind": self._pointing_of[act],
+            "pointing_kind": pointing,
             "pointing_match": torch.where(
-                self._pointing_of[act] == PointingKind.location, loc_match, int(Match.none)
+                pointing == PointingKind.location, loc_match, int(Match.none)
             ),
             "ho_action": ho,
             "ho_match": torch.where(
@@ -481,14 +559,16 @@ class FindEnv(EnvBase):
             "ot_given": c[:, Col.OT_GIVEN],
             "l_given": c[:, Col.L_GIVEN],
         }
+        codes = [codes[n] for n in self.features.names]
         # HEL's "not here": ELD now knows the target is not there
-        elim[ar[neg_absent], loc[neg_absent]] = 1
-        c[:, Col.INTENDED].masked_fill_(neg_absent & (intended == hel_loc), -1)
-        hel_loc.masked_fill_(neg_absent, -1)
-        c[:, Col.HEL_SHOWN].masked_fill_(neg_absent, -1)
+        self._mark(elim, loc, neg_absent)
+        c[:, Col.INTENDED] = torch.where(neg_absent & (intended == hel_loc), -1, intended)
+        c[:, Col.HEL_OT] = hel_ot
+        c[:, Col.HEL_LOC] = torch.where(neg_absent, -1, hel_loc)
+        c[:, Col.HEL_SHOWN] = torch.where(neg_absent, -1, hel_shown)
         c[:, Col.LAST_HEL] = act
-        c[:, Col.LAST_LOC] = torch.where(neg_absent, -1, torch.where(about_loc, loc, -1))
-        return self.features.stack(codes)
+        c[:, Col.LAST_LOC] = torch.where(about_loc & ~neg_absent, loc, -1)
+        return codes
 
     def _ground_eld(
         self,
@@ -496,47 +576,49 @@ class FindEnv(EnvBase):
         action: torch.Tensor,
         da: torch.Tensor,
         beliefs: torch.Tensor,
+        u_guess: torch.Tensor,
         hel_act: torch.Tensor | None = None,
     ) -> None:
         """Apply ELD's move to the world: what ELD names, rejects and accepts."""
         c, _, seen, elim, _ = self._split(state)
-        B = state.shape[0]
-        ar = torch.arange(B)
         gives_ot = (action == EldAction.give_ot) | (action == EldAction.give_ot_l)
         gives_l = (action == EldAction.give_l) | (action == EldAction.give_ot_l)
+        gives = gives_ot | gives_l
         # the location ELD names: the one in mind, else a guess among the unsearched
         intended = c[:, Col.INTENDED]
-        stale = (intended < 0) | elim[ar, intended.clamp_min(0)].bool()
-        open_ = ~elim.bool()
-        pref = open_.float() * 2 + (~seen.bool() & open_).float()
-        guess = (pref + self._rand(B, self.n_loc)).argmax(1)
+        stale = (intended < 0) | (self._at(elim, intended.clamp_min(0)) != 0)
+        open_ = elim == 0
+        guess = self._argmax((open_ * 2 + (open_ & (seen == 0))) + u_guess)
         named = torch.where(stale, guess, intended)
-        c[:, Col.INTENDED] = torch.where(gives_l, named, intended)
-        c[:, Col.OT_HEARD] = (gives_ot & (c[:, Col.OT_GIVEN] == 0)).long()
-        c[:, Col.L_HEARD] = (gives_l & (c[:, Col.L_GIVEN] == 0)).long()
-        c[:, Col.HEL_OT] = torch.where(gives_ot, c[:, Col.TARGET], c[:, Col.HEL_OT])
+        intended = torch.where(gives_l, named, intended)
+        hel_ot = torch.where(gives_ot, c[:, Col.TARGET], c[:, Col.HEL_OT])
+        c[:, Col.OT_HEARD] = gives_ot & (c[:, Col.OT_GIVEN] == 0)
+        c[:, Col.L_HEARD] = gives_l & (c[:, Col.L_GIVEN] == 0)
+        c[:, Col.HEL_OT] = hel_ot
         c[:, Col.HEL_LOC] = torch.where(gives_l, named, c[:, Col.HEL_LOC])
-        c[:, Col.HEL_SHOWN].masked_fill_(gives_ot | gives_l, -1)
-        c[:, Col.OT_GIVEN] |= gives_ot.long()
-        c[:, Col.L_GIVEN] |= gives_l.long()
+        c[:, Col.HEL_SHOWN] = torch.where(gives, -1, c[:, Col.HEL_SHOWN])
+        c[:, Col.OT_GIVEN] |= gives_ot
+        c[:, Col.L_GIVEN] |= gives_l
         # a new value is not known to be wrong yet
-        c[:, Col.REV_OT].masked_fill_(gives_ot, 0)
-        c[:, Col.REV_L].masked_fill_(gives_l, 0)
-        c[:, Col.REV_O].masked_fill_(gives_ot | gives_l, 0)
+        rev_ot = torch.where(gives_ot, 0, c[:, Col.REV_OT])
+        rev_l = torch.where(gives_l, 0, c[:, Col.REV_L])
+        rev_o = torch.where(gives, 0, c[:, Col.REV_O])
         if hel_act is not None:
             neg = action == EldAction.negate
             last_loc = c[:, Col.LAST_LOC]
             looked = (hel_act == HelAction.verify_l) | (hel_act == HelAction.verify_o)
             not_there = neg & looked & (last_loc >= 0) & (last_loc != c[:, Col.TARGET_LOC])
-            elim[ar[not_there], last_loc[not_there]] = 1
-            c[:, Col.INTENDED].masked_fill_(not_there & (c[:, Col.INTENDED] == last_loc), -1)
-            c[:, Col.REV_L] |= (neg & (hel_act == HelAction.verify_l)).long()
-            wrong_ot = c[:, Col.HEL_OT] != c[:, Col.TARGET]
-            c[:, Col.REV_OT] |= (
+            self._mark(elim, last_loc.clamp_min(0), not_there)
+            intended = torch.where(not_there & (intended == last_loc), -1, intended)
+            rev_l = rev_l | (neg & (hel_act == HelAction.verify_l))
+            wrong_ot = hel_ot != c[:, Col.TARGET]
+            rev_ot = rev_ot | (
                 neg
                 & ((hel_act == HelAction.verify_ot) | ((hel_act == HelAction.verify_o) & wrong_ot))
-            ).long()
-            c[:, Col.REV_O] |= (neg & (hel_act == HelAction.verify_o)).long()
+            )
+            rev_o = rev_o | (neg & (hel_act == HelAction.verify_o))
+        c[:, Col.INTENDED] = intended
+        c[:, Col.REV_OT], c[:, Col.REV_L], c[:, Col.REV_O] = rev_ot, rev_l, rev_o
         c[:, Col.B_OT : Col.B_O + 1] = beliefs
         c[:, Col.ELD_ACTION], c[:, Col.ELD_DA] = action, da
 
@@ -555,6 +637,13 @@ class FindEnv(EnvBase):
     def pairs_of_action(self) -> torch.Tensor:
         """HEL action index of each pair, (P,)."""
         return self._pair_action.clone()
+
+
+def _cdf(logits: torch.Tensor) -> torch.Tensor:
+    """Cumulative softmax over the last dim, its last entry exactly 1 (a draw ``u < 1`` then
+    always lands on an entry of positive probability)."""
+    c = logits.softmax(-1).cumsum(-1)
+    return c / c[..., -1:]
 
 
 def make_opening(trials: Sequence[Trial], task: FindTask) -> EldOpening:

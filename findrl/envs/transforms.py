@@ -49,29 +49,44 @@ class ErrorInjection(Transform):
                 raise ValueError(f"error.{name} = {v!r}: expected a probability in [0, 1]")
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
-        if self.p_ot == 0.0 and self.p_l == 0.0:
-            return next_tensordict
-        env = _find_env(self)
-        state = next_tensordict.get("state").clone()
-        c = state[:, :N_COLS]
-        B = state.shape[0]
-        u = torch.rand(B, 4, generator=env._rng)
-        flip_ot = (c[:, Col.OT_HEARD] == 1) & (u[:, 0] < self.p_ot)
-        flip_l = (c[:, Col.L_HEARD] == 1) & (u[:, 1] < self.p_l)
-        if env.n_obj > 1:
-            wrong = (c[:, Col.TARGET] + 1 + (u[:, 2] * (env.n_obj - 1)).long()) % env.n_obj
-            c[:, Col.HEL_OT] = torch.where(flip_ot, wrong, c[:, Col.HEL_OT])
-        if env.n_loc > 1:
-            wrong = (c[:, Col.INTENDED] + 1 + (u[:, 3] * (env.n_loc - 1)).long()) % env.n_loc
-            c[:, Col.HEL_LOC] = torch.where(flip_l, wrong, c[:, Col.HEL_LOC])
-        next_tensordict.set("state", state)
-        next_tensordict.update(env.observe(state))
-        return next_tensordict
+        return self._inject(next_tensordict)
 
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
-        return self._call(tensordict_reset)
+        # a partial reset starts new episodes only in the reset rows (TorchRL keeps the others)
+        reset = tensordict.get("_reset", None)
+        if reset is None or bool(reset.all()):
+            return self._inject(tensordict_reset)
+        return self._inject(tensordict_reset, reset.reshape(-1).nonzero().squeeze(-1))
+
+    def _inject(self, td: TensorDictBase, rows: torch.Tensor | None = None) -> TensorDictBase:
+        if self.p_ot == 0.0 and self.p_l == 0.0:
+            return td
+        env = _find_env(self)
+        full = td.get("state")
+        state = full if rows is None else full.index_select(0, rows)
+        c = state[:, :N_COLS]
+        u = torch.rand(state.shape[0], 4, generator=env._rng)
+        flip_ot = (c[:, Col.OT_HEARD] == 1) & (u[:, 0] < self.p_ot)
+        flip_l = (c[:, Col.L_HEARD] == 1) & (u[:, 1] < self.p_l)
+        if not bool((flip_ot | flip_l).any()):
+            return td  # nothing misheard: the observation stands
+        hel_ot, hel_loc = c[:, Col.HEL_OT], c[:, Col.HEL_LOC]
+        if env.n_obj > 1:
+            wrong = (c[:, Col.TARGET] + 1 + (u[:, 2] * (env.n_obj - 1)).long()) % env.n_obj
+            hel_ot = torch.where(flip_ot, wrong, hel_ot)
+        if env.n_loc > 1:
+            wrong = (c[:, Col.INTENDED] + 1 + (u[:, 3] * (env.n_loc - 1)).long()) % env.n_loc
+            hel_loc = torch.where(flip_l, wrong, hel_loc)
+        if rows is None:
+            state = state.clone()
+        state[:, Col.HEL_OT], state[:, Col.HEL_LOC] = hel_ot, hel_loc
+        entries = dict(env.observe(state), state=state)
+        if rows is not None:
+            entries = {k: td.get(k).index_copy(0, rows, v) for k, v in entries.items()}
+        td.update(entries)
+        return td
 
 
 class PreconditionPenalty(Transform):

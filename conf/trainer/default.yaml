@@ -1,0 +1,9 @@
+# The run: resume, evaluation and logging (findrl.config.TrainerConfig).
+defaults:
+  - schema_trainer
+  - _self_
+resume: false
+eval_episodes: 1000
+eval_max_turns: 20
+tensorboard: true
+threads: 2

@@ -1,0 +1,76 @@
+"""``python -m findrl.evaluate +policy=PATH|hbatn|expert|random``: evaluate one policy.
+
+The environment is composed from the same config groups as training (task, corpus, simulator,
+env, error, preconditions, reward), so a checkpoint is evaluated in the setting it was trained
+in by repeating the training overrides; ``simulator.checkpoint=RUN/simulator.pt`` reuses a run's
+simulator instead of training the (seeded, identical) one again. Writes ``evaluation.md`` and
+``evaluation.json`` into the run folder, with agreement against the corpus expert and HBATN.
+
+    python -m findrl.evaluate +policy=outputs/2026-12-14/10-00-00/best.pt
+    python -m findrl.evaluate +policy=hbatn error=none
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+from torch import nn
+
+from findrl.config import register_schemas
+from findrl.evaluation import comparison_table
+from findrl.modules.qnet import load_qnet
+from findrl.paths import CONF_DIR
+from findrl.policies import CorpusExpertPolicy, HbatnPolicy, RandomPolicy
+from findrl.train import Setup, evaluate_all, prepare
+from findrl.trainers.dqn import make_actor
+from findrl.utils.atomic import atomic_write_text
+
+log = logging.getLogger("findrl.evaluate")
+register_schemas()
+
+BASELINES = ("hbatn", "expert", "random")
+
+
+def load_policy(setup: Setup, spec: str) -> nn.Module:
+    """A baseline by name, or a HEL policy checkpoint by path."""
+    if spec == "hbatn":
+        return HbatnPolicy(setup.task, setup.pairs)
+    if spec == "expert":
+        return CorpusExpertPolicy(setup.expert_table, setup.task, setup.pairs)
+    if spec == "random":
+        return RandomPolicy(len(setup.pairs), masked=setup.masked, seed=int(setup.cfg.seed))
+    path = Path(spec)
+    if not path.exists():
+        raise FileNotFoundError(
+            f"policy = {spec!r}: neither a baseline ({', '.join(BASELINES)}) "
+            "nor an existing checkpoint file"
+        )
+    net, _ = load_qnet(path, setup.pairs, setup.task.name, 9 + 7 + len(setup.task.dialogue_acts))
+    return make_actor(net.eval(), len(setup.pairs), setup.masked)
+
+
+def run(cfg: DictConfig, out: Path) -> dict[str, float]:
+    spec = cfg.get("policy")
+    if not spec:
+        raise ValueError("policy is missing: pass +policy=PATH or +policy=hbatn|expert|random")
+    setup = prepare(cfg, out)
+    name = Path(spec).stem if spec not in BASELINES else spec
+    result = evaluate_all(setup, {name: load_policy(setup, str(spec))}, int(cfg.seed) + 3)[name]
+    atomic_write_text(out / "evaluation.md", comparison_table({name: result}) + "\n")
+    atomic_write_text(out / "evaluation.json", json.dumps(result.to_dict(), indent=2))
+    log.info("%s: %s", name, result.to_dict())
+    return result.to_dict()
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
+def main(cfg: DictConfig) -> None:
+    run(cfg, Path(HydraConfig.get().runtime.output_dir))
+
+
+if __name__ == "__main__":
+    main()

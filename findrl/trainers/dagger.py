@@ -1,0 +1,232 @@
+"""DaggerTrainer: the paper's warm-up (§4.2) by DAgger (Ross et al., 2011).
+
+Each iteration *i* of N:
+
+1. **Run** the current mixture policy in FindEnv: at every move HEL follows the corpus expert
+   with probability β_i and the learner (the Q-network's argmax) otherwise. β follows DAgger's
+   schedule β_i = p^(i-1), so iteration 1 is the expert's own roll-outs (β_1 = 1).
+2. **Record** the expert's action at every state visited, without executing it.
+3. **Aggregate** the new (observation, expert action) pairs with everything collected before
+   (and, at the start, the corpus' own HEL moves: the paper's roll-outs of the human data).
+4. **Retrain** the network by cross-entropy on the aggregate (its outputs read as logits).
+
+The weights are saved after every iteration; the paper's choice (iteration 10, "a good
+mid-point where the loss is not minimised and the success rate is not maximised yet") is
+copied to ``warmup.pt`` to initialise DQN. Curves: training loss, success rate and average turns
+per iteration (the paper's Fig. 3), as CSV and PNG.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from torch import nn
+from torchrl.envs import EnvBase
+
+from findrl.corpus.expert_table import ExpertTable
+from findrl.envs.observation import encode_observation
+from findrl.modules.qnet import HelQNetwork, save_qnet
+from findrl.policies.scripted import CorpusExpertPolicy
+from findrl.task import FindTask, HelAction
+from findrl.utils.metrics import MetricsRecorder, fmt
+
+log = logging.getLogger(__name__)
+
+Evaluate = Callable[[nn.Module], dict[str, float]]
+
+
+@dataclass
+class DaggerConfig:
+    """The ``agent.dagger`` config node (paper: N = 25, M = 25, warm-up at 10)."""
+
+    iterations: int = 25
+    #: Episodes run (in parallel) per iteration; the paper ran one.
+    episodes_per_iteration: int = 16
+    max_turns: int = 25
+    #: β_i = beta_decay^(i-1) (DAgger's exponentially decaying mixture).
+    beta_decay: float = 0.5
+    epochs: int = 10
+    batch_size: int = 64
+    lr: float = 1e-3
+    warmup_iteration: int = 10
+    #: Start the aggregate with the corpus' HEL moves.
+    corpus_data: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("iterations", "episodes_per_iteration", "max_turns", "epochs", "batch_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"agent.dagger.{name} = {getattr(self, name)!r}: expected >= 1")
+        if not 1 <= self.warmup_iteration <= self.iterations:
+            raise ValueError(
+                f"agent.dagger.warmup_iteration = {self.warmup_iteration!r}: "
+                f"expected 1..{self.iterations} (agent.dagger.iterations)"
+            )
+        if not 0.0 <= self.beta_decay <= 1.0:
+            raise ValueError(f"agent.dagger.beta_decay = {self.beta_decay!r}: expected [0, 1]")
+
+
+def corpus_examples(
+    table: ExpertTable, task: FindTask, pairs: list[tuple[str, str]]
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The corpus' HEL moves as (observation, pair index) examples, one per move."""
+    first_pair: dict[str, int] = {}
+    for i, (a, _) in enumerate(pairs):
+        first_pair.setdefault(a, i)
+    ctx, labels = [], []
+    for (da, ea, ot, l, o), counts in sorted(table.counts.items()):
+        if da < 0 or ea < 0:
+            continue  # the source marks the ELD move unknown
+        for a, n in sorted(counts.items()):
+            name = HelAction(a).name
+            if name in first_pair:
+                ctx += [(da, ea, ot, l, o)] * n
+                labels += [first_pair[name]] * n
+    if not ctx:
+        return torch.zeros(0, 0), torch.zeros(0, dtype=torch.long)
+    c = torch.tensor(ctx, dtype=torch.long)
+    obs = encode_observation(c[:, 2:5], c[:, 1], c[:, 0], len(task.dialogue_acts))
+    return obs, torch.tensor(labels, dtype=torch.long)
+
+
+class DaggerTrainer:
+    """Warm-up of a :class:`HelQNetwork` from the corpus expert (see the module docstring)."""
+
+    def __init__(
+        self,
+        env: EnvBase,
+        net: HelQNetwork,
+        expert: CorpusExpertPolicy,
+        cfg: DaggerConfig,
+        out_dir: str | Path,
+        *,
+        task: FindTask,
+        pairs: list[tuple[str, str]],
+        initial: tuple[torch.Tensor, torch.Tensor] | None = None,
+        evaluate: Evaluate | None = None,
+        seed: int = 0,
+    ) -> None:
+        self.env, self.net, self.expert, self.cfg = env, net, expert, cfg
+        self.out_dir = Path(out_dir)
+        self.task, self.pairs, self.evaluate = task, pairs, evaluate
+        self.gen = torch.Generator().manual_seed(seed)
+        self.data_obs: list[torch.Tensor] = []
+        self.data_act: list[torch.Tensor] = []
+        if initial is not None and initial[0].numel():
+            self.data_obs.append(initial[0])
+            self.data_act.append(initial[1])
+        self.opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+        self.metrics = MetricsRecorder(self.out_dir, "dagger")
+        self.checkpoints: list[Path] = []
+
+    @torch.no_grad()
+    def _learner_actions(self, td: TensorDictBase) -> torch.Tensor:
+        self.net.eval()
+        q = self.net(td.get("observation"))
+        return q.argmax(-1)
+
+    @torch.no_grad()
+    def rollout(self, beta: float) -> dict[str, float]:
+        """One episode per env under the β-mixture; the expert's labels are aggregated."""
+        env, B = self.env, self.env.batch_size[0]
+        td = env.reset()
+        alive = torch.ones(B, dtype=torch.bool)
+        turns = torch.zeros(B, dtype=torch.long)
+        success = torch.zeros(B, dtype=torch.bool)
+        for _ in range(self.cfg.max_turns):
+            expert = self.expert.actions(td.get("hel_state"), td.get("eld_move"))
+            learner = self._learner_actions(td)
+            use_expert = torch.rand(B, generator=self.gen) < beta
+            self.data_obs.append(td.get("observation")[alive].clone())
+            self.data_act.append(expert[alive].clone())
+            td.set("action", torch.where(use_expert, expert, learner))
+            nxt = env.step(td).get("next")
+            done = nxt.get("done").squeeze(-1)
+            turns += alive.long()
+            success |= alive & nxt.get("terminated").squeeze(-1)
+            alive &= ~done
+            if not alive.any():
+                break
+            td = nxt
+        return {
+            "warmup/success_rate": success.float().mean().item(),
+            "warmup/avg_turns": turns.float().mean().item(),
+        }
+
+    def fit_aggregate(self) -> float:
+        """Cross-entropy epochs over the aggregate; returns the last epoch's mean loss."""
+        x, y = torch.cat(self.data_obs), torch.cat(self.data_act)
+        n, bs = x.shape[0], self.cfg.batch_size
+        self.net.train()
+        loss_fn = nn.CrossEntropyLoss()
+        epoch_loss = 0.0
+        for _ in range(self.cfg.epochs):
+            perm = torch.randperm(n, generator=self.gen)
+            total = 0.0
+            for i in range(0, n, bs):
+                idx = perm[i : i + bs]
+                loss = loss_fn(self.net(x[idx]), y[idx])
+                self.opt.zero_grad()
+                loss.backward()
+                self.opt.step()
+                total += loss.item() * idx.numel()
+            epoch_loss = total / n
+        self.net.eval()
+        return epoch_loss
+
+    def run(self) -> Path:
+        """All iterations; returns the warm-up checkpoint's path."""
+        cfg = self.cfg
+        ck_dir = self.out_dir / "dagger"
+        t0 = time.perf_counter()
+        for i in range(1, cfg.iterations + 1):
+            # -- 1-2. run the mixture, record the expert ------------------------------------
+            beta = cfg.beta_decay ** (i - 1)
+            row = self.rollout(beta)
+            # -- 3-4. aggregate and retrain -------------------------------------------------
+            row["warmup/loss"] = self.fit_aggregate()
+            row["warmup/beta"] = beta
+            row["warmup/dataset_size"] = float(sum(t.shape[0] for t in self.data_act))
+            if self.evaluate is not None:
+                row.update(
+                    {
+                        k.replace("eval/", "warmup/eval_"): v
+                        for k, v in self.evaluate(self.net).items()
+                    }
+                )
+            self.metrics.log(i, row)
+            path = save_qnet(
+                ck_dir / f"iter_{i:02d}.pt",
+                self.net,
+                self.pairs,
+                self.task.name,
+                stage="dagger",
+                iteration=i,
+            )
+            self.checkpoints.append(path)
+            if i == cfg.warmup_iteration:
+                shutil.copyfile(path, self.out_dir / "warmup.pt")
+            log.info(
+                "dagger iteration %d/%d %s (%.1f s)",
+                i,
+                cfg.iterations,
+                fmt(row),
+                time.perf_counter() - t0,
+            )
+        self.metrics.write_csv()
+        self.metrics.plot(
+            [
+                ["warmup/loss"],
+                ["warmup/success_rate", "warmup/eval_success_rate"],
+                ["warmup/avg_turns", "warmup/eval_avg_turns"],
+            ],
+            xlabel="DAgger iteration",
+            title="DAgger warm-up (paper Fig. 3)",
+        )
+        return self.out_dir / "warmup.pt"

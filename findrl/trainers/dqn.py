@@ -1,0 +1,392 @@
+"""DqnTrainer: the paper's deep Q-learning stage (§4.3) with TorchRL's DQNLoss.
+
+The loop, top to bottom (one iteration = one step of every env in the batch):
+
+1. **Act**: the policy network picks HEL's (DA, action) pair, ε-greedy.
+2. **Step** FindEnv (finished episodes reset themselves) and store the transitions in the
+   replay buffer (FIFO storage: once full, the oldest transitions go, which is how the paper's
+   catastrophic forgetting happens).
+3. **Learn**, on one of two schedules:
+   * ``paper``: every C finished episodes (C = 500) run a block of MSE updates on minibatches
+     of the memory; every m·C episodes (m = 4) copy the policy network into the target.
+   * ``online``: a few updates after every step; a hard target copy every N updates.
+4. **Evaluate** the greedy policy every ``eval_every`` episodes; keep the best checkpoint (the
+   paper keeps the policy from before forgetting sets in) and write a resume checkpoint.
+
+Curves (the paper's Fig. 4): loss, average reward, success rate and average turns, as CSV,
+PNG and TensorBoard. ``resume`` continues from the last resume checkpoint; a resumed seeded
+run ends with exactly the policy an uninterrupted one does (every RNG state is saved).
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictSequential
+from torch import nn
+from torchrl.data import Categorical, LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data.replay_buffers import RandomSampler, SamplerWithoutReplacement
+from torchrl.envs import ExplorationType, TransformedEnv, set_exploration_type
+from torchrl.modules import EGreedyModule, QValueActor
+from torchrl.objectives import DQNLoss, HardUpdate
+
+from findrl.modules.qnet import HelQNetwork, save_qnet
+from findrl.task import FindTask
+from findrl.utils.atomic import atomic_write
+from findrl.utils.metrics import MetricsRecorder, fmt
+
+log = logging.getLogger(__name__)
+
+Evaluate = Callable[[nn.Module], dict[str, float]]
+STATE_FORMAT = "findrl.dqn_state/1"
+
+
+class Schedule(enum.StrEnum):
+    paper = "paper"
+    online = "online"
+
+
+class BufferSampler(enum.StrEnum):
+    uniform = "uniform"  # with replacement (TorchRL RandomSampler)
+    without_replacement = "without_replacement"  # each stored transition once per pass
+
+
+@dataclass
+class BufferConfig:
+    """The ``buffer`` config group: a FIFO memory of ``size`` transitions."""
+
+    size: int = 50_000
+    sampler: BufferSampler = BufferSampler.uniform
+    batch_size: int = 128
+
+    def __post_init__(self) -> None:
+        self.sampler = BufferSampler(self.sampler)
+        for name in ("size", "batch_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"buffer.{name} = {getattr(self, name)!r}: expected >= 1")
+
+
+@dataclass
+class DqnConfig:
+    """The ``agent.dqn`` config node."""
+
+    episodes: int = 3000
+    schedule: Schedule = Schedule.online
+    #: paper schedule: optimise every C episodes, copy to the target every m·C episodes
+    optimise_every: int = 500
+    target_every: int = 4
+    updates_per_optimisation: int = 500
+    #: online schedule: updates per env step, target copy every N updates
+    updates_per_step: int = 4
+    target_update_interval: int = 250
+    learning_starts: int = 1000
+    lr: float = 1e-3
+    gamma: float = 0.9
+    double_dqn: bool = True
+    max_grad_norm: float = 10.0
+    eps_start: float = 1.0
+    eps_end: float = 0.02
+    eps_decay_episodes: int = 1500
+    #: A warm start reads DAgger's logits as Q = warm_q_scale·logit + warm_q_offset
+    #: (see findrl.modules.qnet.logits_as_q_values).
+    warm_q_scale: float = 0.1
+    warm_q_offset: float = -5.0
+    eval_every: int = 500
+    log_every: int = 100
+
+    def __post_init__(self) -> None:
+        self.schedule = Schedule(self.schedule)
+        for name in (
+            "episodes",
+            "optimise_every",
+            "target_every",
+            "updates_per_optimisation",
+            "updates_per_step",
+            "target_update_interval",
+            "eval_every",
+            "log_every",
+            "eps_decay_episodes",
+        ):
+            if getattr(self, name) < 1:
+                raise ValueError(f"agent.dqn.{name} = {getattr(self, name)!r}: expected >= 1")
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"agent.dqn.gamma = {self.gamma!r}: expected [0, 1]")
+        if not 0.0 <= self.eps_end <= self.eps_start <= 1.0:
+            raise ValueError(
+                f"agent.dqn.eps_start/eps_end = {self.eps_start!r}/{self.eps_end!r}:"
+                " expected 0 <= eps_end <= eps_start <= 1"
+            )
+
+
+def make_actor(net: HelQNetwork, n_pairs: int, masked: bool) -> QValueActor:
+    # a batched env with categorical actions: the actor takes the unbatched action spec
+    return QValueActor(
+        net,
+        in_keys=["observation"],
+        spec=Categorical(n_pairs),
+        action_mask_key="action_mask" if masked else None,
+    )
+
+
+class DqnTrainer:
+    """Deep Q-learning of a HEL policy in FindEnv (see the module docstring)."""
+
+    def __init__(
+        self,
+        env: TransformedEnv,
+        net: HelQNetwork,
+        cfg: DqnConfig,
+        buffer: BufferConfig,
+        out_dir: str | Path,
+        *,
+        task: FindTask,
+        pairs: list[tuple[str, str]],
+        masked: bool,
+        evaluate: Evaluate | None = None,
+        tensorboard: bool = True,
+    ) -> None:
+        self.env, self.net, self.cfg, self.buffer_cfg = env, net, cfg, buffer
+        self.out_dir, self.task, self.pairs = Path(out_dir), task, pairs
+        self.evaluate = evaluate
+        self.masked = masked
+        n = len(pairs)
+        self.actor = make_actor(net, n, masked)
+        self.explore = EGreedyModule(
+            Categorical(n),
+            eps_init=cfg.eps_start,
+            eps_end=cfg.eps_end,
+            action_mask_key="action_mask" if masked else None,
+        )
+        self.policy = TensorDictSequential(self.actor, self.explore)
+        self.loss = DQNLoss(
+            self.actor, loss_function="l2", delay_value=True, double_dqn=cfg.double_dqn
+        )
+        self.loss.make_value_estimator(gamma=cfg.gamma)
+        self.target_copy = HardUpdate(self.loss, value_network_update_interval=1)
+        self.opt = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
+        sampler = (
+            RandomSampler()
+            if buffer.sampler is BufferSampler.uniform
+            else SamplerWithoutReplacement()
+        )
+        self.rb = TensorDictReplayBuffer(
+            storage=LazyTensorStorage(buffer.size), sampler=sampler, batch_size=buffer.batch_size
+        )
+        self.keys = [
+            "observation",
+            "action",
+            ("next", "observation"),
+            ("next", "reward"),
+            ("next", "done"),
+            ("next", "terminated"),
+        ]
+        if masked:
+            self.keys += ["action_mask", ("next", "action_mask")]
+        self.metrics = MetricsRecorder(self.out_dir, "dqn", tensorboard=tensorboard)
+        B = env.batch_size[0]
+        # the loop's state (all of it goes into the resume checkpoint)
+        self.td: TensorDictBase | None = None
+        self.episodes = self.steps = self.updates = 0
+        self.ep_return = torch.zeros(B)
+        self.ep_turns = torch.zeros(B, dtype=torch.long)
+        self.window: dict[str, list[float]] = {"return": [], "success": [], "turns": [], "loss": []}
+        self.best: tuple[float, float] | None = None  # (success rate, -avg turns)
+
+    # -- learning ---------------------------------------------------------------------------
+    def update(self) -> float:
+        batch = self.rb.sample()
+        loss = self.loss(batch)["loss"]
+        self.opt.zero_grad()
+        loss.backward()
+        nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)
+        self.opt.step()
+        self.updates += 1
+        return loss.item()
+
+    def _eps(self) -> float:
+        frac = min(1.0, self.episodes / self.cfg.eps_decay_episodes)
+        return self.cfg.eps_start + frac * (self.cfg.eps_end - self.cfg.eps_start)
+
+    # -- the loop ---------------------------------------------------------------------------
+    def run(self, stop_after_episodes: int | None = None) -> Path:
+        """Train until ``cfg.episodes``; returns the best checkpoint's path.
+
+        ``stop_after_episodes`` stops early at the first evaluation boundary past it (as an
+        interruption would, after the resume checkpoint is written); used by tests.
+        """
+        cfg, env = self.cfg, self.env
+        if self.td is None:
+            self.td = env.reset()
+        t0, steps0 = time.perf_counter(), self.steps
+        while self.episodes < cfg.episodes:
+            # -- 1. act -------------------------------------------------------------------
+            self.explore.eps.fill_(self._eps())
+            with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+                self.net.eval()
+                td = self.policy(self.td)
+            # -- 2. step and store -----------------------------------------------------------
+            out, self.td = env.step_and_maybe_reset(td)
+            self.rb.extend(out.select(*self.keys).clone())
+            self.steps += 1
+            before = self.episodes
+            self._count_episodes(out)
+            # -- 3. learn ------------------------------------------------------------------
+            self.net.train()
+            if cfg.schedule is Schedule.paper:
+                if self.episodes // cfg.optimise_every > before // cfg.optimise_every:
+                    losses = [self.update() for _ in range(cfg.updates_per_optimisation)]
+                    self.window["loss"].append(sum(losses) / len(losses))
+                period = cfg.optimise_every * cfg.target_every
+                if self.episodes // period > before // period:
+                    self.target_copy.step()
+            elif len(self.rb) >= cfg.learning_starts:
+                for _ in range(cfg.updates_per_step):
+                    self.window["loss"].append(self.update())
+                    if self.updates % cfg.target_update_interval == 0:
+                        self.target_copy.step()
+            self.net.eval()
+            # -- 4. log, evaluate, checkpoint ---------------------------------------------------
+            if self.episodes // cfg.log_every > before // cfg.log_every:
+                self._log_window(t0, steps0)
+            if self.episodes // cfg.eval_every > before // cfg.eval_every:
+                self._evaluate_and_checkpoint()
+                if stop_after_episodes is not None and self.episodes >= stop_after_episodes:
+                    log.info("dqn: stopping at episode %d as asked", self.episodes)
+                    return self.out_dir / "best.pt"
+        self._evaluate_and_checkpoint()
+        save_qnet(
+            self.out_dir / "final.pt",
+            self.net,
+            self.pairs,
+            self.task.name,
+            stage="dqn",
+            episodes=self.episodes,
+        )
+        self.metrics.write_csv()
+        self.metrics.plot(
+            [
+                ["train/loss"],
+                ["train/avg_reward"],
+                ["train/success_rate", "eval/success_rate"],
+                ["train/avg_turns", "eval/avg_turns"],
+            ],
+            xlabel="episode",
+            title="DQN training (paper Fig. 4)",
+        )
+        self.metrics.close()
+        return self.out_dir / "best.pt"
+
+    def _count_episodes(self, out: TensorDictBase) -> None:
+        nxt = out.get("next")
+        self.ep_return += nxt.get("reward").squeeze(-1)
+        self.ep_turns += 1
+        done = nxt.get("done").squeeze(-1)
+        if done.any():
+            self.window["return"] += self.ep_return[done].tolist()
+            self.window["turns"] += self.ep_turns[done].float().tolist()
+            self.window["success"] += nxt.get("terminated").squeeze(-1)[done].float().tolist()
+            self.episodes += int(done.sum())
+            self.ep_return[done] = 0.0
+            self.ep_turns[done] = 0
+
+    def _log_window(self, t0: float, steps0: int) -> None:
+        w = self.window
+
+        def mean(k: str) -> float:
+            return sum(w[k]) / len(w[k]) if w[k] else math.nan
+
+        row = {
+            "train/avg_reward": mean("return"),
+            "train/success_rate": mean("success"),
+            "train/avg_turns": mean("turns"),
+            "train/loss": mean("loss"),
+            "train/eps": self._eps(),
+            "train/updates": float(self.updates),
+        }
+        self.metrics.log(self.episodes, row)
+        rate = (self.steps - steps0) * self.env.batch_size[0] / max(time.perf_counter() - t0, 1e-9)
+        log.info(
+            "dqn episode %d/%d %s (%.0f moves/s)", self.episodes, self.cfg.episodes, fmt(row), rate
+        )
+        for k in w:
+            w[k] = []
+
+    def _evaluate_and_checkpoint(self) -> None:
+        if self.evaluate is not None:
+            res = self.evaluate(self.net)
+            self.metrics.log(self.episodes, res)
+            score = (res.get("eval/success_rate", 0.0), -res.get("eval/avg_turns", 0.0))
+            if self.best is None or score > self.best:
+                self.best = score
+                save_qnet(
+                    self.out_dir / "best.pt",
+                    self.net,
+                    self.pairs,
+                    self.task.name,
+                    stage="dqn",
+                    episodes=self.episodes,
+                    **{k.replace("/", "_"): v for k, v in res.items()},
+                )
+                log.info("dqn: new best at episode %d: %s", self.episodes, fmt(res))
+        elif self.best is None:
+            save_qnet(self.out_dir / "best.pt", self.net, self.pairs, self.task.name, stage="dqn")
+        self.save_state(self.out_dir / "dqn_state.pt")
+        self.metrics.write_csv()
+
+    # -- resume -----------------------------------------------------------------------------
+    def state(self) -> dict[str, Any]:
+        base = self.env.base_env
+        return {
+            "format": STATE_FORMAT,
+            "loss": self.loss.state_dict(),
+            "opt": self.opt.state_dict(),
+            "explore": self.explore.state_dict(),
+            "rb": self.rb.state_dict(),
+            "td": self.td.to_dict() if self.td is not None else None,
+            "env_rng": base._rng.get_state(),
+            "torch_rng": torch.get_rng_state(),
+            "counters": [self.episodes, self.steps, self.updates],
+            "ep_return": self.ep_return.clone(),
+            "ep_turns": self.ep_turns.clone(),
+            "window": {k: list(v) for k, v in self.window.items()},
+            "best": list(self.best) if self.best is not None else None,
+            "metrics": self.metrics.state(),
+        }
+
+    def save_state(self, path: Path) -> Path:
+        obj = self.state()
+        return atomic_write(path, lambda f: torch.save(obj, f))
+
+    def load_state(self, path: Path) -> None:
+        try:
+            st = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as e:
+            raise ValueError(f"{path}: not a readable DQN resume checkpoint ({e})") from e
+        if not isinstance(st, dict) or st.get("format") != STATE_FORMAT:
+            raise ValueError(
+                f"{path}: not a findrl DQN resume checkpoint (expected {STATE_FORMAT})"
+            )
+        self.loss.load_state_dict(st["loss"])
+        self.opt.load_state_dict(st["opt"])
+        self.explore.load_state_dict(st["explore"])
+        self.rb.load_state_dict(st["rb"])
+        B = self.env.batch_size
+        if st["td"] is not None:
+            self.td = TensorDict(st["td"], batch_size=B)
+        self.env.base_env._rng.set_state(st["env_rng"])
+        torch.set_rng_state(st["torch_rng"])
+        self.episodes, self.steps, self.updates = st["counters"]
+        self.ep_return, self.ep_turns = st["ep_return"], st["ep_turns"]
+        self.window = {k: list(v) for k, v in st["window"].items()}
+        self.best = tuple(st["best"]) if st["best"] is not None else None
+        self.metrics.load_state(st["metrics"])
+        log.info("dqn: resumed from %s at episode %d", path, self.episodes)

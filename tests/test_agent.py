@@ -1,0 +1,194 @@
+from __future__ import annotations
+
+import pytest
+import torch
+
+from findrl.build import build_env
+from findrl.config import ErrorConfig, PreconditionConfig
+from findrl.corpus.expert_table import ExpertTable
+from findrl.envs import FindEnvConfig
+from findrl.evaluation import evaluate_policy
+from findrl.modules.qnet import (
+    HelQNetwork,
+    HelQNetworkConfig,
+    load_qnet,
+    logits_as_q_values,
+    save_qnet,
+)
+from findrl.policies import CorpusExpertPolicy
+from findrl.trainers.dagger import DaggerConfig, DaggerTrainer, corpus_examples
+from findrl.trainers.dqn import BufferConfig, DqnConfig, DqnTrainer, make_actor
+
+#: A short seeded DQN run (cold start, 1,200 episodes, fixtures' simulator, error 0.25)
+#: measured 0.93 greedy success within 20 turns; random is about 0.5.
+DQN_SUCCESS_BOUND = 0.85
+
+
+@pytest.fixture
+def env_factory(study_task, study_simulator, study_opening):
+    def make(batch: int, max_turns: int = 20, seed: int = 0):
+        return build_env(
+            study_task,
+            study_simulator,
+            study_opening,
+            FindEnvConfig(batch_size=batch, max_turns=max_turns),
+            ErrorConfig(),
+            PreconditionConfig(),
+            seed=seed,
+        )
+
+    return make
+
+
+@pytest.fixture
+def pairs(env_factory):
+    return env_factory(1).base_env.pairs
+
+
+def test_output_relu_is_a_flag():
+    x = torch.randn(16, 30)
+    torch.manual_seed(0)
+    plain = HelQNetwork(30, 19).eval()
+    torch.manual_seed(0)
+    relu = HelQNetwork(30, 19, HelQNetworkConfig(output_relu=True)).eval()
+    assert (plain(x) < 0).any() and (relu(x) >= 0).all()
+    assert torch.equal(relu(x), plain(x).clamp_min(0))
+    with pytest.raises(ValueError, match=r"agent\.network\.hidden_sizes"):
+        HelQNetworkConfig(hidden_sizes=(64,))
+
+
+def test_checkpoint_round_trip_and_mismatch(tmp_path, pairs, study_task):
+    net = HelQNetwork(30, len(pairs)).eval()
+    path = save_qnet(tmp_path / "q.pt", net, pairs, study_task.name)
+    back, _ = load_qnet(path, pairs, study_task.name, 30)
+    x = torch.randn(8, 30)
+    assert torch.equal(net(x), back.eval()(x))
+    with pytest.raises(ValueError, match="task: checkpoint 'find_study', given 'kitchen'"):
+        load_qnet(path, pairs, "kitchen", 30)
+    with pytest.raises(ValueError, match="observation dim: checkpoint 30, given 31"):
+        load_qnet(path, pairs, study_task.name, 31)
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match=r"junk\.pt"):
+        load_qnet(tmp_path / "junk.pt", pairs, study_task.name, 30)
+
+
+def test_soft_q_reading_keeps_the_greedy_policy(pairs):
+    net = HelQNetwork(30, len(pairs)).eval()
+    x = torch.randn(64, 30)
+    before = net(x)
+    logits_as_q_values(net, 0.1, -5.0)
+    after = net(x)
+    assert torch.equal(before.argmax(-1), after.argmax(-1))
+    assert torch.allclose(after, 0.1 * before - 5.0, atol=1e-5)
+
+
+def test_dagger_imitates_the_expert_and_saves_every_iteration(
+    tmp_path, env_factory, pairs, study_task, study_corpus
+):
+    table = ExpertTable.from_trials(study_corpus, study_task)
+    expert = CorpusExpertPolicy(table, study_task, pairs)
+    torch.manual_seed(0)
+    net = HelQNetwork(30, len(pairs))
+    cfg = DaggerConfig(iterations=4, episodes_per_iteration=16, warmup_iteration=3, epochs=5)
+    trainer = DaggerTrainer(
+        env_factory(16, 25, seed=1),
+        net,
+        expert,
+        cfg,
+        tmp_path,
+        task=study_task,
+        pairs=pairs,
+        initial=corpus_examples(table, study_task, pairs),
+    )
+    warm = trainer.run()
+    assert [p.name for p in trainer.checkpoints] == [f"iter_{i:02d}.pt" for i in range(1, 5)]
+    assert warm.read_bytes() == (tmp_path / "dagger" / "iter_03.pt").read_bytes()
+    assert (tmp_path / "dagger.csv").exists() and (tmp_path / "dagger.png").exists()
+    losses = [r["warmup/loss"] for r in trainer.metrics.rows]
+    assert losses[-1] < losses[0]
+    # on states the env visits, the warmed-up network chooses what the expert would
+    env = env_factory(256, seed=5)
+    res = evaluate_policy(
+        env,
+        make_actor(net.eval(), len(pairs), False),
+        256,
+        20,
+        seed=5,
+        reference_policies={"expert": expert},
+    )
+    assert res.agreement["expert"] > 0.8
+
+
+def _dqn(tmp_path, env_factory, pairs, study_task, episodes, evaluate=None, seed=0):
+    torch.manual_seed(seed)
+    net = HelQNetwork(30, len(pairs))
+    cfg = DqnConfig(
+        episodes=episodes,
+        eval_every=300,
+        log_every=100,
+        eps_decay_episodes=600,
+        learning_starts=500,
+    )
+    return DqnTrainer(
+        env_factory(64, seed=seed),
+        net,
+        cfg,
+        BufferConfig(size=20_000),
+        tmp_path,
+        task=study_task,
+        pairs=pairs,
+        masked=False,
+        evaluate=evaluate,
+        tensorboard=False,
+    )
+
+
+def test_dqn_learns_past_a_threshold(tmp_path, env_factory, pairs, study_task):
+    eval_env = env_factory(500, seed=11)
+
+    def evaluate(net):
+        res = evaluate_policy(eval_env, make_actor(net.eval(), len(pairs), False), 500, 20, seed=11)
+        return {"eval/success_rate": res.success_rate, "eval/avg_turns": res.avg_turns}
+
+    trainer = _dqn(tmp_path, env_factory, pairs, study_task, 1200, evaluate)
+    best = trainer.run()
+    net, _ = load_qnet(best, pairs, study_task.name, 30)
+    res = evaluate_policy(eval_env, make_actor(net.eval(), len(pairs), False), 500, 20, seed=12)
+    assert res.success_rate >= DQN_SUCCESS_BOUND, res
+    assert res.avg_turns < 12
+    for name in ("dqn.csv", "dqn.png", "final.pt", "dqn_state.pt"):
+        assert (tmp_path / name).exists(), name
+
+
+def test_resumed_run_ends_with_the_same_policy(tmp_path, env_factory, pairs, study_task):
+    full = _dqn(tmp_path / "full", env_factory, pairs, study_task, 900)
+    full.run()
+    part = _dqn(tmp_path / "part", env_factory, pairs, study_task, 900)
+    part.run(stop_after_episodes=300)  # "interrupted" after the checkpoint at ~300 episodes
+    assert part.episodes < 900
+    resumed = _dqn(tmp_path / "part", env_factory, pairs, study_task, 900, seed=99)
+    resumed.load_state(tmp_path / "part" / "dqn_state.pt")
+    resumed.run()
+    a, b = full.net.state_dict(), resumed.net.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert full.episodes == resumed.episodes and full.updates == resumed.updates
+
+
+def test_seeded_dqn_runs_repeat(tmp_path, env_factory, pairs, study_task):
+    a = _dqn(tmp_path / "a", env_factory, pairs, study_task, 300)
+    a.run()
+    b = _dqn(tmp_path / "b", env_factory, pairs, study_task, 300)
+    b.run()
+    sa, sb = a.net.state_dict(), b.net.state_dict()
+    assert all(torch.equal(sa[k], sb[k]) for k in sa)
+
+
+def test_bad_agent_config_names_the_field():
+    with pytest.raises(ValueError, match=r"agent\.dqn\.gamma"):
+        DqnConfig(gamma=1.5)
+    with pytest.raises(ValueError, match=r"agent\.dqn\.schedule|'weekly'"):
+        DqnConfig(schedule="weekly")
+    with pytest.raises(ValueError, match=r"agent\.dagger\.warmup_iteration"):
+        DaggerConfig(iterations=5, warmup_iteration=10)
+    with pytest.raises(ValueError, match=r"buffer\.size"):
+        BufferConfig(size=0)
