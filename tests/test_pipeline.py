@@ -23,6 +23,8 @@ SMALL = [
     "trainer.eval_episodes=200",
     "trainer.tensorboard=false",
     "corpus.n_trials=60",
+    # pytest-xdist already runs two workers on the two cores
+    "trainer.threads=1",
 ]
 
 
@@ -67,7 +69,6 @@ def test_evaluate_entry_point(tmp_path):
         evaluate_entry.run(compose([*SMALL, "+policy=nowhere.pt"]), tmp_path / "eval2")
 
 
-@pytest.mark.slow
 def test_two_job_sweep_runs_in_parallel(tmp_path):
     cmd = [sys.executable, "-m", "findrl.train", "-m", "hydra/launcher=local",
            "+experiment=dqn_warm", *SMALL, "seed=0,1", f"hydra.sweep.dir={tmp_path}"]

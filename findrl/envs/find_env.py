@@ -88,6 +88,8 @@ class Col(enum.IntEnum):
 
 
 N_COLS = len(Col)
+#: dtype of ``state``: its values are small, and a small state keeps a step's memory traffic low
+STATE_DTYPE = torch.int16
 
 
 class ObservationKind(enum.StrEnum):
@@ -154,9 +156,11 @@ class EldOpening:
 class FindEnv(EnvBase):
     """The Find task, batched; see the module docstring for the spec tree.
 
-    Speed (DESIGN §4): a step is a few hundred vector ops over the batch. Equal simulator
-    inputs, common in a large batch, go through the network once; lookup tables replace
-    one-hot scatters; a partial reset computes only the rows it resets.
+    Speed (DESIGN §4): on CPU a vector op over the batch costs a few microseconds whatever its
+    length, so a step is kept to a few hundred of them. The state is int16 (one or two cache
+    lines a row); what only some rows do (look at a location, name a new one) runs on those
+    rows; equal simulator inputs, common in a large batch, go through the network once; lookup
+    tables replace one-hot scatters; a partial reset computes only the rows it resets.
     """
 
     batch_locked = True
@@ -189,14 +193,14 @@ class FindEnv(EnvBase):
         self._open_keys, self._open_w = opening.tensors()
         self.obs_dim = 9 + len(EldAction) + self.n_da
         self.state_dim = N_COLS + 2 * self.n_obj + 2 * self.n_loc
-        self._build_observation_tables()
         B = cfg.batch_size
+        self._build_step_tables(B)
         self.observation_spec = Composite(
             observation=Unbounded((B, self.obs_dim), dtype=torch.float32),
             hel_state=Bounded(0, 2, (B, 3), dtype=torch.int64),
             eld_move=Unbounded((B, 2), dtype=torch.int64),
             action_mask=Binary(n=self.n_pairs, shape=(B, self.n_pairs), dtype=torch.bool),
-            state=Unbounded((B, self.state_dim), dtype=torch.int64),
+            state=Unbounded((B, self.state_dim), dtype=STATE_DTYPE),
             shape=(B,),
         )
         self.action_spec = Categorical(self.n_pairs, shape=(B,), dtype=torch.int64)
@@ -243,20 +247,28 @@ class FindEnv(EnvBase):
         self._closed = torch.tensor([loc.kind in CLOSED_KINDS for loc in task.locations])
         kinds = [k.name for k in task.object_kinds]
         self._kind_of = torch.tensor([kinds.index(o.kind) for o in task.objects])
-        # HEL's choice of object (see _hel_move): its score by believed type, for an object
-        # not shown yet (fresh) and for one already shown
-        exact = torch.eye(self.n_obj, dtype=torch.long) * 8
+
+    def _build_step_tables(self, batch: int) -> None:
+        n_act, n_da, n_obj = len(EldAction), self.n_da, self.n_obj
+        # where the blocks of the state start, and each row in the flattened state
+        self._placement_at = N_COLS
+        self._seen_at = N_COLS + n_obj
+        self._elim_at = N_COLS + n_obj + self.n_loc
+        self._shown_at = N_COLS + n_obj + 2 * self.n_loc
+        self._row_start = torch.arange(0, batch * self.state_dim, self.state_dim)
+        # HEL's choice of object (see _look): its score by believed type, for an object not
+        # shown yet and for one already shown
+        exact = torch.eye(n_obj, dtype=torch.long) * 8
         same_kind = (self._kind_of.unsqueeze(1) == self._kind_of.unsqueeze(0)).long()
         self._score_fresh, self._score_shown = exact + same_kind * 4 + 2, exact
+        # the DAs each ELD action allows, (DA, action), as weights
+        self._eld_das_w = self._eld_das.T.float().contiguous()
         # simulator inputs as one integer (mixed radix over the feature blocks), so that equal
         # inputs are found with one sort; None if the product of the block sizes overflows
         sizes = [s for _, s in self.features.blocks]
         radix = [math.prod(sizes[i + 1 :]) for i in range(len(sizes))]
         self._radix = radix if math.prod(sizes) < 2**62 else None
-
-    def _build_observation_tables(self) -> None:
         # the observation of every (HEL state, ELD action, ELD DA): a lookup, not a scatter
-        n_act, n_da = len(EldAction), self.n_da
         i = torch.arange(27 * n_act * n_da)
         hot = torch.stack(
             [
@@ -284,20 +296,21 @@ class FindEnv(EnvBase):
             state[:, o + n_obj + 2 * n_loc :],
         )
 
-    @staticmethod
-    def _at(x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
-        """``x[b, idx[b]]`` for each row ``b``."""
-        return x.gather(1, idx.unsqueeze(1)).squeeze(1)
+    def _starts(self, state: torch.Tensor) -> torch.Tensor:
+        n, k = state.shape
+        if n <= self._row_start.numel():
+            return self._row_start[:n]
+        return torch.arange(0, n * k, k)
 
-    @staticmethod
-    def _mark(x: torch.Tensor, idx: torch.Tensor, rows: torch.Tensor) -> None:
-        """``x[b, idx[b]] = 1`` where ``rows[b]`` (``x`` a 0/1 block of the state)."""
-        x.scatter_reduce_(1, idx.unsqueeze(1), rows.unsqueeze(1).long(), "amax")
+    def _cells(self, state: torch.Tensor, block: int, idx: torch.Tensor) -> torch.Tensor:
+        """``state[b, block + idx[b]]`` for each row ``b`` (one gather, not per-row indexing)."""
+        return state.reshape(-1)[block:].index_select(0, self._starts(state) + idx)
 
-    @staticmethod
-    def _argmax(x: torch.Tensor) -> torch.Tensor:
-        """``x.argmax(1)`` for a few columns."""
-        return x.argmax(1)
+    def _mark(self, state: torch.Tensor, block: int, idx: torch.Tensor, rows: torch.Tensor):
+        """``state[b, block + idx[b]] = 1`` where ``rows[b]``, in place (``state`` contiguous)."""
+        flat = state.view(-1)[block:]
+        i = self._starts(state) + idx
+        flat.index_put_((i,), flat.index_select(0, i) | rows)
 
     def _rand(self, *shape: int) -> torch.Tensor:
         return torch.rand(shape, generator=self._rng)
@@ -315,17 +328,21 @@ class FindEnv(EnvBase):
     # -- observation ----------------------------------------------------------------------
     def hel_state(self, state: torch.Tensor) -> torch.Tensor:
         """HEL's (O_T, L, O) from the world: 0 undetermined, 1 matches ELD's, 2 differs."""
-        c, _, _, elim, _ = self._split(state)
+        c = state[:, :N_COLS]
         target, ot, hl, sh = (c[:, k] for k in (Col.TARGET, Col.HEL_OT, Col.HEL_LOC, Col.HEL_SHOWN))
         ot = torch.where(ot < 0, 0, torch.where(ot == target, 1, 2))
-        bad_l = (hl != c[:, Col.INTENDED]) | (self._at(elim, hl.clamp_min(0)) != 0)
+        bad_l = (hl != c[:, Col.INTENDED]) | (
+            self._cells(state, self._elim_at, hl.clamp_min(0)) != 0
+        )
         l = torch.where(hl < 0, 0, torch.where(bad_l, 2, 1))
         o = torch.where(sh < 0, 0, torch.where(sh == target, 1, 2))
-        s = torch.stack([ot, l, o], -1)
         if self.cfg.observation == "realistic":
-            revealed = c[:, Col.REV_OT : Col.REV_O + 1] != 0
-            s = torch.where((s == 2) & ~revealed, 1, s)
-        return s
+            # a mismatch shows once ELD has revealed it
+            ot, l, o = (
+                torch.where((s == 2) & (c[:, k] == 0), 1, s)
+                for s, k in ((ot, Col.REV_OT), (l, Col.REV_L), (o, Col.REV_O))
+            )
+        return torch.stack([ot, l, o], -1)
 
     def observe(self, state: torch.Tensor) -> dict[str, torch.Tensor]:
         """The observation entries of a state (transforms that change the state call this)."""
@@ -334,17 +351,15 @@ class FindEnv(EnvBase):
         n_act, n_da = len(EldAction), self.n_da
         key = torch.add(hs[:, 2], hs[:, 1], alpha=3).add_(hs[:, 0], alpha=9).mul_(n_act * n_da)
         key.add_(c[:, Col.ELD_ACTION], alpha=n_da).add_(c[:, Col.ELD_DA])
-        given = torch.add(c[:, Col.L_GIVEN], c[:, Col.OT_GIVEN], alpha=2)
+        given = torch.add(c[:, Col.L_GIVEN], c[:, Col.OT_GIVEN], alpha=2).int()
         return {
             "observation": self._obs_table.index_select(0, key),
             "hel_state": hs,
-            "eld_move": c[:, Col.ELD_ACTION : Col.ELD_DA + 1].clone(),
+            "eld_move": c[:, Col.ELD_ACTION : Col.ELD_DA + 1].long(),
             "action_mask": self._mask_table.index_select(0, given),
         }
 
-    def _out(
-        self, state: torch.Tensor, reward: torch.Tensor | None = None, success=None, trunc=None
-    ):
+    def _out(self, state, reward=None, success=None, trunc=None) -> dict[str, torch.Tensor]:
         d = dict(self.observe(state), state=state)
         if reward is None:
             zero = torch.zeros(state.shape[0], 1, dtype=torch.bool)
@@ -372,13 +387,13 @@ class FindEnv(EnvBase):
         return TensorDict(full, batch_size=[B])
 
     def _new_episodes(self, n: int) -> torch.Tensor:
-        state = torch.zeros(n, self.state_dim, dtype=torch.long)
+        state = torch.zeros(n, self.state_dim, dtype=STATE_DTYPE)
         c, placement, _, _, _ = self._split(state)
         u_place, u_target, u_knows = self._rands(n, self.n_obj, 1, 1)
-        placement.copy_((u_place * self.n_loc).long())
+        placement.copy_(u_place * self.n_loc)  # truncates to the location index
         target = (u_target.squeeze(1) * self.n_obj).long()
         c[:, Col.TARGET] = target
-        c[:, Col.TARGET_LOC] = self._at(placement, target)
+        c[:, Col.TARGET_LOC] = self._cells(state, self._placement_at, target)
         knows = u_knows.squeeze(1) < self.task.eld_knows_location_prob
         c[:, Col.ELD_KNOWS] = knows
         c[:, Col.INTENDED] = torch.where(knows, c[:, Col.TARGET_LOC], -1)
@@ -394,7 +409,7 @@ class FindEnv(EnvBase):
 
     # -- step -----------------------------------------------------------------------------
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        state = tensordict.get("state").clone()
+        state = tensordict.get("state").clone(memory_format=torch.contiguous_format)
         B = state.shape[0]
         pair = tensordict.get("action").reshape(-1)
         act = self._pair_action[pair]
@@ -429,35 +444,26 @@ class FindEnv(EnvBase):
         if self._radix is None:
             inputs, inv = torch.unique(torch.stack(codes, -1), dim=0, return_inverse=True)
         else:
-            key = codes[-1]
+            key = codes[-1].long()
             for code, r in zip(codes[:-1], self._radix[:-1], strict=True):
                 key = torch.add(key, code, alpha=r)
             key, inv = torch.unique(key, return_inverse=True)
             inputs = key.unsqueeze(1) // torch.tensor(self._radix) % self.features.sizes
-        heads = self.simulator.split(
-            self.simulator.logits(self.features.encode(inputs, check=False))
-        )
-        allowed = self._eld_das
+        feats = self.features.encode(inputs, check=False)
+        heads = self.simulator.split(self.simulator.logits(feats))
         if self.cfg.simulator_mode == "argmax":
             action = heads["action"].argmax(-1)
-            da = torch.where(allowed[action], heads["da"], -torch.inf).argmax(-1)
+            da = torch.where(self._eld_das[action], heads["da"], -torch.inf).argmax(-1)
             beliefs = torch.stack([heads[h].argmax(-1) for h in BELIEF_HEADS], -1)
             return action[inv], da[inv], beliefs[inv]
-        # the CDF of each free head, padded to one width, then of the DA given each action
-        free = [heads[h] for h in (*BELIEF_HEADS, "action")]
-        width = max(h.shape[-1] for h in free)
-        cdf = torch.stack(
-            [torch.nn.functional.pad(_cdf(h), (0, width - h.shape[-1]), value=2.0) for h in free], 1
-        )
-        n = inv.shape[0]
-        drawn = (
-            cdf.flatten(1).index_select(0, inv).view(n, len(free), width) <= u[:, :4, None]
-        ).sum(-1)
-        beliefs, action = drawn[:, :3], drawn[:, 3]
-        da_cdf = _cdf(torch.where(allowed, heads["da"].unsqueeze(1), -torch.inf)).flatten(0, 1)
-        row = torch.add(action, inv, alpha=allowed.shape[0])
-        da = (da_cdf.index_select(0, row) <= u[:, 4:]).sum(-1)
-        return action, da, beliefs
+        # inverse CDF, heads laid out (value, row) so that each op runs along the batch
+        u = u.T
+        drawn = [_draw(_cdf(heads[h]).T, inv, u[i]) for i, h in enumerate(BELIEF_HEADS)]
+        action = _draw(_cdf(heads["action"]).T, inv, u[3])
+        p = heads["da"] - heads["da"].amax(-1, keepdim=True)
+        p = p.exp_().T.contiguous().index_select(1, inv) * self._eld_das_w.index_select(1, action)
+        da = _draw(p.cumsum_(0), None, u[4])
+        return action, da, torch.stack(drawn, -1)
 
     def _hel_move(
         self,
@@ -469,8 +475,7 @@ class FindEnv(EnvBase):
     ) -> list[torch.Tensor]:
         """Apply HEL's move to the world; return the simulator's feature codes for it, one
         tensor per block in :class:`SimulatorFeatures` order."""
-        c, placement, seen, elim, shown = self._split(state)
-        B = state.shape[0]
+        c = state[:, :N_COLS]
         is_vot, is_vl, is_vo = (
             act == HelAction.verify_ot,
             act == HelAction.verify_l,
@@ -479,39 +484,22 @@ class FindEnv(EnvBase):
         looks = is_vl | is_vo
         # Asking again means HEL's value is undetermined (and ELD will give it again).
         hel_ot = torch.where(act == HelAction.request_ot, -1, c[:, Col.HEL_OT])
-        hel_loc = torch.where(act == HelAction.request_l, -1, c[:, Col.HEL_LOC])
-        # verify_l / verify_o without a usable location: HEL picks one it has not seen yet
-        # (verify_o: one that holds something); ties are broken at random
-        occupied = torch.zeros(B, self.n_loc, dtype=torch.bool).scatter_(1, placement, True)
-        unusable = (hel_loc < 0) | (self._at(elim, hel_loc.clamp_min(0)) != 0)
-        pref = (seen == 0) * 2 + (occupied & is_vo.unsqueeze(1)) * 4
-        pick = self._argmax(pref + u_pick)
-        need = looks & unusable
-        moved = need & (pick != hel_loc)
-        hel_loc = torch.where(need, pick, hel_loc)
-        hel_shown = torch.where(moved, -1, c[:, Col.HEL_SHOWN])
+        c[:, Col.HEL_OT] = hel_ot
+        c[:, Col.HEL_LOC] = torch.where(act == HelAction.request_l, -1, c[:, Col.HEL_LOC])
+        rows = looks.nonzero().squeeze(1)
+        if rows.numel():
+            u_pick, u_obj = u_pick.index_select(0, rows), u_obj.index_select(0, rows)
+            self._look(state, rows, is_vo.index_select(0, rows), u_pick, u_obj)
+        hel_loc, hel_shown = c[:, Col.HEL_LOC], c[:, Col.HEL_SHOWN]
         loc = hel_loc.clamp_min(0)
-        self._mark(seen, loc, looks)
-        # verify_o: take out an object of the believed type, one not shown yet if possible
-        ot_c = hel_ot.clamp_min(0)
-        score = torch.where(
-            shown == 0,
-            self._score_fresh.index_select(0, ot_c),
-            self._score_shown.index_select(0, ot_c),
-        )
-        score = torch.where(placement == loc.unsqueeze(1), score + u_obj, -1.0)
-        obj = self._argmax(score)
-        obj = torch.where(self._at(score, obj) >= 0, obj, -1)  # -1: nothing at the location
-        hel_shown = torch.where(is_vo, obj, hel_shown)
-        self._mark(shown, obj.clamp_min(0), is_vo & (obj >= 0))
         # verify_ot: HEL holds up an object of the type it believes
         held = torch.where(is_vot, hel_ot, torch.where(is_vo, hel_shown, -1))
         # negate after looking: "it's not here" (HEL saw its type is not at its location)
         absent = (
             (hel_loc >= 0)
-            & (self._at(seen, loc) != 0)
+            & (self._cells(state, self._seen_at, loc) != 0)
             & (hel_ot >= 0)
-            & (self._at(placement, ot_c) != hel_loc)
+            & (self._cells(state, self._placement_at, hel_ot.clamp_min(0)) != hel_loc)
         )
         neg_absent = (act == HelAction.negate) & absent
         about_loc = looks | neg_absent
@@ -524,7 +512,7 @@ class FindEnv(EnvBase):
         )
         obj_match = torch.where(held == target, int(Match.same), int(Match.other))
         pointing = self._pointing_of[act]
-        ho = torch.where(is_vl & ~self._closed[loc], HO_CODE[HoAction.touch], self._ho_of[act])
+        touch = is_vl & ~self._closed[loc.long()]
         codes = {
             "belief_ot": c[:, Col.B_OT],
             "belief_l": c[:, Col.B_L],
@@ -535,7 +523,7 @@ class FindEnv(EnvBase):
             "pointing_match": torch.where(
                 pointing == PointingKind.location, loc_match, int(Match.none)
             ),
-            "ho_action": ho,
+            "ho_action": torch.where(touch, HO_CODE[HoAction.touch], self._ho_of[act]),
             "ho_match": torch.where(
                 is_vl,
                 loc_match,
@@ -561,14 +549,51 @@ class FindEnv(EnvBase):
         }
         codes = [codes[n] for n in self.features.names]
         # HEL's "not here": ELD now knows the target is not there
-        self._mark(elim, loc, neg_absent)
+        self._mark(state, self._elim_at, loc, neg_absent)
         c[:, Col.INTENDED] = torch.where(neg_absent & (intended == hel_loc), -1, intended)
-        c[:, Col.HEL_OT] = hel_ot
+        c[:, Col.LAST_LOC] = torch.where(about_loc & ~neg_absent, loc, -1)
         c[:, Col.HEL_LOC] = torch.where(neg_absent, -1, hel_loc)
         c[:, Col.HEL_SHOWN] = torch.where(neg_absent, -1, hel_shown)
         c[:, Col.LAST_HEL] = act
-        c[:, Col.LAST_LOC] = torch.where(about_loc & ~neg_absent, loc, -1)
         return codes
+
+    def _look(
+        self,
+        state: torch.Tensor,
+        rows: torch.Tensor,
+        is_vo: torch.Tensor,
+        u_pick: torch.Tensor,
+        u_obj: torch.Tensor,
+    ) -> None:
+        """HEL's verify_l / verify_o (``is_vo``) in ``rows``: without a usable location HEL
+        picks one it has not seen yet (verify_o: one that holds something) and looks there;
+        verify_o takes out an object of the believed type, one not shown yet if possible.
+        Ties are broken at random (``u_pick``, ``u_obj``)."""
+        sub = state.index_select(0, rows)
+        c, placement, seen, elim, shown = self._split(sub)
+        hel_loc = c[:, Col.HEL_LOC].long()
+        unusable = (hel_loc < 0) | (elim.gather(1, hel_loc.clamp_min(0).unsqueeze(1)) != 0).squeeze(
+            1
+        )
+        place = placement.long()
+        occupied = torch.zeros_like(seen, dtype=torch.bool).scatter_(1, place, True)
+        pref = (seen == 0) * 2 + (occupied & is_vo.unsqueeze(1)) * 4
+        pick = (pref + u_pick).argmax(1)
+        moved = unusable & (pick != hel_loc)
+        hel_loc = torch.where(unusable, pick, hel_loc)
+        c[:, Col.HEL_SHOWN].masked_fill_(moved, -1)
+        seen.scatter_(1, hel_loc.unsqueeze(1), 1)
+        # verify_o
+        ot_c = c[:, Col.HEL_OT].long().clamp_min(0)
+        score = torch.where(shown == 0, self._score_fresh[ot_c], self._score_shown[ot_c])
+        at_loc = place == hel_loc.unsqueeze(1)
+        obj = torch.where(at_loc, score + u_obj, -1.0).argmax(1)
+        obj = torch.where(at_loc.any(1), obj, -1)
+        c[:, Col.HEL_SHOWN] = torch.where(is_vo, obj, c[:, Col.HEL_SHOWN])
+        vo_rows = (is_vo & (obj >= 0)).nonzero().squeeze(1)
+        shown[vo_rows, obj[vo_rows]] = 1
+        c[:, Col.HEL_LOC] = hel_loc
+        state.index_copy_(0, rows, sub)
 
     def _ground_eld(
         self,
@@ -580,16 +605,20 @@ class FindEnv(EnvBase):
         hel_act: torch.Tensor | None = None,
     ) -> None:
         """Apply ELD's move to the world: what ELD names, rejects and accepts."""
-        c, _, seen, elim, _ = self._split(state)
+        c = state[:, :N_COLS]
         gives_ot = (action == EldAction.give_ot) | (action == EldAction.give_ot_l)
         gives_l = (action == EldAction.give_l) | (action == EldAction.give_ot_l)
         gives = gives_ot | gives_l
         # the location ELD names: the one in mind, else a guess among the unsearched
         intended = c[:, Col.INTENDED]
-        stale = (intended < 0) | (self._at(elim, intended.clamp_min(0)) != 0)
-        open_ = elim == 0
-        guess = self._argmax((open_ * 2 + (open_ & (seen == 0))) + u_guess)
-        named = torch.where(stale, guess, intended)
+        stale = (intended < 0) | (self._cells(state, self._elim_at, intended.clamp_min(0)) != 0)
+        rows = (gives_l & stale).nonzero().squeeze(1)
+        named = intended
+        if rows.numel():
+            _, _, seen, elim, _ = self._split(state.index_select(0, rows))
+            open_ = elim == 0
+            guess = ((open_ * 2 + (open_ & (seen == 0))) + u_guess.index_select(0, rows)).argmax(1)
+            named = intended.index_copy(0, rows, guess.to(intended.dtype))
         intended = torch.where(gives_l, named, intended)
         hel_ot = torch.where(gives_ot, c[:, Col.TARGET], c[:, Col.HEL_OT])
         c[:, Col.OT_HEARD] = gives_ot & (c[:, Col.OT_GIVEN] == 0)
@@ -608,7 +637,7 @@ class FindEnv(EnvBase):
             last_loc = c[:, Col.LAST_LOC]
             looked = (hel_act == HelAction.verify_l) | (hel_act == HelAction.verify_o)
             not_there = neg & looked & (last_loc >= 0) & (last_loc != c[:, Col.TARGET_LOC])
-            self._mark(elim, last_loc.clamp_min(0), not_there)
+            self._mark(state, self._elim_at, last_loc.clamp_min(0), not_there)
             intended = torch.where(not_there & (intended == last_loc), -1, intended)
             rev_l = rev_l | (neg & (hel_act == HelAction.verify_l))
             wrong_ot = hel_ot != c[:, Col.TARGET]
@@ -642,8 +671,15 @@ class FindEnv(EnvBase):
 def _cdf(logits: torch.Tensor) -> torch.Tensor:
     """Cumulative softmax over the last dim, its last entry exactly 1 (a draw ``u < 1`` then
     always lands on an entry of positive probability)."""
-    c = logits.softmax(-1).cumsum(-1)
+    c = (logits - logits.amax(-1, keepdim=True)).exp_().cumsum_(-1)
     return c / c[..., -1:]
+
+
+def _draw(cdf: torch.Tensor, inv: torch.Tensor | None, u: torch.Tensor) -> torch.Tensor:
+    """Inverse-CDF draws: ``cdf`` (values, inputs), ``inv`` each row's input (None: ``cdf`` is
+    per row, unnormalised), ``u`` one uniform per row -> the drawn value of each row."""
+    cdf = cdf.contiguous().index_select(1, inv) if inv is not None else cdf / cdf[-1:]
+    return (cdf <= u).sum(0)
 
 
 def make_opening(trials: Sequence[Trial], task: FindTask) -> EldOpening:

@@ -1,0 +1,88 @@
+"""dqn_warm against dqn_cold at equal episodes, and the train pipeline's wall time.
+
+Runs the full pipeline (python -m findrl.train) for +experiment=dqn_warm and dqn_cold over
+seeds, and prints each run's greedy evaluation success rate and average turns (1,000 seeded
+episodes, success within 20 turns, error 0.25) at every evaluation point, the final table of
+the best policies with HBATN and the corpus expert, and the wall time of each run.
+
+    python bench/warm_vs_cold.py [--seeds 0 1 2] [--out outputs/bench_warm_vs_cold]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import logging
+import statistics
+import time
+from pathlib import Path
+
+from findrl import train
+from findrl.config import compose
+
+
+def curve(run_dir: Path) -> dict[int, tuple[float, float]]:
+    """Evaluation points: rounded episode -> (success rate, average turns)."""
+    out = {}
+    for r in csv.DictReader((run_dir / "dqn.csv").open()):
+        if r.get("eval/success_rate"):
+            ep = int(round(float(r["step"]) / 500) * 500)
+            out[ep] = (float(r["eval/success_rate"]), float(r["eval/avg_turns"]))
+    return out
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--out", type=Path, default=Path("outputs/bench_warm_vs_cold"))
+    args = p.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    curves: dict[str, list[dict[int, tuple[float, float]]]] = {"dqn_warm": [], "dqn_cold": []}
+    finals: dict[str, list] = {"dqn_warm": [], "dqn_cold": [], "hbatn": [], "expert": []}
+    walls: dict[str, list[float]] = {"dqn_warm": [], "dqn_cold": []}
+    for seed in args.seeds:
+        for exp in ("dqn_warm", "dqn_cold"):
+            run_dir = args.out / f"{exp}-seed{seed}"
+            t0 = time.perf_counter()
+            cfg = compose([f"+experiment={exp}", f"seed={seed}", "trainer.tensorboard=false"])
+            res = train.run(cfg, run_dir)
+            walls[exp].append(time.perf_counter() - t0)
+            curves[exp].append(curve(run_dir))
+            finals[exp].append(res["dqn"])
+            if exp == "dqn_warm":
+                finals["hbatn"].append(res["hbatn"])
+                finals["expert"].append(res["expert"])
+            print(
+                f"{exp} seed {seed}: success {res['dqn'].success_rate:.3f}, turns "
+                f"{res['dqn'].avg_turns:.2f}, wall {walls[exp][-1]:.1f} s",
+                flush=True,
+            )
+    points = sorted(set().union(*[c.keys() for c in curves["dqn_warm"]]))
+    print("\nGreedy evaluation success rate (avg turns) at equal episodes, per seed:")
+    heads = " | ".join(f"warm s{s} | cold s{s}" for s in args.seeds)
+    print(f"| episodes | {heads} | warm wins |")
+    print("|---:|" + "---:|---:|" * len(args.seeds) + "---:|")
+    for ep in points:
+        cells, wins = [], 0
+        for w, c in zip(curves["dqn_warm"], curves["dqn_cold"], strict=True):
+            ws, wt = w.get(ep, (float("nan"), 0))
+            cs, ct = c.get(ep, (float("nan"), 0))
+            cells += [f"{ws:.3f} ({wt:.1f})", f"{cs:.3f} ({ct:.1f})"]
+            wins += ws > cs
+        print(f"| {ep} | " + " | ".join(cells) + f" | {wins}/{len(args.seeds)} |")
+    print("\nBest policies (mean over seeds):")
+    for name, rs in finals.items():
+        print(
+            f"  {name:9s} success {statistics.mean(r.success_rate for r in rs):.3f}  turns "
+            f"{statistics.mean(r.avg_turns for r in rs):.2f}  moves "
+            f"{statistics.mean(r.avg_moves for r in rs):.1f}"
+        )
+    for exp, w in walls.items():
+        print(
+            f"wall time of python -m findrl.train +experiment={exp}: median "
+            f"{statistics.median(w):.1f} s over {len(w)} runs"
+        )
+
+
+if __name__ == "__main__":
+    main()
