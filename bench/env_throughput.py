@@ -3,9 +3,11 @@
 For batch sizes 1, 64, 1024 and 8192 it runs the batched TorchRL env (error injection and the
 precondition penalty on, the neural user simulator in the loop, auto-reset of finished
 episodes) and, in the same process, a one-episode-at-a-time gymnasium loop of the same logic
-(``findrl/Find-v0``). Prints the median over repeats and the ratio to the one-at-a-time loop.
+(``findrl/Find-v0``). Prints the median over repeats, the time of a step and the ratio to the
+one-at-a-time loop; then batch 8192 with a smaller simulator, hidden (64, 64), for comparison
+(``--no-small`` skips it).
 
-    python bench/env_throughput.py [--repeats 5] [--threads 2]
+    python bench/env_throughput.py [--repeats 5] [--threads 2] [--no-small]
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from findrl.build import build_corpus, build_env
 from findrl.config import CorpusConfig, ErrorConfig, PreconditionConfig
 from findrl.envs import EldOpening, FindEnvConfig
 from findrl.envs.gym_env import FindGymEnv
+from findrl.modules.user_simulator import UserSimulatorConfig
 from findrl.policies import RandomPolicy
 from findrl.task import load_task
 from findrl.trainers import SimulatorTrainer
@@ -49,10 +52,32 @@ def gym_rate(env: FindGymEnv, moves: int) -> float:
     return moves / (time.perf_counter() - t0)
 
 
+def make_env(task, sim, opening, batch: int):
+    return build_env(
+        task,
+        sim,
+        opening,
+        FindEnvConfig(batch_size=batch),
+        ErrorConfig(),
+        PreconditionConfig(),
+        seed=0,
+    )
+
+
+def report(label: str, env, batch: int, repeats: int, one: float) -> None:
+    steps = max(20, min(300, 200_000 // batch))
+    rate = statistics.median(batched_rate(env, steps) for _ in range(repeats))
+    print(
+        f"{label}: {rate:12,.0f} moves/s  ({rate / one:8.1f}x one at a time, "
+        f"{batch / rate * 1e3:6.2f} ms a step)"
+    )
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--no-small", action="store_true", help="skip the hidden (64, 64) line")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     logging.basicConfig(level=logging.WARNING)
@@ -70,18 +95,12 @@ def main() -> None:
     one = statistics.median(gym_rate(gym, 400) for _ in range(args.repeats))
     print(f"gymnasium one episode at a time: {one:,.0f} moves/s")
     for batch in (1, 64, 1024, 8192):
-        env = build_env(
-            task,
-            sim,
-            opening,
-            FindEnvConfig(batch_size=batch),
-            ErrorConfig(),
-            PreconditionConfig(),
-            seed=0,
-        )
-        steps = max(20, min(300, 200_000 // batch))
-        rate = statistics.median(batched_rate(env, steps) for _ in range(args.repeats))
-        print(f"batch {batch:5d}: {rate:12,.0f} moves/s  ({rate / one:8.1f}x one at a time)")
+        report(f"batch {batch:5d}", make_env(task, sim, opening, batch), batch, args.repeats, one)
+    if not args.no_small:
+        small = SimulatorTrainer(task, trials, UserSimulatorConfig(hidden_sizes=(64, 64)))
+        small.fit()
+        env = make_env(task, small.model, opening, 8192)
+        report(" 8192, hidden (64, 64)", env, 8192, args.repeats, one)
 
 
 if __name__ == "__main__":

@@ -31,17 +31,35 @@ SMALL = [
 def test_train_writes_checkpoints_curves_and_results(tmp_path):
     results = train.run(compose(["+experiment=dqn_warm", *SMALL]), tmp_path)
     assert list(results) == ["dqn", "hbatn", "expert", "random"]
-    for name in ("simulator.pt", "table1.md", "warmup.pt", "dagger.csv", "dagger.png", "best.pt",
-                 "final.pt", "dqn_state.pt", "dqn.csv", "dqn.png", "results.md", "results.json"):
+    for name in (
+        "simulator.pt",
+        "table1.md",
+        "warmup.pt",
+        "dagger.csv",
+        "dagger.png",
+        "best.pt",
+        "final.pt",
+        "dqn_state.pt",
+        "dqn.csv",
+        "dqn.png",
+        "results.md",
+        "results.json",
+    ):
         assert (tmp_path / name).exists(), name
     md = (tmp_path / "results.md").read_text()
     for row in ("| dqn |", "| hbatn |", "| expert |", "| random |"):
         assert row in md
     data = json.loads((tmp_path / "results.json").read_text())
-    assert set(data["results"]["dqn"]) >= {"eval/success_rate", "eval/avg_turns", "eval/avg_moves",
-                                           "eval/avg_return", "eval/precondition_violations",
-                                           "eval/non_eligible", "eval/agreement/expert",
-                                           "eval/agreement/hbatn"}
+    assert set(data["results"]["dqn"]) >= {
+        "eval/success_rate",
+        "eval/avg_turns",
+        "eval/avg_moves",
+        "eval/avg_return",
+        "eval/precondition_violations",
+        "eval/non_eligible",
+        "eval/agreement/expert",
+        "eval/agreement/hbatn",
+    }
 
 
 def test_resume_continues_from_the_run_folder(tmp_path):
@@ -61,8 +79,9 @@ def test_baselines_run_without_training(tmp_path):
 
 def test_evaluate_entry_point(tmp_path):
     train.run(compose(["+experiment=dagger_only", *SMALL]), tmp_path / "run")
-    out = evaluate_entry.run(compose([*SMALL, f"+policy={tmp_path / 'run' / 'warmup.pt'}"]),
-                             tmp_path / "eval")
+    out = evaluate_entry.run(
+        compose([*SMALL, f"+policy={tmp_path / 'run' / 'warmup.pt'}"]), tmp_path / "eval"
+    )
     assert 0.0 <= out["eval/success_rate"] <= 1.0 and "eval/agreement/hbatn" in out
     assert (tmp_path / "eval" / "evaluation.md").exists()
     with pytest.raises(FileNotFoundError, match="neither a baseline"):
@@ -70,8 +89,17 @@ def test_evaluate_entry_point(tmp_path):
 
 
 def test_two_job_sweep_runs_in_parallel(tmp_path):
-    cmd = [sys.executable, "-m", "findrl.train", "-m", "hydra/launcher=local",
-           "+experiment=dqn_warm", *SMALL, "seed=0,1", f"hydra.sweep.dir={tmp_path}"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "findrl.train",
+        "-m",
+        "hydra/launcher=local",
+        "+experiment=dqn_warm",
+        *SMALL,
+        "seed=0,1",
+        f"hydra.sweep.dir={tmp_path}",
+    ]
     r = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     for job in ("0", "1"):

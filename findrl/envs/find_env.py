@@ -6,7 +6,7 @@ applied to the world, the user simulator answers as ELD, ELD's action is grounde
 and HEL's state is updated. Every part is a tensor operation over the batch; there is no Python
 loop over episodes. Episodes start with ELD's opening move, drawn from the corpus' openings.
 
-The whole episode state lives in the tensordict (``"state"``, one long tensor per episode), as
+The whole episode state lives in the tensordict (``"state"``, one int16 row per episode), as
 in TorchRL's stateless envs: transforms such as :class:`~findrl.envs.transforms.ErrorInjection`
 can change what HEL heard, partial resets keep the rows that are not reset, and a rollout can
 be replayed from any state.
@@ -18,7 +18,7 @@ Spec tree (``B`` the batch size, ``P`` the number of (DA, action) pairs, ``K`` t
         hel_state:   Bounded(B, 3, int64, 0..2)       # (O_T, L, O) as HEL observes it
         eld_move:    Unbounded(B, 2, int64)           # ELD's last (action, DA) indices
         action_mask: Binary(B, P, bool)               # the paper's preconditions
-        state:       Unbounded(B, K, int64))          # the world (see :class:`Col`)
+        state:       Unbounded(B, K, int16))          # the world (see :class:`Col`)
     action_spec: Categorical(P, shape=(B,))
     reward_spec: Unbounded(B, 1)
     done_spec: done, terminated (success), truncated (M turns), each (B, 1) bool
@@ -40,6 +40,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
@@ -48,7 +49,6 @@ from findrl.corpus.schema import Trial
 from findrl.envs.rewards import RewardConfig
 from findrl.modules.features import (
     BELIEF_HEADS,
-    HEAD_NAMES,
     HO_CODE,
     Match,
     OtCode,
@@ -88,8 +88,31 @@ class Col(enum.IntEnum):
 
 
 N_COLS = len(Col)
-#: dtype of ``state``: its values are small, and a small state keeps a step's memory traffic low
+#: dtype of ``state``: its values are small, and a small state keeps a step's memory traffic low.
 STATE_DTYPE = torch.int16
+#: The input entry by which :class:`~findrl.envs.transforms.ErrorInjection` asks a step or a
+#: reset to let HEL mishear what ELD says: ``(p_ot, p_l)`` in each row.
+MISHEAR = "_mishear"
+
+# The simulator's feature blocks that are columns of the state, and those columns.
+_STATE_BLOCKS = ("belief_ot", "belief_l", "belief_o", "eld_prev_action", "eld_prev_da")
+_STATE_BLOCKS += ("ot_given", "l_given")
+_STATE_COLS = (Col.B_OT, Col.B_L, Col.B_O, Col.ELD_ACTION, Col.ELD_DA, Col.OT_GIVEN, Col.L_GIVEN)
+_REVEALED = (Col.REV_OT, Col.REV_L, Col.REV_O)
+# Runs of consecutive columns written at once (see _put): by a new episode, HEL's move, ELD's.
+_WORLD_COLS = (Col.TARGET, Col.TARGET_LOC, Col.ELD_KNOWS, Col.INTENDED)
+_HEL_COLS = (Col.INTENDED, Col.HEL_OT, Col.HEL_LOC, Col.HEL_SHOWN)
+_LAST_COLS = (Col.LAST_HEL, Col.LAST_LOC)
+_ELD_COLS = (Col.INTENDED, Col.HEL_OT, Col.HEL_LOC, Col.HEL_SHOWN, Col.OT_GIVEN, Col.L_GIVEN)
+_ELD_COLS += (Col.B_OT, Col.B_L, Col.B_O, Col.ELD_ACTION, Col.ELD_DA)
+_NEWS_COLS = (Col.REV_OT, Col.REV_L, Col.REV_O, Col.OT_HEARD, Col.L_HEARD)
+for _run in (_WORLD_COLS, _HEL_COLS, _LAST_COLS, _ELD_COLS, _NEWS_COLS):
+    assert list(_run) == list(range(_run[0], _run[-1] + 1)), _run
+# The batch size from which _simulate looks for equal moves (below, it costs more than it saves).
+_DEDUP_FROM = 256
+# The table sizes of _distinct: primes, the largest below each power of 2.
+_TABLE_SIZES = (61, 127, 251, 509, 1021, 2039, 4093, 8191, 16381, 32749, 65521, 131071, 262139)
+_TABLE_SIZES += (524287, 1048573, 2097143, 4194301, 8388593, 16777213)
 
 
 class ObservationKind(enum.StrEnum):
@@ -117,8 +140,11 @@ class FindEnvConfig:
     def __post_init__(self) -> None:
         if self.batch_size < 1:
             raise ValueError(f"env.batch_size = {self.batch_size!r}: expected at least 1")
-        if self.max_turns < 1:
-            raise ValueError(f"env.max_turns = {self.max_turns!r}: expected at least 1")
+        if not 1 <= self.max_turns <= torch.iinfo(STATE_DTYPE).max:
+            raise ValueError(
+                f"env.max_turns = {self.max_turns!r}: expected at least 1 and at most "
+                f"{torch.iinfo(STATE_DTYPE).max} (the state's dtype)"
+            )
         for name, kind in (("observation", ObservationKind), ("simulator_mode", SimulatorMode)):
             value = getattr(self, name)
             try:
@@ -261,13 +287,27 @@ class FindEnv(EnvBase):
         exact = torch.eye(n_obj, dtype=torch.long) * 8
         same_kind = (self._kind_of.unsqueeze(1) == self._kind_of.unsqueeze(0)).long()
         self._score_fresh, self._score_shown = exact + same_kind * 4 + 2, exact
-        # the DAs each ELD action allows, (DA, action), as weights
-        self._eld_das_w = self._eld_das.T.float().contiguous()
-        # simulator inputs as one integer (mixed radix over the feature blocks), so that equal
-        # inputs are found with one sort; None if the product of the block sizes overflows
-        sizes = [s for _, s in self.features.blocks]
+        # the DAs of each ELD action, padded with DA 0 at weight 0: (action, k)
+        k = int(self._eld_das.sum(1).max())
+        das = [d.nonzero().squeeze(1).tolist() for d in self._eld_das]
+        self._eld_da_list = torch.tensor([d + [0] * (k - len(d)) for d in das])
+        self._eld_da_used = torch.tensor([[1.0] * len(d) + [0.0] * (k - len(d)) for d in das])
+        # The simulator's input is a function of a few facts of each move (see _move_codes).
+        # A row's facts as one integer (mixed radix) find the distinct inputs (see _distinct);
+        # None if the product of their sizes overflows.
+        blocks = dict(self.features.blocks)
+        sizes = [self.n_pairs, len(Match), 3, 3, 2, 2, 2] + [blocks[b] for b in _STATE_BLOCKS]
         radix = [math.prod(sizes[i + 1 :]) for i in range(len(sizes))]
         self._radix = radix if math.prod(sizes) < 2**62 else None
+        # what each ELD action gives
+        self._gives_ot = torch.zeros(len(EldAction), dtype=torch.bool)
+        self._gives_l = torch.zeros(len(EldAction), dtype=torch.bool)
+        self._gives_ot[[EldAction.give_ot, EldAction.give_ot_l]] = True
+        self._gives_l[[EldAction.give_l, EldAction.give_ot_l]] = True
+        # the pairs whose codes say how HEL's location stands to ELD's
+        act = self._pair_action
+        points_at = self._pointing_of[act] == PointingKind.location
+        self._pair_uses_loc = points_at | (act == HelAction.verify_l)
         # the observation of every (HEL state, ELD action, ELD DA): a lookup, not a scatter
         i = torch.arange(27 * n_act * n_da)
         hot = torch.stack(
@@ -328,38 +368,49 @@ class FindEnv(EnvBase):
     # -- observation ----------------------------------------------------------------------
     def hel_state(self, state: torch.Tensor) -> torch.Tensor:
         """HEL's (O_T, L, O) from the world: 0 undetermined, 1 matches ELD's, 2 differs."""
+        return torch.stack(self._hel_state(state), -1)
+
+    def _hel_state(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         c = state[:, :N_COLS]
-        target, ot, hl, sh = (c[:, k] for k in (Col.TARGET, Col.HEL_OT, Col.HEL_LOC, Col.HEL_SHOWN))
-        ot = torch.where(ot < 0, 0, torch.where(ot == target, 1, 2))
+        target, hl = c[:, Col.TARGET], c[:, Col.HEL_LOC]
+        known = hl >= 0
         bad_l = (hl != c[:, Col.INTENDED]) | (
             self._cells(state, self._elim_at, hl.clamp_min(0)) != 0
         )
-        l = torch.where(hl < 0, 0, torch.where(bad_l, 2, 1))
-        o = torch.where(sh < 0, 0, torch.where(sh == target, 1, 2))
+        s = (
+            _match(c[:, Col.HEL_OT], target),
+            known.long() + (known & bad_l),
+            _match(c[:, Col.HEL_SHOWN], target),
+        )
         if self.cfg.observation == "realistic":
             # a mismatch shows once ELD has revealed it
-            ot, l, o = (
-                torch.where((s == 2) & (c[:, k] == 0), 1, s)
-                for s, k in ((ot, Col.REV_OT), (l, Col.REV_L), (o, Col.REV_O))
+            s = tuple(
+                x - ((x == 2) & (c[:, k] == 0)).long() for x, k in zip(s, _REVEALED, strict=True)
             )
-        return torch.stack([ot, l, o], -1)
+        return s
 
     def observe(self, state: torch.Tensor) -> dict[str, torch.Tensor]:
         """The observation entries of a state (transforms that change the state call this)."""
         c = state[:, :N_COLS]
-        hs = self.hel_state(state)
+        ot, l, o = self._hel_state(state)
         n_act, n_da = len(EldAction), self.n_da
-        key = torch.add(hs[:, 2], hs[:, 1], alpha=3).add_(hs[:, 0], alpha=9).mul_(n_act * n_da)
+        key = torch.add(o, l, alpha=3).add_(ot, alpha=9).mul_(n_act * n_da)
         key.add_(c[:, Col.ELD_ACTION], alpha=n_da).add_(c[:, Col.ELD_DA])
         given = torch.add(c[:, Col.L_GIVEN], c[:, Col.OT_GIVEN], alpha=2).int()
         return {
             "observation": self._obs_table.index_select(0, key),
-            "hel_state": hs,
+            "hel_state": torch.stack([ot, l, o], -1),
             "eld_move": c[:, Col.ELD_ACTION : Col.ELD_DA + 1].long(),
             "action_mask": self._mask_table.index_select(0, given),
         }
 
-    def _out(self, state, reward=None, success=None, trunc=None) -> dict[str, torch.Tensor]:
+    def _out(
+        self,
+        state: torch.Tensor,
+        reward: torch.Tensor | None = None,
+        success: torch.Tensor | None = None,
+        trunc: torch.Tensor | None = None,
+    ) -> dict[str, torch.Tensor]:
         d = dict(self.observe(state), state=state)
         if reward is None:
             zero = torch.zeros(state.shape[0], 1, dtype=torch.bool)
@@ -378,33 +429,33 @@ class FindEnv(EnvBase):
         B = self.cfg.batch_size
         reset = None if tensordict is None else tensordict.get("_reset", None)
         if reset is None or bool(reset.all()):
-            return TensorDict(self._out(self._new_episodes(B)), batch_size=[B])
-        # Only the reset rows are computed. TorchRL takes the other rows from the input
-        # (EnvBase.reset -> _update_during_reset): they are placeholders (zeros) here.
+            return TensorDict(self._out(self._new_episodes(B, tensordict)), batch_size=[B])
+        # Only the reset rows are computed: TorchRL takes the others from the input
+        # (EnvBase.reset -> _update_during_reset), so they are left unset here (done: False).
         rows = reset.reshape(B).nonzero().squeeze(-1)
-        part = self._out(self._new_episodes(rows.numel()))
-        full = {k: v.new_zeros((B, *v.shape[1:])).index_copy_(0, rows, v) for k, v in part.items()}
+        part = self._out(self._new_episodes(rows.numel(), tensordict))
+        full = {}
+        for k, v in part.items():
+            blank = v.new_zeros if k in self.done_keys else v.new_empty
+            full[k] = blank((B, *v.shape[1:])).index_copy_(0, rows, v)
         return TensorDict(full, batch_size=[B])
 
-    def _new_episodes(self, n: int) -> torch.Tensor:
+    def _new_episodes(self, n: int, tensordict: TensorDictBase | None = None) -> torch.Tensor:
         state = torch.zeros(n, self.state_dim, dtype=STATE_DTYPE)
         c, placement, _, _, _ = self._split(state)
         u_place, u_target, u_knows = self._rands(n, self.n_obj, 1, 1)
         placement.copy_(u_place * self.n_loc)  # truncates to the location index
         target = (u_target.squeeze(1) * self.n_obj).long()
-        c[:, Col.TARGET] = target
-        c[:, Col.TARGET_LOC] = self._cells(state, self._placement_at, target)
+        target_loc = self._cells(state, self._placement_at, target)
         knows = u_knows.squeeze(1) < self.task.eld_knows_location_prob
-        c[:, Col.ELD_KNOWS] = knows
-        c[:, Col.INTENDED] = torch.where(knows, c[:, Col.TARGET_LOC], -1)
+        intended = torch.where(knows, target_loc, -1)
+        _put(state, _WORLD_COLS, target, target_loc, knows, intended)
         c[:, Col.HEL_OT : Col.HEL_SHOWN + 1] = -1
-        c[:, Col.LAST_HEL] = 0
-        c[:, Col.LAST_LOC] = -1
+        c[:, Col.LAST_LOC] = -1  # LAST_HEL: none (0)
         # ELD's opening move, drawn from the corpus' openings
         pick = torch.multinomial(self._open_w, n, replacement=True, generator=self._rng)
         opening = self._open_keys[pick]
-        u_guess = self._rand(n, self.n_loc)
-        self._ground_eld(state, opening[:, 0], opening[:, 1], opening[:, 2:5], u_guess)
+        self._ground_eld(state, opening[:, 0], opening[:, 1], opening[:, 2:5].T, None, tensordict)
         return state
 
     # -- step -----------------------------------------------------------------------------
@@ -412,15 +463,13 @@ class FindEnv(EnvBase):
         state = tensordict.get("state").clone(memory_format=torch.contiguous_format)
         B = state.shape[0]
         pair = tensordict.get("action").reshape(-1)
-        act = self._pair_action[pair]
-        n_sim = len(HEAD_NAMES) if self.cfg.simulator_mode == "sample" else 0
-        u_pick, u_obj, u_sim, u_guess = self._rands(B, self.n_loc, self.n_obj, n_sim, self.n_loc)
-        codes = self._hel_move(state, act, self._pair_da[pair], u_pick, u_obj)
-        eld_action, eld_da, beliefs = self._simulate(codes, u_sim)
+        act = self._pair_action.index_select(0, pair)
+        facts = self._hel_move(state, pair, act)
+        eld_action, eld_da, beliefs = self._simulate(facts)
         c = state[:, :N_COLS]
         shown_target = (act == HelAction.verify_o) & (c[:, Col.HEL_SHOWN] == c[:, Col.TARGET])
         success = shown_target & (eld_action == EldAction.affirm)
-        self._ground_eld(state, eld_action, eld_da, beliefs, u_guess, hel_act=act)
+        self._ground_eld(state, eld_action, eld_da, beliefs, act, tensordict)
         turn = c[:, Col.TURN] + 1
         c[:, Col.TURN] = turn
         trunc = (turn >= self.cfg.max_turns) & ~success
@@ -431,50 +480,67 @@ class FindEnv(EnvBase):
         return TensorDict(self._out(state, reward, success, trunc), batch_size=[B])
 
     @torch.no_grad()
-    def _simulate(
-        self, codes: list[torch.Tensor], u: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def _simulate(self, facts: list[torch.Tensor]) -> tuple[torch.Tensor, ...]:
         """ELD's answer: action, then a DA among those the task allows for it, and beliefs.
 
         The heads are drawn (or argmax-ed) separately, except that the DA is restricted to the
         action's DAs (an "affirm" is not uttered as a "reply_n"). The network sees each
-        distinct input once (with a random policy about 1,500 of 8,192). A draw is by inverse
-        CDF, from one uniform per head (``u``: beliefs, action, DA).
+        distinct move once (with a random policy about 1,500 of 8,192 rows). A draw is by
+        inverse CDF, one uniform per head.
         """
-        if self._radix is None:
-            inputs, inv = torch.unique(torch.stack(codes, -1), dim=0, return_inverse=True)
+        n = facts[0].shape[0]
+        if n < _DEDUP_FROM:
+            inv = torch.arange(n)
+        elif self._radix is None:
+            facts, inv = torch.unique(torch.stack(facts, -1), dim=0, return_inverse=True)
+            facts = facts.unbind(-1)
         else:
-            key = codes[-1].long()
-            for code, r in zip(codes[:-1], self._radix[:-1], strict=True):
-                key = torch.add(key, code, alpha=r)
-            key, inv = torch.unique(key, return_inverse=True)
-            inputs = key.unsqueeze(1) // torch.tensor(self._radix) % self.features.sizes
-        feats = self.features.encode(inputs, check=False)
-        heads = self.simulator.split(self.simulator.logits(feats))
+            key = facts[-1].long()
+            for fact, r in zip(facts[:-1], self._radix[:-1], strict=True):
+                key.add_(fact, alpha=r)
+            # the facts of one row per distinct move (all its rows have the same)
+            first, inv = _distinct(key)
+            facts = [f.index_select(0, first) for f in facts]
+        logits = self._logits(torch.stack(self._move_codes(*facts), -1))
+        heads = self.simulator.split(logits)
         if self.cfg.simulator_mode == "argmax":
             action = heads["action"].argmax(-1)
             da = torch.where(self._eld_das[action], heads["da"], -torch.inf).argmax(-1)
-            beliefs = torch.stack([heads[h].argmax(-1) for h in BELIEF_HEADS], -1)
-            return action[inv], da[inv], beliefs[inv]
-        # inverse CDF, heads laid out (value, row) so that each op runs along the batch
-        u = u.T
-        drawn = [_draw(_cdf(heads[h]).T, inv, u[i]) for i, h in enumerate(BELIEF_HEADS)]
-        action = _draw(_cdf(heads["action"]).T, inv, u[3])
-        p = heads["da"] - heads["da"].amax(-1, keepdim=True)
-        p = p.exp_().T.contiguous().index_select(1, inv) * self._eld_das_w.index_select(1, action)
-        da = _draw(p.cumsum_(0), None, u[4])
-        return action, da, torch.stack(drawn, -1)
+            beliefs = [heads[h].argmax(-1)[inv] for h in BELIEF_HEADS]
+            return action[inv], da[inv], beliefs
+        # inverse CDF on tables laid out (value, input), so that each op runs along the batch
+        n_in = logits.shape[0]
+        sizes = [h.shape[1] for h in heads.values()]
+        heads = dict(zip(heads, logits.T.contiguous().split(sizes), strict=True))
+        u = self._rand(len(BELIEF_HEADS) + 2, inv.shape[0])  # beliefs, action, DA
+        beliefs = [_draw(_cum(_weights(heads[h])), inv, u[i]) for i, h in enumerate(BELIEF_HEADS)]
+        action = _draw(_cum(_weights(heads["action"])), inv, u[3])
+        # then the DA among the action's k: a table (k, action, input)
+        k = self._eld_da_list.shape[1]
+        da_w = _weights(heads["da"]).index_select(0, self._eld_da_list.T.flatten())
+        da_w = da_w.view(k, -1, n_in).mul_(self._eld_da_used.T.unsqueeze(-1))
+        j = _draw(_cum(da_w).flatten(1), torch.add(inv, action, alpha=n_in), u[4])
+        da = self._eld_da_list.view(-1).index_select(0, torch.add(j, action, alpha=k))
+        return action, da, beliefs
+
+    def _logits(self, codes: torch.Tensor) -> torch.Tensor:
+        """The simulator's logits for feature codes. Its input is one-hot, so a first linear
+        layer is a sum of weight columns: an embedding bag, without the one-hot matrix."""
+        sim, net = self.simulator, self.simulator.net
+        if type(sim).logits is not UserSimulator.logits or not isinstance(net[0], torch.nn.Linear):
+            return sim.logits(self.features.encode(codes, check=False))
+        first = net[0]
+        h = F.embedding_bag(codes + self.features.offsets, first.weight.T.contiguous(), mode="sum")
+        h.add_(first.bias)
+        for layer in net[1:]:  # the activations are ours: ReLU in place
+            h = h.relu_() if isinstance(layer, torch.nn.ReLU) else layer(h)
+        return h
 
     def _hel_move(
-        self,
-        state: torch.Tensor,
-        act: torch.Tensor,
-        da: torch.Tensor,
-        u_pick: torch.Tensor,
-        u_obj: torch.Tensor,
+        self, state: torch.Tensor, pair: torch.Tensor, act: torch.Tensor
     ) -> list[torch.Tensor]:
-        """Apply HEL's move to the world; return the simulator's feature codes for it, one
-        tensor per block in :class:`SimulatorFeatures` order."""
+        """Apply HEL's move to the world; return the facts the simulator sees of it (see
+        :meth:`_move_codes`)."""
         c = state[:, :N_COLS]
         is_vot, is_vl, is_vo = (
             act == HelAction.verify_ot,
@@ -484,16 +550,14 @@ class FindEnv(EnvBase):
         looks = is_vl | is_vo
         # Asking again means HEL's value is undetermined (and ELD will give it again).
         hel_ot = torch.where(act == HelAction.request_ot, -1, c[:, Col.HEL_OT])
-        c[:, Col.HEL_OT] = hel_ot
-        c[:, Col.HEL_LOC] = torch.where(act == HelAction.request_l, -1, c[:, Col.HEL_LOC])
+        hel_loc = torch.where(act == HelAction.request_l, -1, c[:, Col.HEL_LOC])
+        hel_shown = c[:, Col.HEL_SHOWN]
         rows = looks.nonzero().squeeze(1)
         if rows.numel():
-            u_pick, u_obj = u_pick.index_select(0, rows), u_obj.index_select(0, rows)
-            self._look(state, rows, is_vo.index_select(0, rows), u_pick, u_obj)
-        hel_loc, hel_shown = c[:, Col.HEL_LOC], c[:, Col.HEL_SHOWN]
+            loc_r, shown_r = self._look(state, rows, is_vo.index_select(0, rows))
+            hel_loc = hel_loc.index_copy(0, rows, loc_r)
+            hel_shown = hel_shown.index_copy(0, rows, shown_r)
         loc = hel_loc.clamp_min(0)
-        # verify_ot: HEL holds up an object of the type it believes
-        held = torch.where(is_vot, hel_ot, torch.where(is_vo, hel_shown, -1))
         # negate after looking: "it's not here" (HEL saw its type is not at its location)
         absent = (
             (hel_loc >= 0)
@@ -503,153 +567,203 @@ class FindEnv(EnvBase):
         )
         neg_absent = (act == HelAction.negate) & absent
         about_loc = looks | neg_absent
-        # -- the simulator's view of this move (see findrl.modules.features) --
+        # -- what the simulator sees of this move, each fact 0 where no code depends on it --
         target, intended = c[:, Col.TARGET], c[:, Col.INTENDED]
-        loc_match = torch.where(
-            intended < 0,
-            int(Match.no_reference),
-            torch.where(hel_loc == intended, int(Match.same), int(Match.other)),
+        no_ref = intended < 0
+        loc_match = (1 + no_ref) + ((hel_loc != intended) | no_ref)  # Match same/other/no_ref
+        facts = [
+            pair,
+            loc_match * self._pair_uses_loc.index_select(0, pair),
+            _match(hel_ot, target) * (is_vot | is_vo),
+            _match(hel_shown, target) * is_vo,
+            neg_absent,
+            about_loc & (hel_loc == c[:, Col.TARGET_LOC]),
+            is_vl & ~self._closed.index_select(0, loc.long()),  # touches an open location
+            *(c[:, k] for k in _STATE_COLS),
+        ]
+        # HEL's "not here": ELD now knows the target is not there
+        self._mark(state, self._elim_at, loc, neg_absent)
+        intended = torch.where(neg_absent & (intended == hel_loc), -1, intended)
+        hel_loc, hel_shown = (torch.where(neg_absent, -1, x) for x in (hel_loc, hel_shown))
+        _put(state, _HEL_COLS, intended, hel_ot, hel_loc, hel_shown)
+        _put(state, _LAST_COLS, act, torch.where(about_loc & ~neg_absent, loc, -1))
+        return facts
+
+    def _move_codes(
+        self,
+        pair: torch.Tensor,
+        loc_match: torch.Tensor,
+        ot_match: torch.Tensor,
+        shown_match: torch.Tensor,
+        neg_absent: torch.Tensor,
+        at_target_loc: torch.Tensor,
+        touch: torch.Tensor,
+        *state_cols: torch.Tensor,
+    ) -> list[torch.Tensor]:
+        """The simulator's feature codes (see :mod:`findrl.modules.features`) of HEL's moves,
+        one tensor per block in order, from the facts :meth:`_hel_move` returns: the pair; how
+        HEL's location stands to ELD's (:class:`Match`); whether HEL's O_T, and the object it
+        shows, are ELD's target (0 none, 1 yes, 2 no); whether HEL said "not here"; whether
+        the location the move is about holds the target; whether a verify_l touches an open
+        location; and ELD's beliefs, last move and what it has given (state columns)."""
+        act = self._pair_action.index_select(0, pair)
+        is_vot, is_vl, is_vo = (
+            act == HelAction.verify_ot,
+            act == HelAction.verify_l,
+            act == HelAction.verify_o,
         )
-        obj_match = torch.where(held == target, int(Match.same), int(Match.other))
-        pointing = self._pointing_of[act]
-        touch = is_vl & ~self._closed[loc.long()]
+        pointing = self._pointing_of.index_select(0, act)
+        # what HEL holds up (verify_ot) or shows (verify_o): 0 nothing, 1 the target, 2 other
+        held = torch.where(is_vot, ot_match, shown_match)
+        about_loc = is_vl | is_vo | neg_absent
         codes = {
-            "belief_ot": c[:, Col.B_OT],
-            "belief_l": c[:, Col.B_L],
-            "belief_o": c[:, Col.B_O],
             "hel_action": act,
-            "hel_da": da,
+            "hel_da": self._pair_da.index_select(0, pair),
             "pointing_kind": pointing,
             "pointing_match": torch.where(
                 pointing == PointingKind.location, loc_match, int(Match.none)
             ),
-            "ho_action": torch.where(touch, HO_CODE[HoAction.touch], self._ho_of[act]),
-            "ho_match": torch.where(
-                is_vl,
-                loc_match,
-                torch.where((is_vot | is_vo) & (held >= 0), obj_match, int(Match.none)),
+            "ho_action": torch.where(
+                touch, HO_CODE[HoAction.touch], self._ho_of.index_select(0, act)
             ),
+            "ho_match": torch.where(is_vl, loc_match, held),  # held: Match none/same/other
             "hel_ot": torch.where(
                 is_vot | is_vo,
-                torch.where(hel_ot == target, int(OtCode.target), int(OtCode.other)),
+                torch.where(ot_match == 1, int(OtCode.target), int(OtCode.other)),
                 int(OtCode.none),
             ),
             "loc_has_target": torch.where(
-                about_loc,
-                torch.where(hel_loc == c[:, Col.TARGET_LOC], int(Seen.yes), int(Seen.no)),
-                int(Seen.none),
+                about_loc, torch.where(at_target_loc, int(Seen.yes), int(Seen.no)), int(Seen.none)
             ),
-            "shown_is_target": torch.where(
-                held >= 0, torch.where(held == target, int(Seen.yes), int(Seen.no)), int(Seen.none)
-            ),
-            "eld_prev_action": c[:, Col.ELD_ACTION],
-            "eld_prev_da": c[:, Col.ELD_DA],
-            "ot_given": c[:, Col.OT_GIVEN],
-            "l_given": c[:, Col.L_GIVEN],
+            "shown_is_target": held,  # Seen none/yes/no
+            **dict(zip(_STATE_BLOCKS, state_cols, strict=True)),
         }
-        codes = [codes[n] for n in self.features.names]
-        # HEL's "not here": ELD now knows the target is not there
-        self._mark(state, self._elim_at, loc, neg_absent)
-        c[:, Col.INTENDED] = torch.where(neg_absent & (intended == hel_loc), -1, intended)
-        c[:, Col.LAST_LOC] = torch.where(about_loc & ~neg_absent, loc, -1)
-        c[:, Col.HEL_LOC] = torch.where(neg_absent, -1, hel_loc)
-        c[:, Col.HEL_SHOWN] = torch.where(neg_absent, -1, hel_shown)
-        c[:, Col.LAST_HEL] = act
-        return codes
+        return [codes[n] for n in self.features.names]
 
     def _look(
-        self,
-        state: torch.Tensor,
-        rows: torch.Tensor,
-        is_vo: torch.Tensor,
-        u_pick: torch.Tensor,
-        u_obj: torch.Tensor,
-    ) -> None:
+        self, state: torch.Tensor, rows: torch.Tensor, is_vo: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """HEL's verify_l / verify_o (``is_vo``) in ``rows``: without a usable location HEL
         picks one it has not seen yet (verify_o: one that holds something) and looks there;
         verify_o takes out an object of the believed type, one not shown yet if possible.
-        Ties are broken at random (``u_pick``, ``u_obj``)."""
+        Ties are broken at random. Marks what HEL has seen and shown; returns the rows' new
+        location and shown object."""
         sub = state.index_select(0, rows)
-        c, placement, seen, elim, shown = self._split(sub)
+        c, placement, seen, elim, _ = self._split(sub)
         hel_loc = c[:, Col.HEL_LOC].long()
-        unusable = (hel_loc < 0) | (elim.gather(1, hel_loc.clamp_min(0).unsqueeze(1)) != 0).squeeze(
-            1
-        )
-        place = placement.long()
-        occupied = torch.zeros_like(seen, dtype=torch.bool).scatter_(1, place, True)
+        eliminated = elim.gather(1, hel_loc.clamp_min(0).unsqueeze(1)).squeeze(1) != 0
+        unusable = (hel_loc < 0) | eliminated
+        occupied = torch.zeros_like(seen, dtype=torch.bool).scatter_(1, placement.long(), True)
         pref = (seen == 0) * 2 + (occupied & is_vo.unsqueeze(1)) * 4
-        pick = (pref + u_pick).argmax(1)
-        moved = unusable & (pick != hel_loc)
+        pick = (pref + self._rand(rows.numel(), self.n_loc)).argmax(1)
+        hel_shown = torch.where(unusable & (pick != hel_loc), -1, c[:, Col.HEL_SHOWN])
         hel_loc = torch.where(unusable, pick, hel_loc)
-        c[:, Col.HEL_SHOWN].masked_fill_(moved, -1)
-        seen.scatter_(1, hel_loc.unsqueeze(1), 1)
-        # verify_o
+        vo = is_vo.nonzero().squeeze(1)
+        obj = self._take_out(sub.index_select(0, vo), hel_loc.index_select(0, vo))
+        hel_shown.index_copy_(0, vo, obj.to(hel_shown.dtype))
+        # the cells now seen and shown
+        start = self._starts(state).index_select(0, rows)
+        took = obj >= 0
+        cells = [start + self._seen_at + hel_loc, (start[vo] + self._shown_at + obj)[took]]
+        state.view(-1).index_fill_(0, torch.cat(cells), 1)
+        return hel_loc.to(state.dtype), hel_shown
+
+    def _take_out(self, sub: torch.Tensor, loc: torch.Tensor) -> torch.Tensor:
+        """verify_o: the object HEL takes out at ``loc`` (-1: none there) for the rows ``sub``:
+        one of the believed type, else of its kind, else any; not shown yet if possible."""
+        c, placement, _, _, shown = self._split(sub)
         ot_c = c[:, Col.HEL_OT].long().clamp_min(0)
-        score = torch.where(shown == 0, self._score_fresh[ot_c], self._score_shown[ot_c])
-        at_loc = place == hel_loc.unsqueeze(1)
-        obj = torch.where(at_loc, score + u_obj, -1.0).argmax(1)
-        obj = torch.where(at_loc.any(1), obj, -1)
-        c[:, Col.HEL_SHOWN] = torch.where(is_vo, obj, c[:, Col.HEL_SHOWN])
-        vo_rows = (is_vo & (obj >= 0)).nonzero().squeeze(1)
-        shown[vo_rows, obj[vo_rows]] = 1
-        c[:, Col.HEL_LOC] = hel_loc
-        state.index_copy_(0, rows, sub)
+        score = torch.where(
+            shown == 0,
+            self._score_fresh.index_select(0, ot_c),
+            self._score_shown.index_select(0, ot_c),
+        )
+        at_loc = placement == loc.unsqueeze(1)
+        obj = torch.where(at_loc, score + self._rand(*at_loc.shape), -1.0).argmax(1)
+        return torch.where(at_loc.any(1), obj, -1)
 
     def _ground_eld(
         self,
         state: torch.Tensor,
         action: torch.Tensor,
         da: torch.Tensor,
-        beliefs: torch.Tensor,
-        u_guess: torch.Tensor,
+        beliefs: list[torch.Tensor],
         hel_act: torch.Tensor | None = None,
+        request: TensorDictBase | None = None,
     ) -> None:
-        """Apply ELD's move to the world: what ELD names, rejects and accepts."""
+        """Apply ELD's move to the world: what ELD names, rejects and accepts, and what HEL
+        hears (a mishearing where the step's or reset's input ``request`` asks for it, see
+        :data:`MISHEAR`)."""
         c = state[:, :N_COLS]
-        gives_ot = (action == EldAction.give_ot) | (action == EldAction.give_ot_l)
-        gives_l = (action == EldAction.give_l) | (action == EldAction.give_ot_l)
+        gives_ot = self._gives_ot.index_select(0, action)
+        gives_l = self._gives_l.index_select(0, action)
         gives = gives_ot | gives_l
         # the location ELD names: the one in mind, else a guess among the unsearched
         intended = c[:, Col.INTENDED]
         stale = (intended < 0) | (self._cells(state, self._elim_at, intended.clamp_min(0)) != 0)
         rows = (gives_l & stale).nonzero().squeeze(1)
-        named = intended
         if rows.numel():
             _, _, seen, elim, _ = self._split(state.index_select(0, rows))
             open_ = elim == 0
-            guess = ((open_ * 2 + (open_ & (seen == 0))) + u_guess.index_select(0, rows)).argmax(1)
-            named = intended.index_copy(0, rows, guess.to(intended.dtype))
-        intended = torch.where(gives_l, named, intended)
+            pref = open_ * 2 + (open_ & (seen == 0))
+            guess = (pref + self._rand(rows.numel(), self.n_loc)).argmax(1)
+            intended = intended.index_copy(0, rows, guess.to(intended.dtype))
         hel_ot = torch.where(gives_ot, c[:, Col.TARGET], c[:, Col.HEL_OT])
-        c[:, Col.OT_HEARD] = gives_ot & (c[:, Col.OT_GIVEN] == 0)
-        c[:, Col.L_HEARD] = gives_l & (c[:, Col.L_GIVEN] == 0)
-        c[:, Col.HEL_OT] = hel_ot
-        c[:, Col.HEL_LOC] = torch.where(gives_l, named, c[:, Col.HEL_LOC])
-        c[:, Col.HEL_SHOWN] = torch.where(gives, -1, c[:, Col.HEL_SHOWN])
-        c[:, Col.OT_GIVEN] |= gives_ot
-        c[:, Col.L_GIVEN] |= gives_l
+        hel_loc = torch.where(gives_l, intended, c[:, Col.HEL_LOC])
+        given_ot, given_l = c[:, Col.OT_GIVEN], c[:, Col.L_GIVEN]
         # a new value is not known to be wrong yet
-        rev_ot = torch.where(gives_ot, 0, c[:, Col.REV_OT])
-        rev_l = torch.where(gives_l, 0, c[:, Col.REV_L])
-        rev_o = torch.where(gives, 0, c[:, Col.REV_O])
+        rev_ot = c[:, Col.REV_OT] & ~gives_ot
+        rev_l = c[:, Col.REV_L] & ~gives_l
+        rev_o = c[:, Col.REV_O] & ~gives
         if hel_act is not None:
+            is_vl, is_vo = hel_act == HelAction.verify_l, hel_act == HelAction.verify_o
             neg = action == EldAction.negate
             last_loc = c[:, Col.LAST_LOC]
-            looked = (hel_act == HelAction.verify_l) | (hel_act == HelAction.verify_o)
-            not_there = neg & looked & (last_loc >= 0) & (last_loc != c[:, Col.TARGET_LOC])
+            not_there = neg & (is_vl | is_vo) & (last_loc >= 0) & (last_loc != c[:, Col.TARGET_LOC])
             self._mark(state, self._elim_at, last_loc.clamp_min(0), not_there)
             intended = torch.where(not_there & (intended == last_loc), -1, intended)
-            rev_l = rev_l | (neg & (hel_act == HelAction.verify_l))
+            rev_l = rev_l | (neg & is_vl)
             wrong_ot = hel_ot != c[:, Col.TARGET]
-            rev_ot = rev_ot | (
-                neg
-                & ((hel_act == HelAction.verify_ot) | ((hel_act == HelAction.verify_o) & wrong_ot))
-            )
-            rev_o = rev_o | (neg & (hel_act == HelAction.verify_o))
-        c[:, Col.INTENDED] = intended
-        c[:, Col.REV_OT], c[:, Col.REV_L], c[:, Col.REV_O] = rev_ot, rev_l, rev_o
-        c[:, Col.B_OT : Col.B_O + 1] = beliefs
-        c[:, Col.ELD_ACTION], c[:, Col.ELD_DA] = action, da
+            rev_ot = rev_ot | (neg & ((hel_act == HelAction.verify_ot) | (is_vo & wrong_ot)))
+            rev_o = rev_o | (neg & is_vo)
+        heard = [gives_ot & (given_ot == 0), gives_l & (given_l == 0)]
+        p = None if request is None else request.get(MISHEAR, None)
+        if p is not None:
+            hel_ot, hel_loc = self._mishear(*heard, hel_ot, hel_loc, c[:, Col.TARGET], intended, p)
+        hel_shown = torch.where(gives, -1, c[:, Col.HEL_SHOWN])
+        given = [given_ot | gives_ot, given_l | gives_l]
+        _put(state, _ELD_COLS, intended, hel_ot, hel_loc, hel_shown, *given, *beliefs, action, da)
+        _put(state, _NEWS_COLS, rev_ot, rev_l, rev_o, *heard)
+
+    def _mishear(
+        self,
+        heard_ot: torch.Tensor,
+        heard_l: torch.Tensor,
+        hel_ot: torch.Tensor,
+        hel_loc: torch.Tensor,
+        target: torch.Tensor,
+        intended: torch.Tensor,
+        p: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """HEL mishears the O_T (L) that ELD has just given for the first time (``heard_ot``,
+        ``heard_l``) with probability ``p[:, 0]`` (``p[:, 1]``): its value becomes a wrong one
+        (see :class:`~findrl.envs.transforms.ErrorInjection`). Returns HEL's O_T and L."""
+        rows = (heard_ot | heard_l).nonzero().squeeze(1)
+        if not rows.numel():
+            return hel_ot, hel_loc
+        p_ot, p_l = p[0].tolist()
+        u = self._rand(rows.numel(), 4)
+        if self.n_obj > 1:
+            flip = heard_ot.index_select(0, rows) & (u[:, 0] < p_ot)
+            wrong = target.index_select(0, rows) + 1 + (u[:, 2] * (self.n_obj - 1)).long()
+            value = torch.where(flip, wrong % self.n_obj, hel_ot.index_select(0, rows))
+            hel_ot = hel_ot.index_copy(0, rows, value.to(hel_ot.dtype))
+        if self.n_loc > 1:
+            flip = heard_l.index_select(0, rows) & (u[:, 1] < p_l)
+            wrong = intended.index_select(0, rows) + 1 + (u[:, 3] * (self.n_loc - 1)).long()
+            value = torch.where(flip, wrong % self.n_loc, hel_loc.index_select(0, rows))
+            hel_loc = hel_loc.index_copy(0, rows, value.to(hel_loc.dtype))
+        return hel_ot, hel_loc
 
     # -- helpers for users ----------------------------------------------------------------
     def pair_index(self, action: str, da: str | None = None) -> int:
@@ -668,18 +782,59 @@ class FindEnv(EnvBase):
         return self._pair_action.clone()
 
 
-def _cdf(logits: torch.Tensor) -> torch.Tensor:
-    """Cumulative softmax over the last dim, its last entry exactly 1 (a draw ``u < 1`` then
-    always lands on an entry of positive probability)."""
-    c = (logits - logits.amax(-1, keepdim=True)).exp_().cumsum_(-1)
-    return c / c[..., -1:]
+def _distinct(key: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """One row of each distinct value of ``key`` >= 0 (``first``), and each row's index in
+    ``first`` (``inv``): ``key[first][inv] == key``. Hashing into a table (cheaper than the sort
+    of :func:`torch.unique`): the first row in each slot; rows whose slot another key took go
+    to the next round, with a smaller table; :func:`torch.unique` if rounds do not suffice."""
+    n, rows = key.numel(), torch.arange(key.numel())
+    rep = torch.empty_like(key)
+    todo = rows
+    for _ in range(3):
+        size = next((p for p in _TABLE_SIZES if p >= 4 * todo.numel()), None)
+        if size is None:
+            break
+        k = key.index_select(0, todo)
+        slot = k % size  # a prime: every digit of a mixed-radix key counts
+        table = torch.full((size,), n).scatter_reduce_(0, slot, todo, "amin")
+        rep.index_copy_(0, todo, table.index_select(0, slot))
+        todo = todo[key.index_select(0, rep.index_select(0, todo)) != k]
+        if not todo.numel():
+            is_first = rep == rows
+            return is_first.nonzero().squeeze(1), (is_first.cumsum(0) - 1).index_select(0, rep)
+    values, inv = torch.unique(key, return_inverse=True)
+    return torch.empty_like(values).scatter_(0, inv, rows), inv
 
 
-def _draw(cdf: torch.Tensor, inv: torch.Tensor | None, u: torch.Tensor) -> torch.Tensor:
-    """Inverse-CDF draws: ``cdf`` (values, inputs), ``inv`` each row's input (None: ``cdf`` is
-    per row, unnormalised), ``u`` one uniform per row -> the drawn value of each row."""
-    cdf = cdf.contiguous().index_select(1, inv) if inv is not None else cdf / cdf[-1:]
-    return (cdf <= u).sum(0)
+def _put(state: torch.Tensor, cols: tuple[Col, ...], *values: torch.Tensor) -> None:
+    """Write ``values`` to the consecutive columns ``cols`` (one strided copy, not one each)."""
+    block = torch.stack(values, out=state.new_empty(len(values), state.shape[0]))
+    state[:, cols[0] : cols[-1] + 1] = block.T
+
+
+def _match(x: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """0 where ``x`` is undetermined (-1), 1 where it is ``target``, 2 elsewhere."""
+    known = x >= 0
+    return known.long() + (known & (x != target))
+
+
+def _weights(logits: torch.Tensor) -> torch.Tensor:
+    """Logits (values, ...) -> unnormalised softmax over the values."""
+    return (logits - logits.amax(0)).exp_()
+
+
+def _cum(weights: torch.Tensor) -> torch.Tensor:
+    """Weights (values, ...) -> the cumulative distribution over the values, in place; its last
+    entry is exactly 1, so that a draw ``u < 1`` always lands on a value of positive weight."""
+    for i in range(1, weights.shape[0]):  # faster than cumsum along a short leading dim
+        weights[i] += weights[i - 1]
+    return weights.div_(weights[-1].clone())
+
+
+def _draw(cdf: torch.Tensor, inv: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """Inverse-CDF draws: ``cdf`` (values, inputs), ``inv`` each row's input, ``u`` one uniform
+    per row -> the drawn value of each row: the number of entries <= u (the last, 1, never is)."""
+    return (cdf[:-1].index_select(1, inv) <= u).sum(0, dtype=torch.int32)
 
 
 def make_opening(trials: Sequence[Trial], task: FindTask) -> EldOpening:

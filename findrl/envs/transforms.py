@@ -12,11 +12,11 @@ Example::
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Categorical, Composite
 from torchrl.envs.transforms import Transform
 
-from findrl.envs.find_env import N_COLS, Col, FindEnv
+from findrl.envs.find_env import MISHEAR, FindEnv
 
 
 def _find_env(transform: Transform) -> FindEnv:
@@ -36,57 +36,36 @@ class ErrorInjection(Transform):
     As in the paper and its notebooks, only a slot's first utterance is corrupted: HEL can
     repair a mishearing by asking again. ``p = 0`` turns the transform into a no-op. Random
     draws use the env's generator, so a seeded env gives the same errors.
+
+    The env applies the errors as ELD speaks, before it computes HEL's observation, so that a
+    step observes once: the transform asks for them in the input of each step and reset (the
+    entry :data:`~findrl.envs.find_env.MISHEAR`, ``(p_ot, p_l)``).
     """
 
     def __init__(
         self, p: float = 0.25, *, p_ot: float | None = None, p_l: float | None = None
     ) -> None:
-        super().__init__(in_keys=["state"], out_keys=["state"])
+        super().__init__(in_keys=[], out_keys=[])
         self.p_ot = p if p_ot is None else p_ot
         self.p_l = p if p_l is None else p_l
         for name, v in (("p_ot", self.p_ot), ("p_l", self.p_l)):
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"error.{name} = {v!r}: expected a probability in [0, 1]")
 
-    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
-        return self._inject(next_tensordict)
+    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return self._ask(tensordict)
 
-    def _reset(
-        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
-    ) -> TensorDictBase:
-        # a partial reset starts new episodes only in the reset rows (TorchRL keeps the others)
-        reset = tensordict.get("_reset", None)
-        if reset is None or bool(reset.all()):
-            return self._inject(tensordict_reset)
-        return self._inject(tensordict_reset, reset.reshape(-1).nonzero().squeeze(-1))
+    def _reset_env_preprocess(self, tensordict: TensorDictBase | None) -> TensorDictBase | None:
+        return self._ask(tensordict)
 
-    def _inject(self, td: TensorDictBase, rows: torch.Tensor | None = None) -> TensorDictBase:
+    def _ask(self, tensordict: TensorDictBase | None) -> TensorDictBase | None:
         if self.p_ot == 0.0 and self.p_l == 0.0:
-            return td
-        env = _find_env(self)
-        full = td.get("state")
-        state = full if rows is None else full.index_select(0, rows)
-        c = state[:, :N_COLS]
-        u = torch.rand(state.shape[0], 4, generator=env._rng)
-        flip_ot = (c[:, Col.OT_HEARD] == 1) & (u[:, 0] < self.p_ot)
-        flip_l = (c[:, Col.L_HEARD] == 1) & (u[:, 1] < self.p_l)
-        if not bool((flip_ot | flip_l).any()):
-            return td  # nothing misheard: the observation stands
-        hel_ot, hel_loc = c[:, Col.HEL_OT], c[:, Col.HEL_LOC]
-        if env.n_obj > 1:
-            wrong = (c[:, Col.TARGET] + 1 + (u[:, 2] * (env.n_obj - 1)).long()) % env.n_obj
-            hel_ot = torch.where(flip_ot, wrong, hel_ot)
-        if env.n_loc > 1:
-            wrong = (c[:, Col.INTENDED] + 1 + (u[:, 3] * (env.n_loc - 1)).long()) % env.n_loc
-            hel_loc = torch.where(flip_l, wrong, hel_loc)
-        if rows is None:
-            state = state.clone()
-        state[:, Col.HEL_OT], state[:, Col.HEL_LOC] = hel_ot, hel_loc
-        entries = dict(env.observe(state), state=state)
-        if rows is not None:
-            entries = {k: td.get(k).index_copy(0, rows, v) for k, v in entries.items()}
-        td.update(entries)
-        return td
+            return tensordict
+        B = _find_env(self).batch_size
+        if tensordict is None:
+            tensordict = TensorDict(batch_size=B)
+        p = torch.tensor([self.p_ot, self.p_l]).expand(*B, 2)
+        return tensordict.set(MISHEAR, p)
 
 
 class PreconditionPenalty(Transform):
