@@ -287,11 +287,12 @@ class FindEnv(EnvBase):
         exact = torch.eye(n_obj, dtype=torch.long) * 8
         same_kind = (self._kind_of.unsqueeze(1) == self._kind_of.unsqueeze(0)).long()
         self._score_fresh, self._score_shown = exact + same_kind * 4 + 2, exact
-        # the DAs of each ELD action, padded with DA 0 at weight 0: (action, k)
+        # the DAs of each ELD action (action, k), padded with DA 0; the padding (k, action, 1)
         k = int(self._eld_das.sum(1).max())
         das = [d.nonzero().squeeze(1).tolist() for d in self._eld_das]
         self._eld_da_list = torch.tensor([d + [0] * (k - len(d)) for d in das])
-        self._eld_da_used = torch.tensor([[1.0] * len(d) + [0.0] * (k - len(d)) for d in das])
+        pad = [[False] * len(d) + [True] * (k - len(d)) for d in das]
+        self._eld_da_pad = torch.tensor(pad).T.unsqueeze(-1)
         # The simulator's input is a function of a few facts of each move (see _move_codes).
         # A row's facts as one integer (mixed radix) find the distinct inputs (see _distinct);
         # None if the product of their sizes overflows.
@@ -440,7 +441,9 @@ class FindEnv(EnvBase):
             full[k] = blank((B, *v.shape[1:])).index_copy_(0, rows, v)
         return TensorDict(full, batch_size=[B])
 
-    def _new_episodes(self, n: int, tensordict: TensorDictBase | None = None) -> torch.Tensor:
+    def _new_episodes(self, n: int, request: TensorDictBase | None = None) -> torch.Tensor:
+        """``n`` new episodes, after ELD's opening move (HEL may mishear it: ``request``, the
+        reset's input, see :meth:`_ground_eld`)."""
         state = torch.zeros(n, self.state_dim, dtype=STATE_DTYPE)
         c, placement, _, _, _ = self._split(state)
         u_place, u_target, u_knows = self._rands(n, self.n_obj, 1, 1)
@@ -453,9 +456,12 @@ class FindEnv(EnvBase):
         c[:, Col.HEL_OT : Col.HEL_SHOWN + 1] = -1
         c[:, Col.LAST_LOC] = -1  # LAST_HEL: none (0)
         # ELD's opening move, drawn from the corpus' openings
-        pick = torch.multinomial(self._open_w, n, replacement=True, generator=self._rng)
+        if n:
+            pick = torch.multinomial(self._open_w, n, replacement=True, generator=self._rng)
+        else:  # a reset of no row
+            pick = torch.zeros(0, dtype=torch.long)
         opening = self._open_keys[pick]
-        self._ground_eld(state, opening[:, 0], opening[:, 1], opening[:, 2:5].T, None, tensordict)
+        self._ground_eld(state, opening[:, 0], opening[:, 1], opening[:, 2:5].T, None, request)
         return state
 
     # -- step -----------------------------------------------------------------------------
@@ -513,13 +519,15 @@ class FindEnv(EnvBase):
         sizes = [h.shape[1] for h in heads.values()]
         heads = dict(zip(heads, logits.T.contiguous().split(sizes), strict=True))
         u = self._rand(len(BELIEF_HEADS) + 2, inv.shape[0])  # beliefs, action, DA
-        beliefs = [_draw(_cum(_weights(heads[h])), inv, u[i]) for i, h in enumerate(BELIEF_HEADS)]
+        # the three belief heads (3 values each) at once: (value, head, input)
+        belief_cdf = _cum(_weights(torch.stack([heads[h] for h in BELIEF_HEADS], 1)))
+        beliefs = [_draw(belief_cdf[:, i], inv, u[i]) for i in range(len(BELIEF_HEADS))]
         action = _draw(_cum(_weights(heads["action"])), inv, u[3])
         # then the DA among the action's k: a table (k, action, input)
         k = self._eld_da_list.shape[1]
-        da_w = _weights(heads["da"]).index_select(0, self._eld_da_list.T.flatten())
-        da_w = da_w.view(k, -1, n_in).mul_(self._eld_da_used.T.unsqueeze(-1))
-        j = _draw(_cum(da_w).flatten(1), torch.add(inv, action, alpha=n_in), u[4])
+        da = heads["da"].index_select(0, self._eld_da_list.T.flatten()).view(k, -1, n_in)
+        da = _weights(da.masked_fill_(self._eld_da_pad, -torch.inf))
+        j = _draw(_cum(da).flatten(1), torch.add(inv, action, alpha=n_in), u[4])
         da = self._eld_da_list.view(-1).index_select(0, torch.add(j, action, alpha=k))
         return action, da, beliefs
 
