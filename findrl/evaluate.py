@@ -22,6 +22,7 @@ from omegaconf import DictConfig
 from torch import nn
 
 from findrl.config import register_schemas
+from findrl.envs.observation import observation_dim
 from findrl.evaluation import comparison_table
 from findrl.modules.qnet import load_qnet
 from findrl.paths import CONF_DIR
@@ -50,7 +51,9 @@ def load_policy(setup: Setup, spec: str) -> nn.Module:
             f"policy = {spec!r}: neither a baseline ({', '.join(BASELINES)}) "
             "nor an existing checkpoint file"
         )
-    net, _ = load_qnet(path, setup.pairs, setup.task.name, 9 + 7 + len(setup.task.dialogue_acts))
+    net, _ = load_qnet(
+        path, setup.pairs, setup.task.name, observation_dim(len(setup.task.dialogue_acts))
+    )
     return make_actor(net.eval(), len(setup.pairs), setup.masked)
 
 

@@ -31,6 +31,7 @@ from findrl.config import AgentKind, PreconditionMode, group, register_schemas
 from findrl.corpus.expert_table import ExpertTable
 from findrl.corpus.schema import Trial
 from findrl.envs import EldOpening, FindEnvConfig
+from findrl.envs.observation import observation_dim
 from findrl.evaluation import EvalResult, comparison_table, evaluate_policy
 from findrl.modules.qnet import HelQNetwork, load_qnet, logits_as_q_values
 from findrl.modules.user_simulator import UserSimulator
@@ -229,7 +230,7 @@ def run(cfg: DictConfig, out: Path) -> dict[str, EvalResult]:
     setup = prepare(cfg, out)
     timings["corpus+simulator"] = time.perf_counter() - t
     agent = group(cfg, "agent")
-    obs_dim = 9 + 7 + len(setup.task.dialogue_acts)
+    obs_dim = observation_dim(len(setup.task.dialogue_acts))
     policies: dict[str, nn.Module] = {}
     if agent.kind in (AgentKind.dqn, AgentKind.dagger):
         net = HelQNetwork(obs_dim, len(setup.pairs), agent.network)
