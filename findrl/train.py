@@ -100,7 +100,7 @@ def prepare(cfg: DictConfig, out: Path) -> Setup:
         write_table1(trainer.test_metrics or {}, out / "table1.md", baseline=trainer.baseline())
         simulator = trainer.model
     opening = EldOpening.from_trials(trials, task)
-    pairs = [(a.name, d) for a in task.hel_actions for d in a.das]
+    pairs = list(task.hel_pairs)
     return Setup(
         cfg, out, task, trials, simulator, opening, ExpertTable.from_trials(trials, task), pairs
     )

@@ -14,6 +14,36 @@ torch.set_num_threads(1)
 RULE_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "find_rule_data.json"
 
 
+def make_env(
+    task,
+    sim,
+    opening,
+    *,
+    batch=8,
+    p=0.25,
+    mode="penalty",
+    obs="paper",
+    reward=None,
+    seed=0,
+    max_turns=20,
+):
+    """FindEnv with its transforms, as the tests build it (error p on both slots)."""
+    from findrl.build import build_env
+    from findrl.config import ErrorConfig, PreconditionConfig
+    from findrl.envs import FindEnvConfig
+
+    return build_env(
+        task,
+        sim,
+        opening,
+        FindEnvConfig(batch_size=batch, max_turns=max_turns, observation=obs),
+        ErrorConfig(p_ot=p, p_l=p),
+        PreconditionConfig(mode=mode),
+        reward,
+        seed=seed,
+    )
+
+
 @pytest.fixture(scope="session")
 def study_task() -> FindTask:
     return load_task("find_study")

@@ -3,10 +3,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from findrl.build import build_env
-from findrl.config import ErrorConfig, PreconditionConfig
 from findrl.corpus.expert_table import ExpertTable
-from findrl.envs import FindEnvConfig
 from findrl.evaluation import evaluate_policy
 from findrl.modules.qnet import (
     HelQNetwork,
@@ -19,6 +16,8 @@ from findrl.policies import CorpusExpertPolicy
 from findrl.trainers.dagger import DaggerConfig, DaggerTrainer, corpus_examples
 from findrl.trainers.dqn import BufferConfig, DqnConfig, DqnTrainer, make_actor
 
+from .conftest import make_env
+
 #: A short seeded DQN run (cold start, 1,200 episodes, fixtures' simulator, error 0.25)
 #: measured 0.93 greedy success within 20 turns; random is about 0.5.
 DQN_SUCCESS_BOUND = 0.85
@@ -27,14 +26,8 @@ DQN_SUCCESS_BOUND = 0.85
 @pytest.fixture
 def env_factory(study_task, study_simulator, study_opening):
     def make(batch: int, max_turns: int = 20, seed: int = 0):
-        return build_env(
-            study_task,
-            study_simulator,
-            study_opening,
-            FindEnvConfig(batch_size=batch, max_turns=max_turns),
-            ErrorConfig(),
-            PreconditionConfig(),
-            seed=seed,
+        return make_env(
+            study_task, study_simulator, study_opening, batch=batch, max_turns=max_turns, seed=seed
         )
 
     return make

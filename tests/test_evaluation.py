@@ -1,14 +1,13 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import pytest
 import torch
 
-from findrl.build import build_env
-from findrl.config import ErrorConfig, PreconditionConfig
 from findrl.corpus.expert_table import ExpertTable
-from findrl.envs import Col, FindEnvConfig
+from findrl.envs import Col
 from findrl.evaluation import (
     EvalResult,
     NonEligibleRule,
@@ -19,17 +18,9 @@ from findrl.evaluation import (
 from findrl.policies import CorpusExpertPolicy, HbatnPolicy, RandomPolicy
 from findrl.task import EldAction, HelAction
 
+from .conftest import make_env
 
-def _env(task, sim, opening, *, batch=256, p=0.25, max_turns=20, mode="penalty"):
-    return build_env(
-        task,
-        sim,
-        opening,
-        FindEnvConfig(batch_size=batch, max_turns=max_turns),
-        ErrorConfig(p_ot=p, p_l=p),
-        PreconditionConfig(mode=mode),
-        seed=0,
-    )
+_env = functools.partial(make_env, batch=256)
 
 
 @pytest.fixture(scope="module")

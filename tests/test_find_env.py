@@ -6,43 +6,20 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from findrl.build import build_env
-from findrl.config import ErrorConfig, PreconditionConfig, PreconditionMode
+from findrl.config import ErrorConfig, PreconditionMode
 from findrl.corpus.expert_table import ExpertTable
 from findrl.envs import Col, FindEnv, FindEnvConfig, RewardConfig
 from findrl.policies import CorpusExpertPolicy, RandomPolicy
 from findrl.task import EldAction
 
-from .conftest import RULE_DATA
+from .conftest import RULE_DATA, make_env
 
 #: Measured with the fixtures' simulator (100-trial corpus, seed 0), batch 2048, 20 turns:
 #: expert success 0.70 at error 0 and 0.62 at error 0.25; random 0.52 and 0.50.
 EXPERT_SUCCESS_BOUND = {0.0: 0.55, 0.25: 0.5}
 
 
-def _env(
-    task,
-    sim,
-    opening,
-    *,
-    batch=8,
-    p=0.25,
-    mode="penalty",
-    obs="paper",
-    reward=None,
-    seed=0,
-    max_turns=20,
-):
-    return build_env(
-        task,
-        sim,
-        opening,
-        FindEnvConfig(batch_size=batch, max_turns=max_turns, observation=obs),
-        ErrorConfig(p_ot=p, p_l=p),
-        PreconditionConfig(mode=mode),
-        reward,
-        seed=seed,
-    )
+_env = make_env
 
 
 @pytest.mark.parametrize(

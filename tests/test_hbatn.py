@@ -1,17 +1,17 @@
 from __future__ import annotations
 
+import functools
 import itertools
 
 import pytest
 import torch
 
-from findrl.build import build_env
-from findrl.config import ErrorConfig, PreconditionConfig
 from findrl.corpus.expert_table import ExpertTable
-from findrl.envs import FindEnvConfig
 from findrl.evaluation import evaluate_policy
 from findrl.policies import HBATN_RULES, CorpusExpertPolicy, HbatnPolicy, RandomPolicy, Subtask
 from findrl.task import EldAction, HelAction
+
+from .conftest import make_env
 
 #: Measured with the fixtures' simulator (100-trial corpus, seed 0), 2048 episodes, M = 20,
 #: error 0.25: HBATN 0.98 (5.3 turns), corpus expert 0.64 (11.3), random 0.49 (15.8); at
@@ -20,20 +20,10 @@ HBATN_SUCCESS_BOUND = 0.9
 
 
 def _pairs(task) -> list[tuple[str, str]]:
-    # the env's action space (FindEnv._build_tables), without building an env
-    return [(a.name, d) for a in task.hel_actions for d in a.das]
+    return list(task.hel_pairs)  # the env's action space, without building an env
 
 
-def _env(task, sim, opening, *, batch=256, p=0.25, obs="paper", mode="penalty", max_turns=20):
-    return build_env(
-        task,
-        sim,
-        opening,
-        FindEnvConfig(batch_size=batch, max_turns=max_turns, observation=obs),
-        ErrorConfig(p_ot=p, p_l=p),
-        PreconditionConfig(mode=mode),
-        seed=0,
-    )
+_env = functools.partial(make_env, batch=256)
 
 
 def _expected_subtask(ot: int, l: int) -> Subtask:

@@ -242,7 +242,7 @@ class FindEnv(EnvBase):
     def _build_tables(self, task: FindTask) -> None:
         pairs = [(a.index, task.da_index(d)) for a in task.hel_actions for d in a.das]
         #: The agent's action space: HEL's (action, DA) pairs in inventory order.
-        self.pairs: list[tuple[str, str]] = [(a.name, d) for a in task.hel_actions for d in a.das]
+        self.pairs: list[tuple[str, str]] = list(task.hel_pairs)
         self.n_pairs = len(pairs)
         t = torch.tensor(pairs, dtype=torch.long)
         self._pair_action, self._pair_da = t[:, 0], t[:, 1]

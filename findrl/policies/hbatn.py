@@ -58,7 +58,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from findrl.task import EldAction, FindTask, HelAction
+from findrl.task import EldAction, FindTask, HelAction, typical_pairs
 
 _N_EA = len(EldAction)
 
@@ -208,10 +208,7 @@ class HbatnPolicy(TensorDictModuleBase):
         super().__init__()
         self.task, self.pairs, self.rules = task, list(pairs), tuple(rules)
         # each HEL action's pair: the action with its typical DA (the task's first)
-        self._pair_of: dict[HelAction, int] = {}
-        for spec in task.hel_actions:
-            if (spec.name, spec.das[0]) in self.pairs:
-                self._pair_of[HelAction[spec.name]] = self.pairs.index((spec.name, spec.das[0]))
+        self._pair_of = {HelAction[a]: i for a, i in typical_pairs(self.pairs).items()}
         if not any(a in self._pair_of for a in _SAFE):
             raise ValueError(f"task '{task.name}' has none of {[a.name for a in _SAFE]}")
         rule_idx = torch.full((3, 3, 3, _N_EA), -1, dtype=torch.long)

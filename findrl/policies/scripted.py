@@ -21,15 +21,13 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from findrl.corpus.expert_table import ExpertTable
-from findrl.task import EldAction, FindTask, HelAction
+from findrl.task import EldAction, FindTask, HelAction, typical_pairs
 
 
 def expert_lookup(table: ExpertTable, task: FindTask, pairs: list[tuple[str, str]]) -> torch.Tensor:
     """A dense ``(n_da, n_eld_actions, 3, 3, 3)`` table of pair indices, fallbacks filled in."""
     n_da, n_ea = len(task.dialogue_acts), len(EldAction)
-    first_pair = {}
-    for i, (a, _) in enumerate(pairs):
-        first_pair.setdefault(a, i)
+    first_pair = typical_pairs(pairs)
     by_state = table.by_state()
     overall: dict[int, int] = {}
     for c in by_state.values():

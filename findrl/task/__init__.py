@@ -17,6 +17,7 @@ from findrl.task.spec import (
     TaskObject,
     load_task,
     task_from_dict,
+    typical_pairs,
 )
 
 __all__ = [
@@ -36,4 +37,5 @@ __all__ = [
     "TaskObject",
     "load_task",
     "task_from_dict",
+    "typical_pairs",
 ]

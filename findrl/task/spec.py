@@ -214,6 +214,11 @@ class FindTask:
     ) -> bool:
         return name in self._index[table]
 
+    @property
+    def hel_pairs(self) -> tuple[tuple[str, str], ...]:
+        """HEL's (action, DA) pairs in inventory order: the agent's action space."""
+        return tuple((a.name, d) for a in self.hel_actions for d in a.das)
+
     def objects_of_kind(self, kind: str) -> tuple[TaskObject, ...]:
         return tuple(o for o in self.objects if o.kind == kind)
 
@@ -456,6 +461,15 @@ def _actions(
     c.unique(path, [s.name for s in specs])
     specs.sort(key=lambda s: s.index)
     return tuple(specs)
+
+
+def typical_pairs(pairs: Sequence[tuple[str, str]]) -> dict[str, int]:
+    """Each HEL action's index in ``pairs`` with its typical DA (its first pair: an action's
+    DAs are listed typical first)."""
+    out: dict[str, int] = {}
+    for i, (action, _) in enumerate(pairs):
+        out.setdefault(action, i)
+    return out
 
 
 def load_task(name_or_path: str | Path) -> FindTask:

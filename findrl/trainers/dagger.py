@@ -34,7 +34,7 @@ from findrl.corpus.expert_table import ExpertTable
 from findrl.envs.observation import encode_observation
 from findrl.modules.qnet import HelQNetwork, save_qnet
 from findrl.policies.scripted import CorpusExpertPolicy
-from findrl.task import FindTask, HelAction
+from findrl.task import FindTask, HelAction, typical_pairs
 from findrl.utils.metrics import MetricsRecorder, fmt
 
 log = logging.getLogger(__name__)
@@ -76,9 +76,7 @@ def corpus_examples(
     table: ExpertTable, task: FindTask, pairs: list[tuple[str, str]]
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The corpus' HEL moves as (observation, pair index) examples, one per move."""
-    first_pair: dict[str, int] = {}
-    for i, (a, _) in enumerate(pairs):
-        first_pair.setdefault(a, i)
+    first_pair = typical_pairs(pairs)
     ctx, labels = [], []
     for (da, ea, ot, l, o), counts in sorted(table.counts.items()):
         if da < 0 or ea < 0:
