@@ -1,0 +1,1 @@
+"""Execution: what the robot says and does for a HEL move (paper §5.1)."""
