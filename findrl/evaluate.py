@@ -22,39 +22,26 @@ from omegaconf import DictConfig
 from torch import nn
 
 from findrl.config import register_schemas
-from findrl.envs.observation import observation_dim
 from findrl.evaluation import comparison_table
-from findrl.modules.qnet import load_qnet
 from findrl.paths import CONF_DIR
-from findrl.policies import CorpusExpertPolicy, HbatnPolicy, RandomPolicy
+from findrl.policies.load import Baseline, load_policy
 from findrl.train import Setup, evaluate_all, prepare
-from findrl.trainers.dqn import make_actor
 from findrl.utils.atomic import atomic_write_text
 
 log = logging.getLogger("findrl.evaluate")
 register_schemas()
 
-BASELINES = ("hbatn", "expert", "random")
 
-
-def load_policy(setup: Setup, spec: str) -> nn.Module:
-    """A baseline by name, or a HEL policy checkpoint by path."""
-    if spec == "hbatn":
-        return HbatnPolicy(setup.task, setup.pairs)
-    if spec == "expert":
-        return CorpusExpertPolicy(setup.expert_table, setup.task, setup.pairs)
-    if spec == "random":
-        return RandomPolicy(len(setup.pairs), masked=setup.masked, seed=int(setup.cfg.seed))
-    path = Path(spec)
-    if not path.exists():
-        raise FileNotFoundError(
-            f"policy = {spec!r}: neither a baseline ({', '.join(BASELINES)}) "
-            "nor an existing checkpoint file"
-        )
-    net, _ = load_qnet(
-        path, setup.pairs, setup.task.name, observation_dim(len(setup.task.dialogue_acts))
+def policy_of(setup: Setup, spec: str) -> nn.Module:
+    """A baseline by name, or a HEL policy checkpoint by path, for this run's setup."""
+    return load_policy(
+        spec,
+        setup.task,
+        setup.pairs,
+        expert_table=setup.expert_table,
+        masked=setup.masked,
+        seed=int(setup.cfg.seed),
     )
-    return make_actor(net.eval(), len(setup.pairs), setup.masked)
 
 
 def run(cfg: DictConfig, out: Path) -> dict[str, float]:
@@ -62,8 +49,8 @@ def run(cfg: DictConfig, out: Path) -> dict[str, float]:
     if not spec:
         raise ValueError("policy is missing: pass +policy=PATH or +policy=hbatn|expert|random")
     setup = prepare(cfg, out)
-    name = Path(spec).stem if spec not in BASELINES else spec
-    result = evaluate_all(setup, {name: load_policy(setup, str(spec))}, int(cfg.seed) + 3)[name]
+    name = spec if spec in list(Baseline) else Path(spec).stem
+    result = evaluate_all(setup, {name: policy_of(setup, str(spec))}, int(cfg.seed) + 3)[name]
     atomic_write_text(out / "evaluation.md", comparison_table({name: result}) + "\n")
     atomic_write_text(out / "evaluation.json", json.dumps(result.to_dict(), indent=2))
     log.info("%s: %s", name, result.to_dict())

@@ -1,10 +1,12 @@
-"""Scripted HEL policies: random, and the corpus expert."""
+"""HEL policies without learning (random, the corpus expert, HBATN) and :func:`load_policy`."""
 
 from findrl.policies.hbatn import HBATN_RULES, Explanation, HbatnPolicy, Rule, Subtask
+from findrl.policies.load import Baseline, load_policy
 from findrl.policies.scripted import CorpusExpertPolicy, RandomPolicy, expert_lookup
 
 __all__ = [
     "HBATN_RULES",
+    "Baseline",
     "CorpusExpertPolicy",
     "Explanation",
     "HbatnPolicy",
@@ -12,4 +14,5 @@ __all__ = [
     "Rule",
     "Subtask",
     "expert_lookup",
+    "load_policy",
 ]

@@ -1,0 +1,163 @@
+"""The interactive session's parts: HEL's tracked state, the session log, the survey."""
+
+from __future__ import annotations
+
+import pytest
+
+from findrl.corpus.io import load_trials
+from findrl.corpus.schema import Move
+from findrl.interaction.log import SessionLog
+from findrl.interaction.survey import (
+    GROUPS,
+    QUESTIONS,
+    SurveyAnswers,
+    ask_survey,
+    group_means,
+    survey_table,
+)
+from findrl.interaction.tracker import TrialTracker
+from findrl.task import Speaker
+
+PLACEMENT = {
+    "red_cup": "drawer",
+    "green_cup": "shelf",
+    "yellow_cup": "cabinet",
+    "red_ball": "shelf",
+    "green_ball": "cabinet",
+    "yellow_ball": "drawer",
+    "white_ball": "shelf",
+}
+
+
+@pytest.fixture
+def tracker(study_task):
+    return TrialTracker(study_task, PLACEMENT, seed=0)
+
+
+# -- tracker --------------------------------------------------------------------------------
+def test_tracker_follows_a_successful_trial(study_task, tracker):
+    pairs = list(study_task.hel_pairs)
+    assert tracker.state == (0, 0, 0)
+    assert not tracker.action_mask(pairs)[pairs.index(("verify_o", "check"))]
+    tracker.eld_move("give_ot", "instruct", ot="red_cup")
+    assert tracker.state == (1, 0, 0)
+    tracker.hel_move("request_l", "query_w")
+    tracker.eld_move("give_l", "instruct", l="drawer")
+    assert tracker.state == (1, 1, 0)
+    assert tracker.action_mask(pairs).all()
+    shown = tracker.hel_move("verify_o", "check")
+    # the believed object is where ELD said: HEL takes out exactly that one
+    assert (shown.l, shown.o, shown.ot) == ("drawer", "red_cup", "red_cup")
+    assert tracker.state == (1, 1, 1)
+    obs = tracker.observation(pairs)
+    assert obs["observation"].shape == (1, 9 + 7 + len(study_task.dialogue_acts))
+    assert obs["observation"].sum() == 5  # one-hot: 3 slots, ELD action, ELD DA
+
+
+def test_hel_takes_out_the_believed_type_else_its_kind(tracker):
+    tracker.eld_move("give_ot_l", "instruct", ot="green_cup", l="drawer")
+    # the drawer holds red_cup and yellow_ball: no green cup, and a cup beats a ball
+    assert tracker.hel_move("verify_o", "check").o == "red_cup"
+    tracker.eld_move("give_ot", "instruct", ot="cup")  # a bare kind
+    assert tracker.hel_move("verify_o", "check").o == "red_cup"
+    tracker.eld_move("give_ot", "instruct", ot="ball")
+    assert tracker.hel_move("verify_o", "check").o == "yellow_ball"
+
+
+def test_negating_the_believed_object_rejects_ot(tracker):
+    tracker.eld_move("give_ot_l", "instruct", ot="green_cup", l="shelf")
+    shown = tracker.hel_move("verify_o", "check")
+    assert shown.o == "green_cup"
+    tracker.eld_move("negate", "reply_n")
+    assert tracker.state == (2, 1, 2)
+    assert "shelf" not in tracker.eliminated  # the location was not what was wrong
+    tracker.eld_move("give_ot", "instruct", ot="red_ball")
+    assert tracker.state == (1, 1, 0)
+
+
+def test_negating_a_location_crosses_it_off(tracker):
+    tracker.eld_move("give_ot_l", "instruct", ot="red_cup", l="shelf")
+    assert tracker.hel_move("verify_l", "check").l == "shelf"
+    tracker.eld_move("negate", "reply_n")
+    assert tracker.state == (1, 2, 0)
+    assert tracker.eliminated == {"shelf"}
+    # HEL looks elsewhere next: never at a crossed-off location
+    looked = tracker.hel_move("verify_o", "check")
+    assert looked.l in {"drawer", "cabinet"}
+    assert tracker.state[1] == 1
+
+
+def test_hel_not_here_eliminates_its_location(tracker):
+    tracker.eld_move("give_ot_l", "instruct", ot="red_cup", l="cabinet")
+    assert tracker.hel_move("verify_o", "check").o == "yellow_cup"  # same kind, not the one
+    result = tracker.hel_move("negate", "state_n")
+    assert result.not_here and result.l == "cabinet"
+    assert tracker.state == (1, 0, 0) and "cabinet" in tracker.eliminated
+
+
+def test_tracker_is_seeded(study_task):
+    def run(seed):
+        t = TrialTracker(study_task, PLACEMENT, seed=seed)
+        t.eld_move("give_ot", "instruct", ot="white_ball")
+        return [t.hel_move("verify_o", "check").l for _ in range(3)]
+
+    assert run(3) == run(3)
+
+
+def test_tracker_rejects_bad_input(study_task, tracker):
+    with pytest.raises(ValueError, match="placement"):
+        TrialTracker(study_task, {"red_cup": "attic"})
+    with pytest.raises(ValueError, match="allowed"):
+        tracker.eld_move("dance", "instruct")
+    with pytest.raises(ValueError, match="needs its slot values"):
+        tracker.eld_move("give_l", "instruct")
+
+
+# -- session log ----------------------------------------------------------------------------
+def test_session_log_is_a_valid_corpus_after_every_move(study_task, tmp_path):
+    log = SessionLog(tmp_path / "session.jsonl", study_task.name, "s0")
+    log.start_trial(PLACEMENT, target="red_cup")
+    assert not (tmp_path / "session.jsonl").exists()  # a trial without moves is not written
+    log.add(Move(Speaker.ELD, "I need the red cup", "instruct", "give_ot", (1, 0, 0), ot="red_cup"))
+    trials = load_trials(tmp_path / "session.jsonl", study_task)
+    assert len(trials) == 1 and len(trials[0].moves) == 1
+    log.add(Move(Speaker.HEL, "Where is it?", "query_w", "request_l", (1, 0, 0)))
+    log.start_trial(PLACEMENT, target="green_ball")
+    # the new trial appears with its first move; the file stays valid meanwhile
+    assert len(load_trials(tmp_path / "session.jsonl", study_task)) == 1
+    log.add(Move(Speaker.ELD, "the green ball", "instruct", "give_ot", (1, 0, 0), ot="green_ball"))
+    trials = load_trials(tmp_path / "session.jsonl", study_task)
+    assert [len(t.moves) for t in trials] == [2, 1]
+    assert trials[1].id == "s0-001" and trials[0].source.value == "session"
+
+
+# -- survey ---------------------------------------------------------------------------------
+def test_survey_has_the_papers_fifteen_questions():
+    assert len(QUESTIONS) == 15
+    per_group = {g: [q for q in QUESTIONS if q.group == g] for g in GROUPS}
+    assert [len(v) for v in per_group.values()] == [3, 3, 3, 2, 3, 1]
+    assert {q.scale for g in ("G1", "G2", "G3") for q in per_group[g]} == {7}
+    assert {q.scale for g in ("G4", "G5", "G6") for q in per_group[g]} == {5}
+
+
+def test_survey_reasks_invalid_answers_and_averages_groups():
+    replies = iter(["", "9", "seven"] + ["7"] * 9 + ["4", "5"] + ["1", "2", "3"] + ["5"])
+    told = []
+    answers = ask_survey(lambda _q: next(replies), told.append)
+    assert len(told) == 3  # three invalid answers to Q1, each re-asked
+    means = answers.group_means()
+    assert means == {"G1": 7, "G2": 7, "G3": 7, "G4": 4.5, "G5": 2.0, "G6": 5}
+    other = SurveyAnswers({q.id: 1 for q in QUESTIONS})
+    assert group_means([answers, other])["G4"] == pytest.approx((4 + 5 + 1 + 1) / 4)
+    assert "| average Likert | 7.00 |" in survey_table([answers])
+
+
+def test_survey_answers_validate_and_round_trip(tmp_path):
+    good = SurveyAnswers({q.id: 3 for q in QUESTIONS})
+    assert SurveyAnswers.load(good.save(tmp_path / "s.json")) == good
+    with pytest.raises(ValueError, match="Q1 = 8: expected an integer 1..7"):
+        SurveyAnswers({**good.answers, "Q1": 8})
+    with pytest.raises(ValueError, match="missing"):
+        SurveyAnswers({"Q1": 3})
+    with pytest.raises(ValueError, match="no valid answer"):
+        ask_survey(lambda _q: "x", max_tries=2)
