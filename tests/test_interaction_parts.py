@@ -155,7 +155,7 @@ def test_survey_reasks_invalid_answers_and_averages_groups():
 def test_survey_answers_validate_and_round_trip(tmp_path):
     good = SurveyAnswers({q.id: 3 for q in QUESTIONS})
     assert SurveyAnswers.load(good.save(tmp_path / "s.json")) == good
-    with pytest.raises(ValueError, match="Q1 = 8: expected an integer 1..7"):
+    with pytest.raises(ValueError, match=r"Q1 = 8: expected an integer 1\.\.7"):
         SurveyAnswers({**good.answers, "Q1": 8})
     with pytest.raises(ValueError, match="missing"):
         SurveyAnswers({"Q1": 3})
