@@ -1,0 +1,700 @@
+"""Offline speech-to-text for the robot (paper §5.1 used a cloud recogniser; findrl does not).
+
+:class:`SpeechRecognizer` decodes 16 kHz mono speech with pocketsphinx's shipped en-us acoustic
+model and a task language model (:mod:`findrl.perception.language_model`: an n-gram model
+trained on the corpus' utterances plus every task word), a JSGF grammar of the corpus'
+sentences, or pocketsphinx's generic en-us LM. It reads WAV files (validated: RIFF/WAVE, 16-bit
+PCM, not empty; stereo is downmixed, other rates are resampled), raw samples, and, where
+PortAudio and an input device exist, a microphone. The n-gram model is the default: on unseen
+corpus sentences spoken by espeak-ng it beats both the generic LM and the grammar (see
+``bench/speech_accuracy.py``).
+
+Channels share one interface, ``listen() -> Transcript``, so a session can swap speech for
+typed text (:class:`TextChannel`), WAV files (:class:`WavChannel`) or a microphone
+(:class:`MicrophoneChannel`). Recognising nothing gives an empty transcript (the session asks
+again), never an exception.
+
+Example::
+
+    >>> from findrl.task import load_task
+    >>> task = load_task("find_study")
+    >>> TextChannel(["Bring me the red mug, please."]).listen().words
+    ('bring', 'me', 'the', 'red', 'mug', 'please')
+    >>> rec = SpeechRecognizer(task, sentences=["I need my red cup."])  # doctest: +SKIP
+    >>> rec.transcribe_wav("red_cup.wav").text  # doctest: +SKIP
+    'i need my red cup'
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import struct
+import tempfile
+import time
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Protocol
+
+import numpy as np
+
+from findrl.perception.language_model import (
+    SMOOTHINGS,
+    LanguageModelError,
+    PronunciationDict,
+    Smoothing,
+    build_jsgf,
+    build_language_model,
+    corpus_sentences,
+    pocketsphinx_model_path,
+    words,
+)
+from findrl.task import FindTask, Speaker
+from findrl.utils.atomic import atomic_write_text
+
+log = logging.getLogger(__name__)
+
+#: The rate the en-us acoustic model was trained at; all audio is resampled to it.
+DECODER_RATE = 16000
+#: Rates pocketsphinx's voice-activity detector supports exactly (microphone capture).
+CAPTURE_RATES = (8000, 16000, 32000, 48000)
+
+ChannelKind = Literal["text", "wav", "microphone"]
+CHANNELS: tuple[ChannelKind, ...] = ("text", "wav", "microphone")
+LanguageModelKind = Literal["task", "grammar", "generic"]
+LANGUAGE_MODELS: tuple[LanguageModelKind, ...] = ("task", "grammar", "generic")
+
+
+class AudioError(ValueError):
+    """Audio cannot be used: the message names the source, what is wrong and what is allowed."""
+
+    def __init__(self, source: str | Path, problem: str, allowed: str) -> None:
+        self.source, self.problem, self.allowed = str(source), problem, allowed
+        super().__init__(f"{source}: {problem}; allowed: {allowed}")
+
+
+@dataclass(frozen=True)
+class Transcript:
+    """What a channel heard: the text, its words and, for speech, the decoder's measures.
+
+    ``confidence`` is the hypothesis' posterior probability in [0, 1] (pocketsphinx's lattice
+    posterior) and ``score`` the decoder's best path score (pocketsphinx's log domain, base
+    1.0001; higher is better); both are ``None`` for typed text and when nothing was heard.
+    Typed text has confidence 1.
+    """
+
+    text: str
+    words: tuple[str, ...]
+    channel: ChannelKind
+    confidence: float | None = None
+    score: float | None = None
+    duration_s: float | None = None
+
+    @property
+    def empty(self) -> bool:
+        return not self.words
+
+    @classmethod
+    def nothing(cls, channel: ChannelKind, duration_s: float | None = None) -> Transcript:
+        return cls("", (), channel, None, None, duration_s)
+
+
+@dataclass
+class SpeechConfig:
+    """The speech channel (the ``perception.speech`` config group's knobs)."""
+
+    #: What the robot listens to: typed text, WAV files or a microphone.
+    channel: ChannelKind = "text"
+    #: The decoder's language: the task n-gram LM, a JSGF grammar of the corpus' sentences, or
+    #: pocketsphinx's generic en-us LM.
+    language_model: LanguageModelKind = "task"
+    lm_order: int = 3
+    smoothing: Smoothing = "witten_bell"
+    #: Whose corpus utterances train the LM (ELD's: the person the robot listens to).
+    speakers: tuple[str, ...] = ("ELD",)
+    #: More sentences for the LM (e.g. a deployment's own phrasing).
+    extra_sentences: tuple[str, ...] = ()
+    #: How often the one-phrase-per-task-word list is added to the LM's training text.
+    task_phrase_weight: int = 1
+    #: Where the LM, dictionary and grammar files go (``None``: a temporary folder).
+    model_dir: str | None = None
+    #: Silence added before and after each utterance, seconds: the decoder's silence model and
+    #: cepstral mean settle on it (recordings cut tight to the speech lose their first word).
+    pad_silence_s: float = 0.3
+    #: Audio with less speech than this (seconds, by the voice-activity detector) is not
+    #: decoded: an empty transcript. The decoder, given only silence or hum, makes up a word.
+    min_speech_s: float = 0.2
+    #: pocketsphinx's beam widths and language weight (``None``: pocketsphinx's defaults).
+    beam: float | None = None
+    wbeam: float | None = None
+    lw: float | None = None
+    # -- microphone --
+    #: Capture rate of the microphone, Hz (resampled to 16 kHz for the decoder).
+    sample_rate: int = 16000
+    #: Record this long per ``listen()``; ``None`` records until ``silence_s`` of silence.
+    listen_seconds: float | None = None
+    silence_s: float = 0.8
+    #: Voice-activity detector aggressiveness, 0 (loose) to 3 (strict).
+    vad_mode: int = 1
+    #: Give up waiting for speech after this long (an empty transcript: the session asks again).
+    start_timeout_s: float = 8.0
+    max_listen_s: float = 15.0
+    #: sounddevice input device (index or name; ``None``: the default input).
+    device: int | str | None = None
+
+    def __post_init__(self) -> None:
+        def bad(name: str, allowed: str) -> None:
+            raise ValueError(
+                f"speech.{name} = {getattr(self, name)!r}: not allowed; allowed: {allowed}"
+            )
+
+        if self.channel not in CHANNELS:
+            bad("channel", ", ".join(CHANNELS))
+        if self.language_model not in LANGUAGE_MODELS:
+            bad("language_model", ", ".join(LANGUAGE_MODELS))
+        if not isinstance(self.lm_order, int) or not 1 <= self.lm_order <= 5:
+            bad("lm_order", "an integer from 1 to 5")
+        if self.smoothing not in SMOOTHINGS:
+            bad("smoothing", ", ".join(SMOOTHINGS))
+        self.speakers = tuple(self.speakers)
+        for s in self.speakers:
+            if s not in tuple(Speaker):
+                raise ValueError(f"speech.speakers contains {s!r}; allowed: {', '.join(Speaker)}")
+        self.extra_sentences = tuple(self.extra_sentences)
+        if not isinstance(self.task_phrase_weight, int) or self.task_phrase_weight < 0:
+            bad("task_phrase_weight", "an integer >= 0")
+        if not 0.0 <= self.min_speech_s <= 5.0:
+            bad("min_speech_s", "seconds from 0 (decode everything) to 5")
+        if not 0.0 <= self.pad_silence_s <= 5.0:
+            bad("pad_silence_s", "seconds from 0 to 5")
+        for name in ("beam", "wbeam"):
+            v = getattr(self, name)
+            if v is not None and not 0.0 < v < 1.0:
+                bad(name, "None or a probability in (0, 1), e.g. 1e-48")
+        if self.lw is not None and not 0.0 < self.lw <= 50.0:
+            bad("lw", "None or a language weight in (0, 50]")
+        if self.sample_rate not in CAPTURE_RATES:
+            bad("sample_rate", ", ".join(map(str, CAPTURE_RATES)))
+        if self.listen_seconds is not None and not 0.0 < self.listen_seconds <= 120.0:
+            bad("listen_seconds", "None (until silence) or seconds in (0, 120]")
+        if not 0.1 <= self.silence_s <= 5.0:
+            bad("silence_s", "seconds from 0.1 to 5")
+        if self.vad_mode not in (0, 1, 2, 3):
+            bad("vad_mode", "0, 1, 2, 3")
+        if not self.start_timeout_s > 0:
+            bad("start_timeout_s", "seconds > 0")
+        if not self.max_listen_s > 0:
+            bad("max_listen_s", "seconds > 0")
+
+
+# ------------------------------------------------------------------------------------------
+# Audio
+# ------------------------------------------------------------------------------------------
+_WAVE_ALLOWED = "a RIFF/WAVE file of 16-bit PCM samples, mono or stereo, any sample rate"
+
+
+def read_wav(path: str | Path) -> tuple[np.ndarray, int]:
+    """Read a WAV file's samples as mono ``int16`` and its sample rate.
+
+    Stereo (or more channels) is averaged to mono. Anything but 16-bit integer PCM (8-bit,
+    24-bit, float, compressed), an empty data chunk, a file that is not RIFF/WAVE or cannot be
+    read raises :class:`AudioError` naming the file.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise AudioError(path, f"cannot be read ({e.strerror or e})", _WAVE_ALLOWED) from e
+    if len(raw) < 12 or raw[:4] != b"RIFF" or raw[8:12] != b"WAVE":
+        head = raw[:12]
+        raise AudioError(path, f"not a RIFF/WAVE file (starts with {head!r})", _WAVE_ALLOWED)
+    fmt: tuple[int, int, int, int] | None = None
+    data: bytes | None = None
+    pos = 12
+    while pos + 8 <= len(raw):
+        cid, size = raw[pos : pos + 4], struct.unpack_from("<I", raw, pos + 4)[0]
+        body = raw[pos + 8 : pos + 8 + size]
+        if cid == b"fmt ":
+            if len(body) < 16:
+                raise AudioError(path, f"'fmt ' chunk of {len(body)} bytes", _WAVE_ALLOWED)
+            tag, channels, rate, _, _, bits = struct.unpack_from("<HHIIHH", body)
+            if tag == 0xFFFE and len(body) >= 40:  # WAVE_FORMAT_EXTENSIBLE: the real tag
+                tag = struct.unpack_from("<H", body, 24)[0]
+            fmt = (tag, channels, rate, bits)
+        elif cid == b"data":
+            # Writers that stream (espeak-ng --stdout) leave the size at 0 or 0xFFFFFFFF.
+            data = raw[pos + 8 :] if size in (0, 0xFFFFFFFF) else body
+            break
+        pos += 8 + size + (size & 1)
+    if fmt is None:
+        raise AudioError(path, "no 'fmt ' chunk", _WAVE_ALLOWED)
+    tag, channels, rate, bits = fmt
+    if tag != 1:
+        kind = {3: "IEEE float", 6: "A-law", 7: "mu-law", 2: "ADPCM"}.get(tag, f"format {tag}")
+        raise AudioError(path, f"{kind} samples, not integer PCM", _WAVE_ALLOWED)
+    if bits != 16:
+        raise AudioError(path, f"{bits}-bit PCM", _WAVE_ALLOWED)
+    if channels < 1 or rate < 1:
+        raise AudioError(path, f"{channels} channel(s) at {rate} Hz", _WAVE_ALLOWED)
+    if not data:
+        raise AudioError(path, "no audio: the data chunk is empty or missing", _WAVE_ALLOWED)
+    frame = 2 * channels
+    samples = np.frombuffer(data[: len(data) // frame * frame], dtype="<i2")
+    if samples.size == 0:
+        raise AudioError(path, "no audio: less than one sample frame", _WAVE_ALLOWED)
+    if channels > 1:
+        samples = np.round(samples.reshape(-1, channels).mean(axis=1)).astype(np.int16)
+    return samples.astype(np.int16, copy=False), rate
+
+
+def resample(samples: np.ndarray, rate: int, target: int = DECODER_RATE) -> np.ndarray:
+    """Resample ``samples`` from ``rate`` to ``target`` Hz, band-limited (FFT; numpy only).
+
+    The spectrum is cut (downsampling: no aliasing) or zero-padded (upsampling) and
+    transformed back; the result is ``int16``.
+
+    >>> resample(np.zeros(22050, np.int16), 22050).shape
+    (16000,)
+    """
+    x = np.asarray(samples)
+    if x.ndim != 1:
+        raise AudioError("samples", f"shape {x.shape}", "a 1-D array of mono samples")
+    if rate < 1 or target < 1:
+        raise AudioError("samples", f"rate {rate} -> {target} Hz", "positive sample rates")
+    if rate == target or x.size == 0:
+        return x.astype(np.int16)
+    n, m = x.size, max(1, round(x.size * target / rate))
+    spec = np.fft.rfft(x.astype(np.float64))
+    out = np.zeros(m // 2 + 1, dtype=complex)
+    k = min(spec.size, out.size)
+    out[:k] = spec[:k]
+    y = np.fft.irfft(out, m) * (m / n)
+    return np.clip(np.round(y), -32768, 32767).astype(np.int16)
+
+
+def _as_int16(samples: np.ndarray | Sequence[float]) -> np.ndarray:
+    x = np.asarray(samples)
+    if x.ndim == 2:  # (frames, channels)
+        x = x.mean(axis=1)
+    if x.ndim != 1:
+        raise AudioError("samples", f"shape {x.shape}", "1-D mono or 2-D (frames, channels)")
+    if x.dtype.kind == "f":  # float audio in [-1, 1]
+        return np.clip(np.round(x * 32767.0), -32768, 32767).astype(np.int16)
+    if x.dtype.kind in "iu":
+        return np.clip(x, -32768, 32767).astype(np.int16)
+    raise AudioError("samples", f"dtype {x.dtype}", "int16 samples or floats in [-1, 1]")
+
+
+# ------------------------------------------------------------------------------------------
+# Models
+# ------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SpeechModelFiles:
+    """The files a decoder loads: acoustic model folder, dictionary, and an LM or a grammar."""
+
+    dictionary: Path
+    lm: Path | None = None
+    jsgf: Path | None = None
+    acoustic_model: Path = field(default_factory=lambda: pocketsphinx_model_path("en-us", "en-us"))
+
+    def __post_init__(self) -> None:
+        if (self.lm is None) == (self.jsgf is None):
+            raise ValueError(
+                f"SpeechModelFiles: lm = {self.lm!r}, jsgf = {self.jsgf!r}; exactly one is allowed"
+            )
+        for name in ("dictionary", "lm", "jsgf", "acoustic_model"):
+            p = getattr(self, name)
+            if p is not None and not Path(p).exists():
+                raise FileNotFoundError(f"SpeechModelFiles.{name}: {p} does not exist")
+
+    @classmethod
+    def generic(cls) -> SpeechModelFiles:
+        """pocketsphinx's shipped generic US English LM and its full CMU dictionary."""
+        return cls(
+            dictionary=pocketsphinx_model_path("en-us", "cmudict-en-us.dict"),
+            lm=pocketsphinx_model_path("en-us", "en-us.lm.bin"),
+        )
+
+
+def build_speech_models(
+    task: FindTask,
+    sentences: Iterable[str],
+    out_dir: str | Path,
+    config: SpeechConfig | None = None,
+) -> SpeechModelFiles:
+    """Write ``task.lm`` (ARPA) or ``task.gram`` (JSGF) and ``task.dic`` to ``out_dir``.
+
+    ``config.language_model`` picks the n-gram model or the grammar; ``"generic"`` writes
+    nothing and returns :meth:`SpeechModelFiles.generic`.
+    """
+    cfg = config or SpeechConfig()
+    if cfg.language_model == "generic":
+        return SpeechModelFiles.generic()
+    out = Path(out_dir)
+    texts = [*sentences, *cfg.extra_sentences]
+    lm = build_language_model(
+        task,
+        texts,
+        cfg.lm_order,
+        smoothing=cfg.smoothing,
+        task_phrase_weight=cfg.task_phrase_weight,
+    )
+    lexicon, _ = PronunciationDict.for_words(lm.vocabulary)
+    dic = lexicon.write(out / "task.dic")
+    if cfg.language_model == "task":
+        return SpeechModelFiles(dictionary=dic, lm=lm.write(out / "task.lm"))
+    gram = atomic_write_text(out / "task.gram", build_jsgf(task, texts, lexicon=lexicon))
+    return SpeechModelFiles(dictionary=dic, jsgf=gram)
+
+
+# ------------------------------------------------------------------------------------------
+# The recogniser
+# ------------------------------------------------------------------------------------------
+def _filler(word: str) -> bool:
+    return word.startswith(("<", "[", "++")) or word in ("", "<sil>")
+
+
+class SpeechRecognizer:
+    """pocketsphinx with the task's language model; one decoder, reused for every utterance.
+
+    Give ``models`` (prebuilt files, or :meth:`SpeechModelFiles.generic`), or corpus
+    ``trials`` and/or ``sentences`` to build the task LM from (``config.speakers``' utterances
+    of ``trials``). With ``config.model_dir`` unset the files are built in a temporary folder
+    and removed once the decoder has loaded them.
+    """
+
+    def __init__(
+        self,
+        task: FindTask,
+        *,
+        models: SpeechModelFiles | None = None,
+        trials: Iterable[Any] | None = None,
+        sentences: Iterable[str] = (),
+        config: SpeechConfig | None = None,
+    ) -> None:
+        self.task = task
+        self.config = cfg = config or SpeechConfig()
+        if models is None:
+            texts = list(sentences)
+            if trials is not None:
+                texts += corpus_sentences(trials, cfg.speakers)
+            if cfg.model_dir is not None:
+                models = build_speech_models(task, texts, cfg.model_dir, cfg)
+                self._decoder = self._make_decoder(models)
+            else:
+                with tempfile.TemporaryDirectory(prefix="findrl-speech-") as tmp:
+                    models = build_speech_models(task, texts, tmp, cfg)
+                    self._decoder = self._make_decoder(models)
+        else:
+            self._decoder = self._make_decoder(models)
+        self.models = models
+
+    def _make_decoder(self, models: SpeechModelFiles) -> Any:
+        from pocketsphinx import Decoder
+
+        kwargs: dict[str, Any] = {
+            "hmm": str(models.acoustic_model),
+            "dict": str(models.dictionary),
+            "samprate": DECODER_RATE,
+            "loglevel": "FATAL",
+        }
+        if models.lm is not None:
+            kwargs["lm"] = str(models.lm)
+        else:
+            kwargs["jsgf"] = str(models.jsgf)
+        for name in ("beam", "wbeam", "lw"):
+            if getattr(self.config, name) is not None:
+                kwargs[name] = float(getattr(self.config, name))
+        try:
+            return Decoder(**kwargs)
+        except (RuntimeError, ValueError) as e:
+            # Load again with pocketsphinx's own log captured: it says which file and why.
+            with tempfile.TemporaryDirectory() as tmp:
+                logfile = Path(tmp) / "pocketsphinx.log"
+                with contextlib.suppress(RuntimeError, ValueError):
+                    Decoder(**{**kwargs, "loglevel": "ERROR", "logfn": str(logfile)})
+                reason = logfile.read_text(errors="replace").strip() if logfile.exists() else ""
+            raise LanguageModelError(
+                f"pocketsphinx could not load lm={models.lm} jsgf={models.jsgf} "
+                f"dict={models.dictionary}: {e}; {reason or 'no log'}"
+            ) from e
+
+    def transcribe_wav(self, path: str | Path) -> Transcript:
+        """Recognise a WAV file (see :func:`read_wav` for what is accepted)."""
+        samples, rate = read_wav(path)
+        return self.transcribe_pcm(samples, rate, channel="wav")
+
+    def transcribe_pcm(
+        self,
+        samples: np.ndarray | Sequence[float],
+        rate: int,
+        *,
+        channel: ChannelKind = "wav",
+    ) -> Transcript:
+        """Recognise mono samples (``int16``, or floats in [-1, 1]) recorded at ``rate`` Hz."""
+        x = resample(_as_int16(samples), rate, DECODER_RATE)
+        duration = x.size / DECODER_RATE
+        if x.size == 0:
+            return Transcript.nothing(channel, 0.0)
+        speech_s = self._speech_seconds(x)
+        if speech_s < self.config.min_speech_s:
+            log.info("no speech in %.2f s of audio (%.2f s voiced)", duration, speech_s)
+            return Transcript.nothing(channel, duration)
+        pad = np.zeros(int(self.config.pad_silence_s * DECODER_RATE), dtype=np.int16)
+        audio = np.concatenate([pad, x, pad]) if pad.size else x
+        d = self._decoder
+        d.start_utt()
+        d.process_raw(audio.astype("<i2").tobytes(), full_utt=True)
+        d.end_utt()
+        hyp = d.hyp()
+        if hyp is None or not hyp.hypstr.strip():
+            log.info("recognised nothing in %.2f s of audio", duration)
+            return Transcript.nothing(channel, duration)
+        said = tuple(w for w in (s.word.split("(")[0] for s in d.seg()) if not _filler(w)) or tuple(
+            hyp.hypstr.split()
+        )
+        return Transcript(
+            text=" ".join(said),
+            words=said,
+            channel=channel,
+            confidence=float(hyp.prob),
+            # The Python API returns exp(score); the log is the decoder's own path score.
+            score=float(d.get_logmath().log(hyp.score)) if hyp.score > 0 else None,
+            duration_s=duration,
+        )
+
+    def _speech_seconds(self, x: np.ndarray) -> float:
+        """Seconds of ``x`` (16 kHz) that pocketsphinx's voice-activity detector calls speech."""
+        from pocketsphinx import Vad
+
+        vad = Vad(mode=self.config.vad_mode, sample_rate=DECODER_RATE)
+        n = vad.frame_bytes // 2
+        frames = x[: x.size // n * n].astype("<i2").reshape(-1, n)
+        return sum(vad.is_speech(f.tobytes()) for f in frames) * vad.frame_length
+
+    def listen(self, seconds: float | None = None) -> Transcript:
+        """Record from the microphone and recognise it.
+
+        ``seconds`` (default ``config.listen_seconds``) records that long; ``None`` records from
+        the first speech until ``config.silence_s`` of silence (pocketsphinx's endpointer).
+        No PortAudio or no input device raises :class:`AudioError`; hearing nothing gives an
+        empty transcript.
+        """
+        cfg = self.config
+        seconds = cfg.listen_seconds if seconds is None else seconds
+        stream = _open_microphone(cfg)
+        with stream:
+            if seconds is not None:
+                frames, _ = stream.read(int(seconds * cfg.sample_rate))
+                pcm = np.frombuffer(bytes(frames), dtype="<i2")
+            else:
+                pcm = _record_until_silence(stream, cfg)
+        if pcm.size == 0:
+            return Transcript.nothing("microphone", 0.0)
+        return self.transcribe_pcm(pcm, cfg.sample_rate, channel="microphone")
+
+
+def _open_microphone(cfg: SpeechConfig) -> Any:
+    try:
+        import sounddevice as sd
+    except (OSError, ImportError) as e:
+        raise AudioError(
+            "microphone",
+            f"no audio input: sounddevice cannot load PortAudio ({e})",
+            "a machine with PortAudio (Debian: libportaudio2) and an input device, or "
+            "speech.channel=text / wav",
+        ) from e
+    try:
+        sd.query_devices(cfg.device, kind="input")
+        return sd.RawInputStream(
+            samplerate=cfg.sample_rate, channels=1, dtype="int16", device=cfg.device
+        )
+    except (ValueError, sd.PortAudioError) as e:
+        raise AudioError(
+            f"microphone {cfg.device if cfg.device is not None else '(default)'}",
+            f"no usable input device ({e})",
+            "an input device sounddevice lists (python -m sounddevice), or speech.channel="
+            "text / wav",
+        ) from e
+
+
+def _record_until_silence(stream: Any, cfg: SpeechConfig) -> np.ndarray:
+    """Read frames through pocketsphinx's endpointer until speech has started and stopped."""
+    from pocketsphinx import Endpointer
+
+    ep = Endpointer(window=cfg.silence_s, vad_mode=cfg.vad_mode, sample_rate=cfg.sample_rate)
+    n = ep.frame_bytes // 2
+    speech: list[bytes] = []
+    start = time.monotonic()
+    while True:
+        frame, _ = stream.read(n)
+        out = ep.process(bytes(frame))
+        if out is not None:
+            speech.append(bytes(out))
+        elapsed = time.monotonic() - start
+        if speech and not ep.in_speech:
+            break
+        if (not speech and elapsed > cfg.start_timeout_s) or elapsed > cfg.max_listen_s:
+            break
+    return np.frombuffer(b"".join(speech), dtype="<i2")
+
+
+# ------------------------------------------------------------------------------------------
+# Channels
+# ------------------------------------------------------------------------------------------
+class SpeechChannel(Protocol):
+    """Where a person's words come from; every channel returns a :class:`Transcript`."""
+
+    def listen(self) -> Transcript: ...
+
+
+class TextChannel:
+    """Typed text through the speech interface: from ``lines`` or, by default, standard input.
+
+    An empty line gives an empty transcript (the session asks again); the end of the input
+    raises ``EOFError`` (the session ends).
+    """
+
+    def __init__(self, lines: Iterable[str] | None = None, prompt: str = "> ") -> None:
+        self._lines: Iterator[str] | None = iter(lines) if lines is not None else None
+        self.prompt = prompt
+
+    def listen(self) -> Transcript:
+        if self._lines is None:
+            line = input(self.prompt)
+        else:
+            try:
+                line = next(self._lines)
+            except StopIteration:
+                raise EOFError("TextChannel: no more lines") from None
+        return self.transcribe_text(line)
+
+    @staticmethod
+    def transcribe_text(text: str) -> Transcript:
+        ws = tuple(words(text))
+        if not ws:
+            return Transcript.nothing("text")
+        return Transcript(text.strip(), ws, "text", confidence=1.0)
+
+
+class WavChannel:
+    """Recognises the given WAV files one per ``listen()``; ``EOFError`` once they are used."""
+
+    def __init__(self, recognizer: SpeechRecognizer, paths: Iterable[str | Path]) -> None:
+        self.recognizer = recognizer
+        self._paths = iter(paths)
+
+    def listen(self) -> Transcript:
+        try:
+            path = next(self._paths)
+        except StopIteration:
+            raise EOFError("WavChannel: no more WAV files") from None
+        return self.recognizer.transcribe_wav(path)
+
+
+class MicrophoneChannel:
+    """Live speech: each ``listen()`` records one utterance (:meth:`SpeechRecognizer.listen`)."""
+
+    def __init__(self, recognizer: SpeechRecognizer) -> None:
+        self.recognizer = recognizer
+
+    def listen(self) -> Transcript:
+        return self.recognizer.listen()
+
+
+def open_channel(
+    task: FindTask,
+    config: SpeechConfig,
+    *,
+    trials: Iterable[Any] | None = None,
+    wav_files: Iterable[str | Path] = (),
+    lines: Iterable[str] | None = None,
+) -> SpeechChannel:
+    """The channel ``config.channel`` names; speech channels build the recogniser from
+    ``trials`` (the corpus whose utterances train the task LM)."""
+    if config.channel == "text":
+        return TextChannel(lines)
+    rec = SpeechRecognizer(task, trials=trials, config=config)
+    if config.channel == "wav":
+        return WavChannel(rec, wav_files)
+    return MicrophoneChannel(rec)
+
+
+# ------------------------------------------------------------------------------------------
+# Scoring
+# ------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class WordErrors:
+    """Word errors of hypotheses against references (Levenshtein alignment of words)."""
+
+    substitutions: int = 0
+    deletions: int = 0
+    insertions: int = 0
+    reference_words: int = 0
+    sentences: int = 0
+    correct_sentences: int = 0
+
+    @property
+    def errors(self) -> int:
+        return self.substitutions + self.deletions + self.insertions
+
+    @property
+    def wer(self) -> float:
+        """(S + D + I) / N; can exceed 1 with many insertions."""
+        return self.errors / self.reference_words if self.reference_words else 0.0
+
+    @property
+    def word_accuracy(self) -> float:
+        """1 - WER."""
+        return 1.0 - self.wer
+
+    @property
+    def sentence_accuracy(self) -> float:
+        return self.correct_sentences / self.sentences if self.sentences else 0.0
+
+    def __add__(self, other: WordErrors) -> WordErrors:
+        return WordErrors(
+            *(a + b for a, b in zip(_fields(self), _fields(other), strict=True))  # type: ignore[arg-type]
+        )
+
+
+def _fields(e: WordErrors) -> tuple[int, ...]:
+    return (
+        e.substitutions,
+        e.deletions,
+        e.insertions,
+        e.reference_words,
+        e.sentences,
+        e.correct_sentences,
+    )
+
+
+def word_errors(reference: Sequence[str] | str, hypothesis: Sequence[str] | str) -> WordErrors:
+    """Align two word sequences (strings go through :func:`words`) and count the errors.
+
+    >>> e = word_errors("the red cup please", "a red cup please now")
+    >>> (e.substitutions, e.deletions, e.insertions, e.reference_words)
+    (1, 0, 1, 4)
+    """
+    ref = words(reference) if isinstance(reference, str) else list(reference)
+    hyp = words(hypothesis) if isinstance(hypothesis, str) else list(hypothesis)
+    n, m = len(ref), len(hyp)
+    # cost[i][j] = (errors, substitutions, deletions, insertions) aligning ref[:i] to hyp[:j].
+    cost = [[(0, 0, 0, 0)] * (m + 1) for _ in range(n + 1)]
+    for i in range(1, n + 1):
+        cost[i][0] = (i, 0, i, 0)
+    for j in range(1, m + 1):
+        cost[0][j] = (j, 0, 0, j)
+    for i in range(1, n + 1):
+        for j in range(1, m + 1):
+            e, s, d, ins = cost[i - 1][j - 1]
+            same = ref[i - 1] == hyp[j - 1]
+            best = (e + (not same), s + (not same), d, ins)
+            e, s, d, ins = cost[i - 1][j]
+            best = min(best, (e + 1, s, d + 1, ins))
+            e, s, d, ins = cost[i][j - 1]
+            best = min(best, (e + 1, s, d, ins + 1))
+            cost[i][j] = best
+    _, s, d, ins = cost[n][m]
+    return WordErrors(s, d, ins, n, 1, int(s + d + ins == 0))
