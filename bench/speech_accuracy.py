@@ -8,7 +8,8 @@ accuracy counts exact matches. The real-time factor (decode time / audio time) i
 over ``--repeats`` passes. Prints a markdown table.
 
     python bench/speech_accuracy.py [--n 100] [--train-trials 300] [--repeats 3]
-        [--voices en-us,en-us+klatt,en-us+f2] [--rates 150,175] [--models task,grammar,generic]
+        [--voices en-us,en-us+klatt,en-us+f2] [--rates 150,175]
+        [--models task,task_absolute,task_bigram,grammar,generic]
 """
 
 from __future__ import annotations
@@ -89,9 +90,18 @@ def main() -> None:
     )
     sentences = held_out_sentences(task, args.n, args.test_seed)
     n_words = sum(len(words(s)) for s in sentences)
+    configs = {
+        "task": SpeechConfig(),
+        "task_absolute": SpeechConfig(smoothing="absolute"),
+        "task_bigram": SpeechConfig(lm_order=2),
+        "grammar": SpeechConfig(language_model="grammar"),
+        "generic": SpeechConfig(language_model="generic"),
+    }
+    unknown = sorted(set(args.models.split(",")) - set(configs))
+    if unknown:
+        p.error(f"--models: unknown {', '.join(unknown)}; allowed: {', '.join(configs)}")
     recs = {
-        m: SpeechRecognizer(task, trials=train, config=SpeechConfig(language_model=m))
-        for m in args.models.split(",")
+        m: SpeechRecognizer(task, trials=train, config=configs[m]) for m in args.models.split(",")
     }
     print(
         f"task={args.task} LM corpus: {args.train_trials} trials (seed {args.train_seed}), "

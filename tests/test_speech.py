@@ -1,10 +1,11 @@
 """Offline speech: the task LM, WAV validation, recognition of espeak-ng speech, channels, TTS.
 
-Recognition thresholds come from measurement (``bench/speech_accuracy.py`` and this file's own
-set): on held-out corpus sentences spoken by espeak-ng's ``en-us+klatt`` voice at 175 wpm the
-task LM scores about 0.84 word accuracy and pocketsphinx's generic LM about 0.55; the tests ask
-for 0.70 and for the task LM to lead by at least 0.15, so a broken LM, dictionary, resampler or
-decoder set-up fails while the decoder's small run-to-run variations in set-up do not.
+Recognition thresholds come from measurement. With the LM trained on 150 corpus trials (seed 0)
+and espeak-ng's ``en-us+klatt`` voice at 175 wpm, this file's 14 held-out sentences (seed 4242)
+score 0.92 word accuracy with the task LM (0.81 to 0.86 on seeds 1 to 3), and the first 8 score
+0.64 with pocketsphinx's generic LM (0.46 to 0.68); ``bench/speech_accuracy.py`` gives the
+same picture on 100 sentences. The tests ask for 0.70 and for the task LM to lead the generic
+one by 0.15: a broken LM, dictionary, resampler or decoder set-up fails them.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ from findrl.perception.speech import (
 ESPEAK = shutil.which("espeak-ng")
 needs_espeak = pytest.mark.skipif(ESPEAK is None, reason="espeak-ng is not installed")
 VOICE, RATE = "en-us+klatt", 175
-#: Word accuracy the task LM must reach on espeak-ng speech (measured: about 0.84).
+#: Word accuracy the task LM must reach on espeak-ng speech (measured: 0.81 to 0.92).
 MIN_TASK_ACCURACY = 0.70
 
 
@@ -427,3 +428,19 @@ def test_silent_speech_records_what_would_be_said(caplog):
         speech.say("Is it this cup?")
     assert speech.said == ["Should I look in the drawer?", "Is it this cup?"]
     assert "robot says: Is it this cup?" in caplog.text
+
+
+def test_make_speech_falls_back_to_silent_where_espeak_cannot_start(monkeypatch, caplog):
+    import pyttsx3
+
+    from findrl.execution.speech import SilentSpeech, SpeechOutputError, TtsConfig, make_speech
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("could not initialize espeak")
+
+    monkeypatch.setattr(pyttsx3, "init", broken)
+    with pytest.raises(SpeechOutputError, match=r"could not initialize espeak.*tts.backend=silent"):
+        make_speech(TtsConfig(), fallback_silent=False)
+    with caplog.at_level(logging.WARNING, logger="findrl.execution.speech"):
+        speech = make_speech(TtsConfig())
+    assert isinstance(speech, SilentSpeech) and "only logged" in caplog.text

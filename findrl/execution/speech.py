@@ -217,7 +217,21 @@ def _names() -> str:
     return ", ".join(p[0] for p in PLAYERS)
 
 
-def make_speech(config: TtsConfig | None = None) -> TextToSpeech | SilentSpeech:
-    """The backend ``config.backend`` names."""
+def make_speech(
+    config: TtsConfig | None = None, *, fallback_silent: bool = True
+) -> TextToSpeech | SilentSpeech:
+    """The backend ``config.backend`` names.
+
+    With ``fallback_silent``, a machine where pyttsx3/espeak-ng cannot start gets
+    :class:`SilentSpeech` and a logged warning instead of an error (a bad voice still raises).
+    """
     cfg = config or TtsConfig()
-    return SilentSpeech() if cfg.backend == "silent" else TextToSpeech(cfg)
+    if cfg.backend == "silent":
+        return SilentSpeech()
+    try:
+        return TextToSpeech(cfg)
+    except SpeechOutputError as e:
+        if not fallback_silent:
+            raise
+        log.warning("%s; the robot's speech is only logged", e)
+        return SilentSpeech()

@@ -48,6 +48,7 @@ from findrl.perception.language_model import (
     build_language_model,
     corpus_sentences,
     pocketsphinx_model_path,
+    task_phrases,
     words,
 )
 from findrl.task import FindTask, Speaker
@@ -333,14 +334,17 @@ def build_speech_models(
         return SpeechModelFiles.generic()
     out = Path(out_dir)
     texts = [*sentences, *cfg.extra_sentences]
+    vocab = {w for t in [*texts, *task_phrases(task)] for w in words(t)}
+    lexicon, _ = PronunciationDict.for_words(sorted(vocab))  # warns of words it drops
     lm = build_language_model(
         task,
         texts,
         cfg.lm_order,
         smoothing=cfg.smoothing,
         task_phrase_weight=cfg.task_phrase_weight,
+        pronounceable=lexicon.__contains__,
     )
-    lexicon, _ = PronunciationDict.for_words(lm.vocabulary)
+    lexicon = PronunciationDict({w: lexicon.entries[w] for w in lm.vocabulary if w in lexicon})
     dic = lexicon.write(out / "task.dic")
     if cfg.language_model == "task":
         return SpeechModelFiles(dictionary=dic, lm=lm.write(out / "task.lm"))
