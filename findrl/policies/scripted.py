@@ -92,8 +92,12 @@ class RandomPolicy(TensorDictModuleBase):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         B = tensordict.batch_size
-        u = torch.rand(*B, self.n_pairs, generator=self.generator)
-        if self.masked:
-            u = torch.where(tensordict.get("action_mask"), u, -1.0)
-        tensordict.set("action", u.argmax(-1))
+        if not self.masked:  # one draw a row, not one a pair and an argmax (~25x cheaper)
+            action = torch.randint(self.n_pairs, B, generator=self.generator)
+        else:
+            # an allowed pair's u + 1 beats every other pair's u: the argmax is uniform over
+            # the allowed pairs (an add, cheaper than a where)
+            u = torch.rand(*B, self.n_pairs, generator=self.generator)
+            action = u.add_(tensordict.get("action_mask")).argmax(-1)
+        tensordict.set("action", action)
         return tensordict
