@@ -28,7 +28,7 @@ from findrl.corpus.io import load_trials
 from findrl.corpus.schema import Trial
 from findrl.envs.find_env import EldOpening, FindEnv, FindEnvConfig
 from findrl.envs.rewards import RewardConfig
-from findrl.envs.transforms import ErrorInjection, PreconditionPenalty
+from findrl.envs.transforms import ErrorInjection, FindTransformedEnv, PreconditionPenalty
 from findrl.modules.user_simulator import UserSimulator
 from findrl.task import FindTask
 from findrl.trainers.simulator_trainer import SimulatorTrainer
@@ -120,4 +120,4 @@ def build_env(
         transforms.append(PreconditionPenalty(preconditions.z))
     elif preconditions.mode is PreconditionMode.mask:
         transforms.append(ActionMask())
-    return TransformedEnv(base, Compose(*transforms))
+    return FindTransformedEnv(base, Compose(*transforms))

@@ -441,6 +441,16 @@ class FindEnv(EnvBase):
             full[k] = blank((B, *v.shape[1:])).index_copy_(0, rows, v)
         return TensorDict(full, batch_size=[B])
 
+    def _reset_proc_data(
+        self, tensordict: TensorDictBase | None, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        rows = partial_reset_rows(tensordict, tensordict_reset, self.reset_keys)
+        if rows is None:
+            return super()._reset_proc_data(tensordict, tensordict_reset)
+        self._complete_done(self.full_done_spec, tensordict_reset)
+        self._reset_check_done(tensordict, tensordict_reset)
+        return merge_reset_rows(tensordict, tensordict_reset, rows)
+
     def _new_episodes(self, n: int, request: TensorDictBase | None = None) -> torch.Tensor:
         """``n`` new episodes, after ELD's opening move (HEL may mishear it: ``request``, the
         reset's input, see :meth:`_ground_eld`)."""
@@ -812,6 +822,52 @@ def _distinct(key: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
             return is_first.nonzero().squeeze(1), (is_first.cumsum(0) - 1).index_select(0, rep)
     values, inv = torch.unique(key, return_inverse=True)
     return torch.empty_like(values).scatter_(0, inv, rows), inv
+
+
+def partial_reset_rows(
+    tensordict: TensorDictBase | None, tensordict_reset: TensorDictBase, reset_keys: list
+) -> torch.Tensor | None:
+    """The rows that a partial reset resets, where :func:`merge_reset_rows` can merge it (one
+    batch dim, the root ``"_reset"`` only, tensors of equal shape and dtype on both sides);
+    None where TorchRL's merge should run (all rows or none, nested or non-tensor entries)."""
+    if tensordict is None or list(reset_keys) != ["_reset"] or tensordict.batch_dims != 1:
+        return None
+    reset = tensordict.get("_reset", None)
+    if not isinstance(reset, torch.Tensor) or reset.numel() != tensordict.shape[0]:
+        return None
+    for td, other in ((tensordict, tensordict_reset), (tensordict_reset, tensordict)):
+        for key, v in td.items():
+            w = other.get(key, None) if key != "_reset" else None
+            if not isinstance(v, torch.Tensor) or (
+                w is not None and (not isinstance(w, torch.Tensor) or w.shape != v.shape)
+            ):
+                return None
+            if w is not None and w.dtype != v.dtype:
+                return None
+    rows = reset.reshape(-1).nonzero().squeeze(1)
+    return rows if 0 < rows.numel() < reset.numel() else None
+
+
+def merge_reset_rows(
+    tensordict: TensorDictBase, tensordict_reset: TensorDictBase, rows: torch.Tensor
+) -> TensorDictBase:
+    """TorchRL's merge of a partial reset into its input (``_update_during_reset``: the reset
+    ``rows`` from the reset, the other rows kept, 0 in the rows that a side without the entry
+    gives), by copying the rows. TorchRL's ``torch.where`` over every element runs a scalar
+    kernel (about 2 ms a step at batch 8192; the copies take a tenth). The entries are new
+    tensors: the input's are those of the step's output."""
+    tensordict.pop("_reset")
+    out = {}
+    for key, old in tensordict.items():
+        new = tensordict_reset.get(key, None)
+        if new is None:
+            out[key] = old.index_fill(0, rows, 0)
+        else:
+            out[key] = old.index_copy(0, rows, new.index_select(0, rows))
+    for key, new in tensordict_reset.items():
+        if key not in out and key != "_reset":
+            out[key] = torch.zeros_like(new).index_copy_(0, rows, new.index_select(0, rows))
+    return tensordict.update(out)
 
 
 def _put(state: torch.Tensor, cols: tuple[Col, ...], *values: torch.Tensor) -> None:

@@ -14,9 +14,9 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Categorical, Composite
-from torchrl.envs.transforms import Transform
+from torchrl.envs.transforms import Transform, TransformedEnv
 
-from findrl.envs.find_env import MISHEAR, FindEnv
+from findrl.envs.find_env import MISHEAR, FindEnv, merge_reset_rows, partial_reset_rows
 
 
 def _find_env(transform: Transform) -> FindEnv:
@@ -126,3 +126,18 @@ class PreconditionPenalty(Transform):
 
     def transform_input_spec(self, input_spec):  # the action spec is unchanged
         return input_spec
+
+
+class FindTransformedEnv(TransformedEnv):
+    """A :class:`~torchrl.envs.TransformedEnv` whose partial resets (the auto-reset of
+    ``step_and_maybe_reset`` and collectors) merge by copying the reset rows
+    (:func:`~findrl.envs.find_env.merge_reset_rows`), with TorchRL's result."""
+
+    def _reset_proc_data(
+        self, tensordict: TensorDictBase | None, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        rows = partial_reset_rows(tensordict, tensordict_reset, self.reset_keys)
+        if rows is None:
+            return super()._reset_proc_data(tensordict, tensordict_reset)
+        self._reset_check_done(tensordict, tensordict_reset)
+        return merge_reset_rows(tensordict, tensordict_reset, rows)
