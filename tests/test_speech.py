@@ -444,3 +444,11 @@ def test_make_speech_falls_back_to_silent_where_espeak_cannot_start(monkeypatch,
     with caplog.at_level(logging.WARNING, logger="findrl.execution.speech"):
         speech = make_speech(TtsConfig())
     assert isinstance(speech, SilentSpeech) and "only logged" in caplog.text
+
+
+def test_a_model_file_pocketsphinx_refuses_raises_with_its_reason(study_task, tmp_path):
+    dic = PronunciationDict({"cup": [("K", "AH", "P")]}).write(tmp_path / "task.dic")
+    broken = tmp_path / "broken.lm"
+    broken.write_text("this is no language model\n")
+    with pytest.raises(LanguageModelError, match=r"could not load lm=.*broken\.lm"):
+        SpeechRecognizer(study_task, models=SpeechModelFiles(dictionary=dic, lm=broken))

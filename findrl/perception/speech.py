@@ -365,7 +365,8 @@ class SpeechRecognizer:
     Give ``models`` (prebuilt files, or :meth:`SpeechModelFiles.generic`), or corpus
     ``trials`` and/or ``sentences`` to build the task LM from (``config.speakers``' utterances
     of ``trials``). With ``config.model_dir`` unset the files are built in a temporary folder
-    and removed once the decoder has loaded them.
+    and removed once the decoder has loaded them (``self.models`` then names removed files).
+    A file pocketsphinx refuses raises :class:`LanguageModelError` with pocketsphinx's reason.
     """
 
     def __init__(
