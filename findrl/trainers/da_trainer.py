@@ -1,0 +1,429 @@
+"""Training of the dialogue-act classifier (paper §5.1) and its report.
+
+The sentences are the moves with speech of the chosen speakers (ELD by default: the robot
+classifies the person's utterances), labelled with their gold DA; a sentence is classified
+alone, without the dialogue history. Trials are split *by source trial* into train,
+validation and test (as for the user simulator: :func:`split_trials`), so a held-out sentence
+is never seen through an augmented copy of its trial. Only the training sentences are
+augmented (EDA, :func:`findrl.perception.augment.augment`, ``n_aug`` new sentences per distinct
+training sentence). The loss is the cross-entropy; the optimiser is AdamW, i.e. Adam with
+the weight decay decoupled from the gradient as ALBERT and BERT are fine-tuned (with
+``weight_decay=0`` it is Adam exactly), with a linear warm-up and decay of the learning rate.
+Every epoch logs the loss, the validation accuracy and the rate; the weights of the epoch with
+the best validation accuracy are kept. A seed fixes everything: the split, the augmentation,
+the tokenizer, the initial weights, the dropout and the order of the batches.
+
+Example::
+
+    >>> from findrl.corpus.generator import SyntheticCorpusConfig, generate_corpus
+    >>> from findrl.task import load_task
+    >>> task = load_task("find_study")
+    >>> trials = generate_corpus(task, SyntheticCorpusConfig(n_trials=30))
+    >>> clf, report = train_da_classifier(task, trials, DaClassifierConfig(epochs=2))
+    >>> report.test_accuracy > report.majority_accuracy  # doctest: +SKIP
+    True
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import random
+import time
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+
+from findrl.corpus.schema import Trial
+from findrl.perception.augment import augment
+from findrl.perception.da_classifier import DaClassifier, DaClassifierConfig
+from findrl.perception.synonyms import make_synonym_source
+from findrl.task import FindTask
+from findrl.trainers.simulator_trainer import split_trials
+from findrl.utils.atomic import atomic_write_text
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "DaReport",
+    "DaScore",
+    "Sentence",
+    "score_predictions",
+    "sentences_from_trials",
+    "train_da_classifier",
+]
+
+
+@dataclass(frozen=True)
+class Sentence:
+    """One utterance with its gold DA and where it comes from."""
+
+    text: str
+    da: str
+    trial: int
+    move: int
+
+
+def sentences_from_trials(
+    task: FindTask,
+    trials: Sequence[Trial],
+    cfg: DaClassifierConfig,
+    indices: Sequence[int] | None = None,
+) -> list[Sentence]:
+    """The classifier's examples: moves with speech of ``cfg.speakers`` in the trials at
+    ``indices`` (all by default). Of an augmented trial only the moves after its injection are
+    taken (the others repeat its source trial), and only with ``cfg.use_augmented_trials``.
+
+    Raises:
+        ValueError: a move's DA is not one of the task's, naming the trial, move and tags.
+    """
+    out = []
+    for ti in range(len(trials)) if indices is None else indices:
+        trial = trials[ti]
+        if trial.augmented and not cfg.use_augmented_trials:
+            continue
+        for mi, m in enumerate(trial.moves):
+            if m.speaker not in cfg.speakers or not m.text.strip():
+                continue
+            if trial.augmented and not m.augmented:
+                continue
+            if not task.has("da", m.da):
+                raise ValueError(
+                    f"trial {trial.id!r}: field 'moves[{mi}].da' = {m.da!r}: not a dialogue act "
+                    f"of task '{task.name}'; allowed: {', '.join(task.dialogue_acts)}"
+                )
+            out.append(Sentence(m.text, m.da, ti, mi))
+    return out
+
+
+# ------------------------------------------------------------------------------------------
+# The report
+# ------------------------------------------------------------------------------------------
+@dataclass
+class DaScore:
+    """One DA's scores on the test sentences (``None`` where undefined: never predicted /
+    never in the test set)."""
+
+    precision: float | None
+    recall: float | None
+    f1: float | None
+    support: int
+
+
+@dataclass
+class DaReport:
+    """What training gave: held-out accuracy against the majority baseline, per-DA scores,
+    the confusion matrix, the sizes, the per-epoch history."""
+
+    test_accuracy: float
+    majority_label: str
+    majority_accuracy: float
+    #: Best validation accuracy and its epoch (1-based; ``None`` without a validation split).
+    val_accuracy: float | None
+    best_epoch: int
+    epochs_run: int
+    #: Test scores of every DA that is in the test set or was predicted, in tag order.
+    per_da: dict[str, DaScore]
+    #: Rows: gold DA, columns: predicted DA, both in :attr:`confusion_labels` order.
+    confusion: list[list[int]]
+    confusion_labels: list[str]
+    sizes: dict[str, int]
+    train_seconds: float
+    history: list[dict[str, float | None]] = field(default_factory=list)
+    config: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, raw: dict[str, Any]) -> DaReport:
+        d = dict(raw)
+        d["per_da"] = {k: DaScore(**v) for k, v in d["per_da"].items()}
+        return cls(**d)
+
+    def to_json(self, path: str | Path | None = None) -> str:
+        """The report as JSON; written atomically to ``path`` when given."""
+        text = json.dumps(self.to_dict(), indent=2) + "\n"
+        if path is not None:
+            atomic_write_text(path, text)
+        return text
+
+    @classmethod
+    def read_json(cls, path: str | Path) -> DaReport:
+        return cls.from_dict(json.loads(Path(path).read_text()))
+
+    def to_markdown(self, path: str | Path | None = None) -> str:
+        """The report as Markdown tables; written atomically to ``path`` when given."""
+
+        def pct(x: float | None) -> str:
+            return "—" if x is None else f"{100 * x:.1f}"
+
+        s = self.sizes
+        lines = [
+            "# DA classifier",
+            "",
+            f"Test accuracy **{pct(self.test_accuracy)}%** on {s['sentences_test']} held-out "
+            f"sentences ({s['trials_test']} trials); majority baseline "
+            f"({self.majority_label}) {pct(self.majority_accuracy)}%.",
+            "",
+            f"Trained on {s['sentences_train']} sentences + {s['sentences_augmented']} augmented "
+            f"({s['trials_train']} trials), best epoch {self.best_epoch} of {self.epochs_run} by "
+            f"validation accuracy {pct(self.val_accuracy)}% ({s['sentences_val']} sentences, "
+            f"{s['trials_val']} trials); {s['parameters']} parameters, vocabulary "
+            f"{s['vocab_size']}; {self.train_seconds:.1f} s.",
+            "",
+            "| DA | precision | recall | F1 | support |",
+            "|---|---:|---:|---:|---:|",
+        ]
+        for da, sc in self.per_da.items():
+            lines.append(
+                f"| {da} | {pct(sc.precision)} | {pct(sc.recall)} | {pct(sc.f1)} | {sc.support} |"
+            )
+        lines += [
+            "",
+            "Confusion (rows gold, columns predicted):",
+            "",
+            "| gold \\ predicted | " + " | ".join(self.confusion_labels) + " |",
+            "|---|" + "---:|" * len(self.confusion_labels),
+        ]
+        for da, row in zip(self.confusion_labels, self.confusion, strict=True):
+            lines.append(f"| {da} | " + " | ".join(map(str, row)) + " |")
+        text = "\n".join(lines) + "\n"
+        if path is not None:
+            atomic_write_text(path, text)
+        return text
+
+
+def score_predictions(
+    labels: Sequence[str], gold: Sequence[str], pred: Sequence[str]
+) -> tuple[float, dict[str, DaScore], list[list[int]], list[str]]:
+    """Accuracy, per-DA scores, confusion matrix and its labels (tags in ``labels`` order that
+    occur in ``gold`` or ``pred``).
+
+    Raises:
+        ValueError: ``gold`` and ``pred`` differ in length or are empty.
+    """
+    if len(gold) != len(pred) or not gold:
+        raise ValueError(f"gold ({len(gold)}) and pred ({len(pred)}): expected the same length > 0")
+    present = set(gold) | set(pred)
+    used = [d for d in labels if d in present]
+    idx = {d: i for i, d in enumerate(used)}
+    confusion = [[0] * len(used) for _ in used]
+    for g, p in zip(gold, pred, strict=True):
+        confusion[idx[g]][idx[p]] += 1
+    per_da = {}
+    for d, i in idx.items():
+        tp = confusion[i][i]
+        n_pred = sum(row[i] for row in confusion)
+        support = sum(confusion[i])
+        precision = tp / n_pred if n_pred else None
+        recall = tp / support if support else None
+        f1 = (
+            2 * precision * recall / (precision + recall)
+            if precision is not None and recall is not None and precision + recall > 0
+            else (0.0 if precision is not None and recall is not None else None)
+        )
+        per_da[d] = DaScore(precision, recall, f1, support)
+    accuracy = sum(g == p for g, p in zip(gold, pred, strict=True)) / len(gold)
+    return accuracy, per_da, confusion, used
+
+
+# ------------------------------------------------------------------------------------------
+# Training
+# ------------------------------------------------------------------------------------------
+def _augmented(sentences: Sequence[Sentence], task: FindTask, cfg: DaClassifierConfig):
+    """EDA sentences (text, DA) for each distinct (text, DA) pair of the training set."""
+    if cfg.n_aug == 0:
+        return []
+    source = make_synonym_source(cfg.synonyms, task, cfg.wordnet_root)
+    rng = random.Random(cfg.seed)
+    out = []
+    for text, da in dict.fromkeys((s.text, s.da) for s in sentences):
+        for new in augment(
+            text,
+            rng,
+            n_aug=cfg.n_aug,
+            alpha_sr=cfg.alpha_sr,
+            alpha_ri=cfg.alpha_ri,
+            alpha_rs=cfg.alpha_rs,
+            p_rd=cfg.p_rd,
+            synonyms=source,
+        ):
+            out.append((new, da))
+    return out
+
+
+def _accuracy(clf: DaClassifier, sentences: Sequence[Sentence]) -> float | None:
+    if not sentences:
+        return None
+    pred = clf.predict_batch([s.text for s in sentences])
+    return sum(p == s.da for p, s in zip(pred, sentences, strict=True)) / len(sentences)
+
+
+def train_da_classifier(
+    task: FindTask, trials: Sequence[Trial], cfg: DaClassifierConfig | None = None
+) -> tuple[DaClassifier, DaReport]:
+    """Split, augment, train and evaluate a DA classifier; returns it (at its best epoch) and
+    its report on the held-out test trials.
+
+    Raises:
+        ValueError: too few trials to split, or a split without sentences.
+    """
+    cfg = cfg or DaClassifierConfig()
+    start = time.perf_counter()
+    train_i, val_i, test_i = split_trials(trials, cfg.val_fraction, cfg.test_fraction, cfg.seed)
+    train_s = sentences_from_trials(task, trials, cfg, train_i)
+    val_s = sentences_from_trials(task, trials, cfg, val_i)
+    test_s = sentences_from_trials(task, trials, cfg, test_i)
+    speakers = "/".join(s.value for s in cfg.speakers)
+    for name, part in (("train", train_s), ("test", test_s)):
+        if not part:
+            raise ValueError(
+                f"no {speakers} sentences in the {name} split of {len(trials)} trials: "
+                "need more trials"
+            )
+    extra = _augmented(train_s, task, cfg)
+    texts = [s.text for s in train_s] + [t for t, _ in extra]
+    targets = torch.tensor(
+        [task.da_index(s.da) for s in train_s] + [task.da_index(d) for _, d in extra]
+    )
+    log.info(
+        "DA classifier: %d train sentences + %d augmented, %d val, %d test (%s; %d/%d/%d trials)",
+        len(train_s), len(extra), len(val_s), len(test_s), speakers,
+        len(train_i), len(val_i), len(test_i),
+    )  # fmt: skip
+
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(cfg.seed)
+        clf = DaClassifier.create(cfg, task.dialogue_acts, texts, task_name=task.name)
+        history, best_epoch, best_val = _fit(clf, texts, targets, val_s, cfg)
+
+    test_pred = clf.predict_batch([s.text for s in test_s])
+    gold = [s.da for s in test_s]
+    accuracy, per_da, confusion, used = score_predictions(task.dialogue_acts, gold, test_pred)
+    majority = Counter(s.da for s in train_s).most_common(1)[0][0]
+    report = DaReport(
+        test_accuracy=accuracy,
+        majority_label=majority,
+        majority_accuracy=sum(g == majority for g in gold) / len(gold),
+        val_accuracy=best_val,
+        best_epoch=best_epoch,
+        epochs_run=len(history),
+        per_da=per_da,
+        confusion=confusion,
+        confusion_labels=used,
+        sizes={
+            "trials_train": len(train_i),
+            "trials_val": len(val_i),
+            "trials_test": len(test_i),
+            "sentences_train": len(train_s),
+            "sentences_augmented": len(extra),
+            "sentences_val": len(val_s),
+            "sentences_test": len(test_s),
+            "vocab_size": len(clf.tokenizer),
+            "parameters": sum(p.numel() for p in clf.model.parameters()),
+        },
+        train_seconds=time.perf_counter() - start,
+        history=history,
+        config=cfg.to_dict(),
+    )
+    log.info(
+        "DA classifier: test accuracy %.3f (majority %s %.3f), best epoch %d, %.1f s",
+        report.test_accuracy, majority, report.majority_accuracy, best_epoch, report.train_seconds,
+        extra={"metrics": {"da/test_accuracy": accuracy}, "step": len(history)},
+    )  # fmt: skip
+    return clf, report
+
+
+def _fit(
+    clf: DaClassifier,
+    texts: list[str],
+    targets: torch.Tensor,
+    val_s: Sequence[Sentence],
+    cfg: DaClassifierConfig,
+) -> tuple[list[dict[str, float | None]], int, float | None]:
+    """The training loop; leaves ``clf`` at its best epoch. Returns the history, the best
+    epoch and its validation accuracy."""
+    model = clf.model
+    enc = clf.tokenizer(
+        texts, padding=True, truncation=True, max_length=cfg.max_length, return_tensors="pt"
+    )
+    ids, mask = enc["input_ids"], enc["attention_mask"]
+    n = len(texts)
+    steps_per_epoch = math.ceil(n / cfg.batch_size)
+    total = steps_per_epoch * cfg.epochs
+    warmup = max(1, round(cfg.warmup_fraction * total)) if cfg.warmup_fraction > 0 else 0
+    params = list(model.named_parameters())
+    # As BERT and ALBERT are trained: no weight decay of biases and LayerNorm weights.
+    decay = [p for name, p in params if p.ndim >= 2 and "norm" not in name.lower()]
+    no_decay = [p for name, p in params if not (p.ndim >= 2 and "norm" not in name.lower())]
+    opt = torch.optim.AdamW(
+        [{"params": decay}, {"params": no_decay, "weight_decay": 0.0}],
+        lr=cfg.lr,
+        weight_decay=cfg.weight_decay,
+    )
+
+    def lr_factor(step: int) -> float:
+        if step < warmup:
+            return (step + 1) / warmup
+        return max(0.0, (total - step) / max(1, total - warmup))
+
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_factor)
+    shuffle = torch.Generator().manual_seed(cfg.seed)
+    history: list[dict[str, float | None]] = []
+    best_state: dict[str, torch.Tensor] | None = None
+    best_val: float | None = None
+    best_epoch, stale = 0, 0
+    for epoch in range(1, cfg.epochs + 1):
+        model.train()
+        t0 = time.perf_counter()
+        loss_sum = 0.0
+        for b in torch.randperm(n, generator=shuffle).split(cfg.batch_size):
+            width = int(mask[b].sum(1).max())  # the batch's longest sentence
+            logits = model(input_ids=ids[b, :width], attention_mask=mask[b, :width]).logits
+            loss = F.cross_entropy(logits, targets[b])
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            if cfg.grad_clip is not None:
+                torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+            opt.step()
+            sched.step()
+            loss_sum += loss.detach().item() * len(b)
+        seconds = time.perf_counter() - t0
+        model.eval()
+        val = _accuracy(clf, val_s)
+        rec = {
+            "epoch": epoch,
+            "train_loss": loss_sum / n,
+            "val_accuracy": val,
+            "sentences_per_s": n / seconds,
+        }
+        history.append(rec)
+        metrics = {f"da/{k}": v for k, v in rec.items() if k != "epoch" and v is not None}
+        log.info(
+            "DA classifier: epoch %d/%d loss %.4f val accuracy %s, %.0f sentences/s",
+            epoch, cfg.epochs, rec["train_loss"], "-" if val is None else f"{val:.3f}",
+            rec["sentences_per_s"],
+            extra={"metrics": metrics, "step": epoch},
+        )  # fmt: skip
+        if val is None:
+            best_epoch = epoch  # no validation split: the last epoch is kept
+            continue
+        if best_val is None or val > best_val:
+            best_val, best_epoch, stale = val, epoch, 0
+            best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+        else:
+            stale += 1
+            if cfg.patience is not None and stale >= cfg.patience:
+                log.info("DA classifier: early stop after epoch %d (best %d)", epoch, best_epoch)
+                break
+    if best_state is not None:
+        model.load_state_dict(best_state)
+    model.eval()
+    return history, best_epoch, best_val
