@@ -11,6 +11,11 @@ defaults:
   - agent: dqn
   - buffer: fifo
   - trainer: default
+  # the robot side (python -m findrl.interact)
+  - perception: text
+  - execution: default
+  - robot: none
+  - interaction: default
   - _self_
 
 # The run's seed: every random source (corpus, simulator training, env, agent) derives from it.

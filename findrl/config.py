@@ -17,6 +17,11 @@ reward         :class:`~findrl.envs.RewardConfig`     the reward function
 agent          :class:`AgentConfig`                   DQN (warm or cold), DAgger, a baseline
 buffer         :class:`~findrl.trainers.dqn.BufferConfig`  DQN's FIFO memory: size, sampler
 trainer        :class:`TrainerConfig`                 resume, evaluation, logging
+perception     :class:`~findrl.interaction.perceive.PerceptionConfig`  speech channel, DA
+                                                      classifier, phonetic dictionary, pointing
+execution      :class:`~findrl.interaction.execute.ExecutionConfig`  text generation, speech
+robot          :class:`~findrl.execution.RobotConfig`  none (logs) or pybullet (simulated room)
+interaction    :class:`~findrl.interaction.session.InteractionConfig`  trials, turns, survey
 =============  =====================================  ===========================================
 """
 
@@ -33,6 +38,10 @@ from omegaconf import DictConfig, OmegaConf
 
 from findrl.envs.find_env import FindEnvConfig
 from findrl.envs.rewards import RewardConfig
+from findrl.execution.robot import RobotConfig
+from findrl.interaction.execute import ExecutionConfig
+from findrl.interaction.perceive import PerceptionConfig
+from findrl.interaction.session import InteractionConfig
 from findrl.modules.qnet import HelQNetworkConfig
 from findrl.modules.user_simulator import UserSimulatorConfig
 from findrl.paths import CONF_DIR
@@ -156,6 +165,10 @@ SCHEMAS: dict[str, type] = {
     "agent": AgentConfig,
     "buffer": BufferConfig,
     "trainer": TrainerConfig,
+    "perception": PerceptionConfig,
+    "execution": ExecutionConfig,
+    "robot": RobotConfig,
+    "interaction": InteractionConfig,
 }
 
 

@@ -90,3 +90,14 @@ def _cache_in_tmp(tmp_path_factory):
         os.environ.pop("FINDRL_CACHE", None)
     else:
         os.environ["FINDRL_CACHE"] = old
+
+
+@pytest.fixture(scope="session")
+def study_da_folder(study_task, study_corpus, tmp_path_factory):
+    """A small DA classifier trained here on the default corpus and saved (seconds, one core)."""
+    from findrl.perception.da_classifier import DaClassifierConfig
+    from findrl.trainers.da_trainer import train_da_classifier
+
+    cfg = DaClassifierConfig(epochs=6, n_aug=0, synonyms="none", lr=3e-3, patience=None)
+    classifier, _ = train_da_classifier(study_task, study_corpus, cfg)
+    return classifier.save(tmp_path_factory.mktemp("da") / "classifier")

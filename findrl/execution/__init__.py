@@ -5,8 +5,8 @@
   ``none`` (:class:`LoggingRobot`) or ``pybullet`` (:class:`PybulletRobot`, a simulated room);
 * :class:`TextToSpeech` / :class:`SilentSpeech`: speaking the sentence.
 
-``PybulletRobot`` and the speech classes are imported on first use (pybullet and the speech
-engines are heavier than the rest).
+``PybulletRobot`` is imported on first use (pybullet is heavier than the rest); the speech
+engine (pyttsx3) only when a :class:`TextToSpeech` starts.
 """
 
 from __future__ import annotations
@@ -25,17 +25,22 @@ from findrl.execution.robot import (
     RobotConfig,
     make_robot,
 )
+from findrl.execution.speech import (
+    SilentSpeech,
+    Speech,
+    SpeechOutputError,
+    TextToSpeech,
+    TtsConfig,
+    make_speech,
+)
 from findrl.execution.text_generator import ROBOT_STYLE, TextGenerator, TextGeneratorConfig
 
 if TYPE_CHECKING:
     from findrl.execution.pybullet_robot import PybulletRobot
-    from findrl.execution.speech import SilentSpeech, TextToSpeech
 
 #: Names imported from their module on first use.
 _LAZY = {
     "PybulletRobot": "findrl.execution.pybullet_robot",
-    "TextToSpeech": "findrl.execution.speech",
-    "SilentSpeech": "findrl.execution.speech",
 }
 
 __all__ = [
@@ -50,10 +55,14 @@ __all__ = [
     "RobotBackendKind",
     "RobotConfig",
     "SilentSpeech",
+    "Speech",
+    "SpeechOutputError",
     "TextGenerator",
     "TextGeneratorConfig",
     "TextToSpeech",
+    "TtsConfig",
     "make_robot",
+    "make_speech",
 ]
 
 

@@ -18,6 +18,7 @@ Example::
 from __future__ import annotations
 
 import contextlib
+import enum
 import io
 import logging
 import shutil
@@ -26,14 +27,21 @@ import tempfile
 import wave
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Protocol
+from typing import Any, Protocol
 
 from findrl.utils.atomic import atomic_write
 
 log = logging.getLogger(__name__)
 
-TtsBackend = Literal["pyttsx3", "silent"]
-TTS_BACKENDS: tuple[TtsBackend, ...] = ("pyttsx3", "silent")
+
+class TtsBackend(enum.StrEnum):
+    """The speech output (a StrEnum: Hydra's structured configs take it)."""
+
+    pyttsx3 = "pyttsx3"
+    silent = "silent"
+
+
+TTS_BACKENDS: tuple[TtsBackend, ...] = tuple(TtsBackend)
 
 #: WAV players tried in order, with their arguments before the file name.
 PLAYERS: tuple[tuple[str, ...], ...] = (
@@ -52,7 +60,7 @@ class SpeechOutputError(RuntimeError):
 class TtsConfig:
     """Text-to-speech knobs (the ``execution.speech`` config group)."""
 
-    backend: TtsBackend = "pyttsx3"
+    backend: TtsBackend = TtsBackend.pyttsx3
     #: An espeak-ng voice, optionally with a variant: "en-us", "gmw/en-gb", "en-us+f2".
     voice: str = "en-us"
     #: Speaking rate in words per minute (espeak-ng allows 80 to 450).

@@ -13,7 +13,7 @@ Example::
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 # Public name -> the module (under findrl.perception) that defines it.
 _EXPORTS: dict[str, str] = {
@@ -35,56 +35,45 @@ _EXPORTS: dict[str, str] = {
     "WordNetSynonyms": "synonyms",
     "WordNetUnavailableError": "synonyms",
     "make_synonym_source": "synonyms",
-    # -- action extractor: add its names here --
-    # -- pointing recognition: add its names here --
-    # -- speech to text: add its names here --
+    # -- action extractor and its phonetic dictionary --
+    "ActionExtractor": "action_extractor",
+    "Correction": "action_extractor",
+    "Extraction": "action_extractor",
+    "LocationMention": "action_extractor",
+    "ObjectMention": "action_extractor",
+    "Source": "action_extractor",
+    "PHONETIC_STOP_WORDS": "phonetic",
+    "PhoneticConfig": "phonetic",
+    "PhoneticLexicon": "phonetic",
+    "TaskTerm": "phonetic",
+    "corpus_vocabulary": "phonetic",
+    "phoneme_distance": "phonetic",
+    "pronunciations": "phonetic",
+    "task_terms": "phonetic",
+    "tokenize": "phonetic",
+    # -- pointing recognition --
+    "KEYPOINTS": "pointing",
+    "CameraCalibration": "pointing",
+    "PointingConfig": "pointing",
+    "PointingRecognizer": "pointing",
+    "Ray": "pointing",
+    "synthetic_pointing": "pointing",
+    # -- speech to text --
+    "AudioError": "speech",
+    "ChannelKind": "speech",
+    "MicrophoneChannel": "speech",
+    "SpeechConfig": "speech",
+    "SpeechRecognizer": "speech",
+    "TextChannel": "speech",
+    "Transcript": "speech",
+    "WavChannel": "speech",
+    "WordErrors": "speech",
+    "open_channel": "speech",
+    "read_wav": "speech",
+    "word_errors": "speech",
 }
 
-# Every name of _EXPORTS (kept sorted, as ruff wants).
-__all__ = [
-    "DEFAULT_STOP_WORDS",
-    "NO_SPEECH_DA",
-    "CombinedSynonyms",
-    "DaClassifier",
-    "DaClassifierConfig",
-    "DaClassifierLoadError",
-    "SynonymChoice",
-    "SynonymSource",
-    "TaskLexiconSynonyms",
-    "WordNetSynonyms",
-    "WordNetUnavailableError",
-    "augment",
-    "make_synonym_source",
-    "random_deletion",
-    "random_insertion",
-    "random_swap",
-    "synonym_replacement",
-]
-
-if TYPE_CHECKING:
-    from findrl.perception.augment import (
-        DEFAULT_STOP_WORDS,
-        augment,
-        random_deletion,
-        random_insertion,
-        random_swap,
-        synonym_replacement,
-    )
-    from findrl.perception.da_classifier import (
-        NO_SPEECH_DA,
-        DaClassifier,
-        DaClassifierConfig,
-        DaClassifierLoadError,
-    )
-    from findrl.perception.synonyms import (
-        CombinedSynonyms,
-        SynonymChoice,
-        SynonymSource,
-        TaskLexiconSynonyms,
-        WordNetSynonyms,
-        WordNetUnavailableError,
-        make_synonym_source,
-    )
+__all__ = sorted(_EXPORTS)
 
 
 def __getattr__(name: str) -> Any:

@@ -26,6 +26,7 @@ Example::
 
 from __future__ import annotations
 
+import enum
 import logging
 import math
 import re
@@ -35,7 +36,6 @@ from collections.abc import Callable, Container, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
-from typing import Literal
 
 from findrl.task import FindTask, Speaker
 from findrl.utils.atomic import atomic_write_text
@@ -43,8 +43,16 @@ from findrl.utils.atomic import atomic_write_text
 log = logging.getLogger(__name__)
 
 BOS, EOS = "<s>", "</s>"
-Smoothing = Literal["witten_bell", "absolute"]
-SMOOTHINGS: tuple[Smoothing, ...] = ("witten_bell", "absolute")
+
+
+class Smoothing(enum.StrEnum):
+    """The n-gram smoothing (a StrEnum: Hydra's structured configs take it)."""
+
+    witten_bell = "witten_bell"
+    absolute = "absolute"
+
+
+SMOOTHINGS: tuple[Smoothing, ...] = tuple(Smoothing)
 
 # A word: letters with inner apostrophes or hyphens ("it's", "uh-huh"), optionally cut off with
 # a trailing hyphen ("the-", "re-").
@@ -469,7 +477,7 @@ def estimate(
     sentences: Sequence[Sequence[str]],
     vocabulary: Iterable[str],
     order: int = 3,
-    smoothing: Smoothing = "witten_bell",
+    smoothing: Smoothing = Smoothing.witten_bell,
 ) -> ArpaModel:
     """Estimate an interpolated back-off model from tokenised ``sentences`` over ``vocabulary``.
 
@@ -555,7 +563,7 @@ def build_language_model(
     sentences: Iterable[str],
     order: int = 3,
     *,
-    smoothing: Smoothing = "witten_bell",
+    smoothing: Smoothing = Smoothing.witten_bell,
     task_phrase_weight: int = 1,
     pronounceable: Callable[[str], bool] | Mapping[str, object] | None = None,
 ) -> ArpaModel:

@@ -514,7 +514,7 @@ def _neighbours(pron: tuple[str, ...], limit2: int) -> dict[str, int]:
 # ------------------------------------------------------------------------------------------
 # The lexicon
 # ------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
+@dataclass
 class PhoneticConfig:
     """How close a word must sound to a task word to stand for it (see the module docstring)."""
 
@@ -608,12 +608,12 @@ class PhoneticLexicon:
         cls,
         task: FindTask,
         vocabulary: Iterable[str] | None = None,
-        config: PhoneticConfig = PhoneticConfig(),
+        config: PhoneticConfig | None = None,
     ) -> PhoneticLexicon:
         """Build the lexicon of ``task``'s words; ``vocabulary`` (e.g.
         :func:`corpus_vocabulary`) lists the words the task's own language uses, never mapped."""
         terms = {w: t.key for w, t in task_terms(task).items()}
-        return cls._build(terms, frozenset(vocabulary or ()), config)
+        return cls._build(terms, frozenset(vocabulary or ()), config or PhoneticConfig())
 
     @classmethod
     def _build(
@@ -820,11 +820,12 @@ class PhoneticLexicon:
         task: FindTask,
         cache_dir: str | Path,
         vocabulary: Iterable[str] | None = None,
-        config: PhoneticConfig = PhoneticConfig(),
+        config: PhoneticConfig | None = None,
     ) -> PhoneticLexicon:
         """:meth:`from_task`, kept in ``cache_dir`` under a hash of the task words, the
         vocabulary, the config, CMUdict's version and the format: a second call with the same
         inputs loads the file instead of searching CMUdict."""
+        config = config or PhoneticConfig()
         terms = {w: t.key for w, t in task_terms(task).items()}
         vocab = sorted(set(vocabulary or ()))
         key = hashlib.sha256(

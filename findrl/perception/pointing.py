@@ -37,13 +37,14 @@ Example::
 
 from __future__ import annotations
 
+import enum
 import json
 import logging
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
@@ -63,8 +64,16 @@ logger = logging.getLogger(__name__)
 
 #: The keypoints the recogniser reads; ``elbow`` is optional.
 KEYPOINTS: tuple[str, ...] = ("shoulder", "elbow", "wrist")
-Ray = Literal["shoulder_wrist", "elbow_wrist"]
-_RAYS: tuple[str, ...] = ("shoulder_wrist", "elbow_wrist")
+
+
+class Ray(enum.StrEnum):
+    """Which arm segment gives the pointing ray (a StrEnum: Hydra configs take it)."""
+
+    shoulder_wrist = "shoulder_wrist"
+    elbow_wrist = "elbow_wrist"
+
+
+_RAYS: tuple[str, ...] = tuple(Ray)
 #: Tolerance of the orthonormality and determinant checks of a rotation.
 _ROT_TOL = 1e-6
 
@@ -236,14 +245,14 @@ class CameraCalibration:
         )
 
 
-@dataclass(frozen=True)
+@dataclass
 class PointingConfig:
     """How a pointing gesture is read (the ``perception.pointing`` knobs)."""
 
     #: The largest angle (degrees) between the arm's ray and a location that still counts.
     max_angle_deg: float = 15.0
     #: Which segment of the arm gives the ray.
-    ray: Ray = "shoulder_wrist"
+    ray: Ray = Ray.shoulder_wrist
     #: A shorter origin-to-wrist distance (metres) is an arm not extended: no gesture.
     min_arm_length_m: float = 0.15
 
@@ -254,6 +263,7 @@ class PointingConfig:
             )
         if self.ray not in _RAYS:
             raise ValueError(f"pointing.ray = {self.ray!r}: allowed: {', '.join(_RAYS)}")
+        self.ray = Ray(self.ray)
         if not (isinstance(self.min_arm_length_m, int | float) and self.min_arm_length_m >= 0):
             raise ValueError(
                 f"pointing.min_arm_length_m = {self.min_arm_length_m!r}: expected metres >= 0"

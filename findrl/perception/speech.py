@@ -28,6 +28,7 @@ Example::
 from __future__ import annotations
 
 import contextlib
+import enum
 import logging
 import struct
 import tempfile
@@ -35,7 +36,7 @@ import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -61,10 +62,23 @@ DECODER_RATE = 16000
 #: Rates pocketsphinx's voice-activity detector supports exactly (microphone capture).
 CAPTURE_RATES = (8000, 16000, 32000, 48000)
 
-ChannelKind = Literal["text", "wav", "microphone"]
-CHANNELS: tuple[ChannelKind, ...] = ("text", "wav", "microphone")
-LanguageModelKind = Literal["task", "grammar", "generic"]
-LANGUAGE_MODELS: tuple[LanguageModelKind, ...] = ("task", "grammar", "generic")
+
+# StrEnums rather than Literals: Hydra's structured configs take them (and they equal their
+# strings, so ``channel == "text"`` holds).
+class ChannelKind(enum.StrEnum):
+    text = "text"
+    wav = "wav"
+    microphone = "microphone"
+
+
+class LanguageModelKind(enum.StrEnum):
+    task = "task"
+    grammar = "grammar"
+    generic = "generic"
+
+
+CHANNELS: tuple[ChannelKind, ...] = tuple(ChannelKind)
+LANGUAGE_MODELS: tuple[LanguageModelKind, ...] = tuple(LanguageModelKind)
 
 
 class AudioError(ValueError):
@@ -106,12 +120,12 @@ class SpeechConfig:
     """The speech channel (the ``perception.speech`` config group's knobs)."""
 
     #: What the robot listens to: typed text, WAV files or a microphone.
-    channel: ChannelKind = "text"
+    channel: ChannelKind = ChannelKind.text
     #: The decoder's language: the task n-gram LM, a JSGF grammar of the corpus' sentences, or
     #: pocketsphinx's generic en-us LM.
-    language_model: LanguageModelKind = "task"
+    language_model: LanguageModelKind = LanguageModelKind.task
     lm_order: int = 3
-    smoothing: Smoothing = "witten_bell"
+    smoothing: Smoothing = Smoothing.witten_bell
     #: Whose corpus utterances train the LM (ELD's: the person the robot listens to).
     speakers: tuple[str, ...] = ("ELD",)
     #: More sentences for the LM (e.g. a deployment's own phrasing).
@@ -142,7 +156,7 @@ class SpeechConfig:
     start_timeout_s: float = 8.0
     max_listen_s: float = 15.0
     #: sounddevice input device (index or name; ``None``: the default input).
-    device: int | str | None = None
+    device: str | None = None
 
     def __post_init__(self) -> None:
         def bad(name: str, allowed: str) -> None:
@@ -500,6 +514,11 @@ class SpeechRecognizer:
         return self.transcribe_pcm(pcm, cfg.sample_rate, channel="microphone")
 
 
+def _device(device: str | None) -> int | str | None:
+    """sounddevice's device: an index given as digits, else a (part of a) name."""
+    return int(device) if device is not None and device.strip().isdigit() else device
+
+
 def _open_microphone(cfg: SpeechConfig) -> Any:
     try:
         import sounddevice as sd
@@ -511,9 +530,9 @@ def _open_microphone(cfg: SpeechConfig) -> Any:
             "speech.channel=text / wav",
         ) from e
     try:
-        sd.query_devices(cfg.device, kind="input")
+        sd.query_devices(_device(cfg.device), kind="input")
         return sd.RawInputStream(
-            samplerate=cfg.sample_rate, channels=1, dtype="int16", device=cfg.device
+            samplerate=cfg.sample_rate, channels=1, dtype="int16", device=_device(cfg.device)
         )
     except (ValueError, sd.PortAudioError) as e:
         raise AudioError(

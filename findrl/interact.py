@@ -1,0 +1,120 @@
+"""``python -m findrl.interact +policy=PATH|hbatn|expert|random``: trials with a person as ELD.
+
+The paper's Fig. 1 with a person in the loop: perception (speech or typed text, the DA
+classifier, the action extractor, pointing), the policy as HEL on the tracked state, execution
+(text, speech, robot). The perceived intent vector is shown at every turn; every move goes into
+``session.jsonl`` (the corpus schema) as it happens, so a Ctrl-C loses nothing; at the end, the
+paper's survey. Writes into the run folder: ``session.jsonl``, ``session.md``/``.json``,
+``survey.json``, ``robot_images/`` (pybullet).
+
+    python -m findrl.interact +policy=outputs/2026-12-14/10-00-00/best.pt
+    python -m findrl.interact +policy=hbatn robot=pybullet interaction.trials=3
+    python -m findrl.interact +policy=hbatn perception=wav      # each line: a WAV file
+    python -m findrl.interact +policy=hbatn perception=microphone execution.speech.backend=pyttsx3
+
+Typed input: words, with ``<point drawer>`` for a pointing gesture; ``quit`` ends the session.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from findrl.build import build_corpus
+from findrl.config import group, register_schemas
+from findrl.corpus.expert_table import ExpertTable
+from findrl.interaction.build import build_executor, build_perception
+from findrl.interaction.session import InteractiveSession, SessionIO, SessionResult
+from findrl.paths import CONF_DIR
+from findrl.policies.load import load_policy
+from findrl.task import task_from_dict
+from findrl.utils.atomic import atomic_write_text
+
+log = logging.getLogger("findrl.interact")
+register_schemas()
+
+
+class ConsoleIO:
+    """The person at the terminal: prompts on stdout, answers from stdin."""
+
+    def ask(self, prompt: str) -> str:
+        return input(prompt)  # raises EOFError at the end of the input
+
+    def tell(self, text: str) -> None:
+        sys.stdout.write(text + "\n")
+        sys.stdout.flush()
+
+
+def run(cfg: DictConfig, out: Path, io: SessionIO) -> SessionResult:
+    task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), source="task")
+    corpus = group(cfg, "corpus")
+    trials = build_corpus(task, corpus)
+    spec = str(cfg.get("policy") or "hbatn")
+    pairs = list(task.hel_pairs)
+    # masked: facing a person, the robot never tries a move whose precondition fails
+    policy = load_policy(
+        spec,
+        task,
+        pairs,
+        expert_table=ExpertTable.from_trials(trials, task),
+        masked=True,
+        seed=int(cfg.seed),
+    )
+    io.tell(f"HEL policy: {spec}; building perception (first run: trains the DA classifier)...")
+    perception = build_perception(task, trials, corpus, group(cfg, "perception"))
+    executor, robot = build_executor(task, group(cfg, "execution"), group(cfg, "robot"), out)
+    session = InteractiveSession(
+        task,
+        policy,
+        perception,
+        executor,
+        io,
+        out / "session.jsonl",
+        group(cfg, "interaction"),
+        seed=int(cfg.seed),
+    )
+    try:
+        result = session.run()
+    except KeyboardInterrupt:
+        io.tell(f"\n(interrupted: every move so far is in {session.log.path})")
+        result = session.result()
+    finally:
+        robot.shutdown()
+    write_results(result, out, perception.gestures)
+    return result
+
+
+def write_results(
+    result: SessionResult, out: Path, gestures: list[tuple[str | None, str | None]]
+) -> None:
+    data = result.to_dict()
+    known = [(want, got) for want, got in gestures if want is not None]
+    if known:
+        data["session/pointing_errors"] = sum(w != g for w, g in known) / len(known)
+    atomic_write_text(out / "session.json", json.dumps(data, indent=2) + "\n")
+    atomic_write_text(out / "session.md", "# Interactive session\n\n" + result.to_markdown())
+    if result.survey is not None:
+        result.survey.save(out / "survey.json")
+    log.info("session: %s", {k: v for k, v in data.items() if k.startswith("session/")})
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
+def main(cfg: DictConfig) -> None:
+    out = Path(HydraConfig.get().runtime.output_dir)
+    # the console is the person's: only warnings there; the run's log file keeps everything
+    for handler in logging.getLogger().handlers:
+        if type(handler) is logging.StreamHandler:
+            handler.setLevel(logging.WARNING)
+    result = run(cfg, out, ConsoleIO())
+    if any(t.ended == "quit" for t in result.trials) or result.survey is None:
+        log.info("session ended early; the log is %s", result.log_path)
+
+
+if __name__ == "__main__":
+    main()

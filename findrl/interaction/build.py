@@ -1,0 +1,109 @@
+"""Builders of a session's parts from their config groups (perception, execution, robot).
+
+The DA classifier and the phonetic dictionary take a while to make (a minute, a second), so
+both are kept in the cache folder (``FINDRL_CACHE``, see :func:`findrl.build.cache_dir`) under
+a hash of everything they are made from; training is seeded, so the cache only saves time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+from collections.abc import Sequence
+from pathlib import Path
+
+from findrl.build import cache_dir
+from findrl.config import CorpusConfig
+from findrl.corpus.schema import Trial
+from findrl.execution.robot import RobotBackend, RobotConfig, make_robot
+from findrl.execution.speech import make_speech
+from findrl.execution.text_generator import TextGenerator
+from findrl.interaction.execute import ExecutionConfig, MoveExecutor
+from findrl.interaction.perceive import Perception, PerceptionConfig, default_calibration
+from findrl.perception.action_extractor import ActionExtractor
+from findrl.perception.da_classifier import DaClassifier, DaClassifierConfig
+from findrl.perception.phonetic import PhoneticLexicon, corpus_vocabulary
+from findrl.perception.pointing import CameraCalibration, PointingRecognizer
+from findrl.task import FindTask
+
+log = logging.getLogger(__name__)
+
+__all__ = ["build_executor", "build_perception", "cached_da_classifier"]
+
+
+def cached_da_classifier(
+    task: FindTask, trials: Sequence[Trial], corpus: CorpusConfig, cfg: DaClassifierConfig
+) -> DaClassifier:
+    """The DA classifier trained on ``trials`` (the corpus ``corpus`` names) with ``cfg``, from
+    the cache when it was trained before; its report lies beside it (``.md``, ``.json``)."""
+    from findrl.trainers.da_trainer import train_da_classifier  # transformers: on first use
+
+    key = json.dumps(
+        {
+            "task": repr(dataclasses.replace(task, source="")),
+            "corpus": dataclasses.asdict(corpus),
+            "da": cfg.to_dict(),
+        },
+        sort_keys=True,
+        default=str,
+    )
+    folder = cache_dir() / "da_classifiers" / f"{task.name}-{_digest(key)}"
+    if folder.exists():
+        return DaClassifier.load(folder, task)
+    log.info("training the DA classifier (cached at %s)", folder)
+    classifier, report = train_da_classifier(task, trials, cfg)
+    classifier.save(folder)
+    report.to_markdown(folder.with_suffix(".md"))
+    report.to_json(folder.with_suffix(".json"))
+    return classifier
+
+
+def build_perception(
+    task: FindTask, trials: Sequence[Trial], corpus: CorpusConfig, cfg: PerceptionConfig
+) -> Perception:
+    """Speech recogniser (if the channel needs one), DA classifier, extractor and pointing."""
+    if cfg.da_checkpoint:
+        classifier = DaClassifier.load(cfg.da_checkpoint, task)
+    else:
+        classifier = cached_da_classifier(task, trials, corpus, cfg.da)
+    vocabulary = corpus_vocabulary(trials, task)
+    lexicon = None
+    if cfg.phonetic_dictionary:
+        lexicon = PhoneticLexicon.cached(
+            task, cache_dir() / "lexicons", vocabulary=vocabulary, config=cfg.phonetic
+        )
+    calibration = (
+        CameraCalibration.load(cfg.calibration) if cfg.calibration else default_calibration()
+    )
+    recognizer = None
+    if cfg.speech.channel != "text":
+        from findrl.perception.speech import SpeechRecognizer  # pocketsphinx: on first use
+
+        recognizer = SpeechRecognizer(task, trials=trials, config=cfg.speech)
+    return Perception(
+        task,
+        classifier,
+        ActionExtractor(task, lexicon),
+        PointingRecognizer.from_config(task, calibration, cfg.pointing),
+        cfg,
+        vocabulary=corpus_vocabulary(trials),
+        recognizer=recognizer,
+    )
+
+
+def build_executor(
+    task: FindTask, cfg: ExecutionConfig, robot: RobotConfig, out: Path
+) -> tuple[MoveExecutor, RobotBackend]:
+    """Text generator, speech and robot; a relative ``robot.image_dir`` goes into ``out``."""
+    image_dir = Path(robot.image_dir)
+    if not image_dir.is_absolute():
+        robot = dataclasses.replace(robot, image_dir=str(out / image_dir))
+    backend = make_robot(task, robot)
+    text = TextGenerator.from_config(task, cfg.text)
+    return MoveExecutor(task, text, make_speech(cfg.speech), backend), backend
+
+
+def _digest(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -1,0 +1,273 @@
+"""The perception side of a session: a person's input line to the perceived intent vector.
+
+A line is words plus optional gestures (:func:`~findrl.interaction.session.parse_gestures`):
+
+* the words are typed text (channel ``text``), the path of a WAV file to recognise (``wav``), or
+  ignored while the microphone records one utterance (``microphone``);
+* ``<point LOCATION>`` is the participant pointing at a location: the camera's view of the arm is
+  made with :func:`~findrl.perception.pointing.synthetic_pointing` (with the configured pose and
+  gesture noise) and read back by the :class:`~findrl.perception.PointingRecognizer` through
+  the camera calibration, so a gesture can be missed or mistaken as with a real camera;
+  ``<keypoints sx sy sz wx wy wz>`` gives the shoulder and wrist in camera coordinates directly.
+
+Then, as in the paper's perception module: the :class:`~findrl.perception.ActionExtractor`
+finds objects and locations (with the phonetic dictionary) and labels give O_T / give L /
+give O_T and L; the ALBERT DA classifier gives the dialogue act. How the two combine
+(the paper leaves it open):
+
+* an extracted give action keeps its action, with the classifier's most probable DA among the
+  DAs the task allows for it;
+* otherwise the move is one of ELD's slot-less actions (acknowledge, affirm, negate, none): the
+  most probable DA among theirs decides, and a DA shared by several (``instruct`` is both an
+  affirmation and a negation in the corpus) goes to negate when the words say no;
+* pointing alone is give L with no DA.
+
+Input the robot cannot act on is not a move; :attr:`Heard.problem` says what the robot answers
+(it asks again): nothing heard, only unknown words, a colour with no kind to attach it to, or
+audio it cannot read.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from findrl.interaction.session import Heard, parse_gestures
+from findrl.interaction.tracker import TrialTracker
+from findrl.perception.action_extractor import ActionExtractor
+from findrl.perception.da_classifier import DaClassifierConfig
+from findrl.perception.phonetic import PhoneticConfig, tokenize
+from findrl.perception.pointing import (
+    CameraCalibration,
+    PointingConfig,
+    PointingRecognizer,
+    synthetic_pointing,
+)
+from findrl.perception.speech import AudioError, SpeechConfig
+from findrl.task import FindTask
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Perception", "PerceptionConfig", "default_calibration"]
+
+_GIVES = ("give_ot", "give_l", "give_ot_l")
+_NEGATIVE = frozenset({"no", "not", "nope", "nah", "wrong", "isn't", "isnt", "don't", "never"})
+
+
+@dataclass
+class SimulatedGestureConfig:
+    """The participant's ``<point LOCATION>`` as the camera sees it."""
+
+    #: The pose model's error: normal noise per keypoint coordinate, metres.
+    position_noise_m: float = 0.02
+    #: The gesture's own error: normal noise of the arm's direction per axis, degrees.
+    angle_noise_deg: float = 2.0
+    #: Where the participant stands (base frame, metres).
+    person_position: tuple[float, float, float] = (1.8, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("position_noise_m", "angle_noise_deg"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"perception.gesture.{name} = {getattr(self, name)!r}: >= 0")
+        if len(self.person_position) != 3:
+            raise ValueError(
+                f"perception.gesture.person_position = {self.person_position!r}: expected [x, y, z]"
+            )
+        self.person_position = tuple(float(v) for v in self.person_position)  # type: ignore[assignment]
+
+
+@dataclass
+class PerceptionConfig:
+    """The robot's perception (the ``perception`` group)."""
+
+    speech: SpeechConfig = field(default_factory=SpeechConfig)
+    da: DaClassifierConfig = field(default_factory=DaClassifierConfig)
+    #: A saved DA classifier folder (``DaClassifier.save``); ``None``: train one on the corpus
+    #: (cached, see :func:`findrl.build.default_da_classifier`).
+    da_checkpoint: str | None = None
+    phonetic: PhoneticConfig = field(default_factory=PhoneticConfig)
+    #: Use the phonetic dictionary (false: words match only as heard; an ablation).
+    phonetic_dictionary: bool = True
+    pointing: PointingConfig = field(default_factory=PointingConfig)
+    #: A camera calibration JSON (``CameraCalibration.save``); ``None``: the default camera
+    #: (:func:`default_calibration`).
+    calibration: str | None = None
+    gesture: SimulatedGestureConfig = field(default_factory=SimulatedGestureConfig)
+    seed: int = 0
+
+
+def default_calibration() -> CameraCalibration:
+    """The robot's head camera: 1.6 m up behind the arm's base, looking out into the room."""
+    return CameraCalibration.look_at(eye=(-0.3, 0.0, 1.6), target=(1.5, 0.0, 0.9))
+
+
+class Classifier(Protocol):
+    def predict_proba(self, text: str) -> dict[str, float]: ...
+
+
+class Recognizer(Protocol):
+    def transcribe_wav(self, path: str | Path) -> Any: ...
+
+    def listen(self, seconds: float | None = None) -> Any: ...
+
+
+class Perception:
+    """Turns a person's input line into a :class:`~findrl.interaction.session.Heard`."""
+
+    def __init__(
+        self,
+        task: FindTask,
+        classifier: Classifier,
+        extractor: ActionExtractor,
+        pointing: PointingRecognizer,
+        cfg: PerceptionConfig,
+        *,
+        vocabulary: frozenset[str] = frozenset(),
+        recognizer: Recognizer | None = None,
+    ) -> None:
+        if cfg.speech.channel != "text" and recognizer is None:
+            raise ValueError(
+                f"perception.speech.channel = {cfg.speech.channel!r} needs a recognizer"
+            )
+        self.task, self.classifier, self.extractor = task, classifier, extractor
+        self.pointing, self.cfg, self.recognizer = pointing, cfg, recognizer
+        self.calibration = pointing.calibration
+        self.known = vocabulary | frozenset(
+            w
+            for term in (*task.object_names, *task.location_names, *task.colours)
+            for w in term.split("_")
+        )
+        self._rng = np.random.default_rng(cfg.seed)
+        #: Gestures seen and recognised (to report the pointing error rate of a session).
+        self.gestures: list[tuple[str | None, str | None]] = []
+
+    # -- the pipeline ---------------------------------------------------------------------
+    def perceive(self, line: str, tracker: TrialTracker) -> Heard:
+        words, gestures = parse_gestures(line)
+        try:
+            text, gold = self._words(words)
+            pointing = self._gestures(gestures)
+        except (AudioError, ValueError) as e:
+            log.warning("input not usable: %s", e)
+            return Heard(line, "none", "none", problem=f"Sorry, I couldn't take that in ({e}).")
+        if not text.strip() and pointing is None:
+            what = "see where you pointed" if gestures else "catch that"
+            return Heard(
+                text, "none", "none", problem=f"Sorry, I didn't {what}. Could you say it again?"
+            )
+        kind = _kind(self.task, tracker.hel_ot)
+        ex = self.extractor.extract(text, pointing, kind_hint=kind)
+        corrections = {c.heard: c.task_word for c in ex.corrections}
+        tokens = tokenize(text)
+        if tokens and ex.action.name == "none" and not any(t in self.known for t in tokens):
+            unknown = ", ".join(repr(t) for t in tokens[:3])
+            return Heard(
+                text,
+                "none",
+                "none",
+                problem=f"Sorry, I don't know {unknown}. Could you say it another way?",
+            )
+        action = ex.action.name
+        if action in ("give_ot", "give_ot_l") and ex.ot is None:
+            return Heard(text, "none", "none", problem="Sorry, which object do you mean?")
+        if not text.strip():  # a gesture alone
+            return Heard("", "none", "give_l", l=ex.l, pointing=pointing, gold_text=gold)
+        proba = self.classifier.predict_proba(text)
+        if action in _GIVES:
+            da = _best(proba, [d for d in self.task.eld_action(action).das if d != "none"])
+        else:
+            action, da = self._slotless(proba, tokens)
+        return Heard(
+            text,
+            da,
+            action,
+            ot=ex.ot if action in ("give_ot", "give_ot_l") else None,
+            l=ex.l if action in ("give_l", "give_ot_l") else None,
+            pointing=pointing,
+            gold_text=gold,
+            corrections=corrections,
+        )
+
+    def _words(self, words: str) -> tuple[str, str | None]:
+        """The recognised text of the input's words, and the gold text where known."""
+        channel = self.cfg.speech.channel
+        if channel == "text":
+            return words, None
+        assert self.recognizer is not None
+        if channel == "wav":
+            if not words:
+                return "", None
+            transcript = self.recognizer.transcribe_wav(Path(words).expanduser())
+            gold_file = Path(words).with_suffix(".txt")
+            gold = gold_file.read_text(encoding="utf-8").strip() if gold_file.exists() else None
+            return transcript.text, gold
+        return self.recognizer.listen().text, None
+
+    def _gestures(self, gestures: Sequence[tuple[str, str]]) -> str | None:
+        found = None
+        for kind, arg in gestures:
+            if kind == "point":
+                loc = arg.strip().lower().replace(" ", "_")
+                if not self.task.has("location", loc):
+                    raise ValueError(
+                        f"<point {arg}>: not a location; allowed: "
+                        f"{', '.join(self.task.location_names)}"
+                    )
+                g = self.cfg.gesture
+                keypoints = synthetic_pointing(
+                    self.task,
+                    self.calibration,
+                    loc,
+                    self._rng,
+                    g.position_noise_m,
+                    g.angle_noise_deg,
+                    person_position=g.person_position,
+                )
+                intended: str | None = loc
+            else:
+                values = arg.replace(",", " ").split()
+                try:
+                    xyz = [float(v) for v in values]
+                except ValueError:
+                    xyz = []
+                if len(xyz) != 6:
+                    raise ValueError(
+                        f"<keypoints {arg}>: expected 6 numbers, shoulder x y z and wrist x y z "
+                        "in camera coordinates (metres)"
+                    )
+                keypoints = {"shoulder": np.array(xyz[:3]), "wrist": np.array(xyz[3:])}
+                intended = None
+            seen = self.pointing.recognise(keypoints)
+            self.gestures.append((intended, seen))
+            log.info("pointing gesture %s: recognised %s", intended or "(keypoints)", seen)
+            found = seen if seen is not None else found
+        return found
+
+    def _slotless(self, proba: dict[str, float], tokens: Sequence[str]) -> tuple[str, str]:
+        names = [
+            a
+            for a in ("acknowledge", "affirm", "negate", "none")
+            if a in self.task.eld_action_names
+        ]
+        das = {d for a in names for d in self.task.eld_action(a).das if d != "none"}
+        da = _best(proba, sorted(das))
+        owners = [a for a in names if da in self.task.eld_action(a).das]
+        if len(owners) > 1 and "negate" in owners:
+            negative = any(t in _NEGATIVE for t in tokens)
+            owners = ["negate"] if negative else [a for a in owners if a != "negate"]
+        return owners[0], da
+
+
+def _best(proba: dict[str, float], allowed: Sequence[str]) -> str:
+    return max(allowed, key=lambda d: (proba.get(d, 0.0), -allowed.index(d)))
+
+
+def _kind(task: FindTask, ot: str | None) -> str | None:
+    if ot is None:
+        return None
+    return task.object(ot).kind if task.has("object", ot) else ot
