@@ -10,6 +10,17 @@ from findrl.task import FindTask, load_task
 # pytest-xdist runs two workers on two cores: one torch thread each avoids oversubscription
 torch.set_num_threads(1)
 
+#: A fixed find_study room (object -> location) for tests of trials with a person.
+STUDY_PLACEMENT = {
+    "red_cup": "drawer",
+    "green_cup": "shelf",
+    "yellow_cup": "cabinet",
+    "red_ball": "shelf",
+    "green_ball": "cabinet",
+    "yellow_ball": "drawer",
+    "white_ball": "shelf",
+}
+
 #: The authors' published expert table; tests that read it skip when it is absent.
 RULE_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "find_rule_data.json"
 

@@ -26,16 +26,9 @@ from findrl.perception.da_classifier import DaClassifier
 from findrl.perception.phonetic import corpus_vocabulary
 from findrl.policies import load_policy
 
+from .conftest import STUDY_PLACEMENT as PLACEMENT
+
 ROOT = Path(__file__).resolve().parents[1]
-PLACEMENT = {
-    "red_cup": "drawer",
-    "green_cup": "shelf",
-    "yellow_cup": "cabinet",
-    "red_ball": "shelf",
-    "green_ball": "cabinet",
-    "yellow_ball": "drawer",
-    "white_ball": "shelf",
-}
 PLACEMENT_OVERRIDE = (
     "+interaction.placement={" + ", ".join(f"{k}: {v}" for k, v in PLACEMENT.items()) + "}"
 )

@@ -18,15 +18,7 @@ from findrl.interaction.survey import (
 from findrl.interaction.tracker import TrialTracker
 from findrl.task import Speaker
 
-PLACEMENT = {
-    "red_cup": "drawer",
-    "green_cup": "shelf",
-    "yellow_cup": "cabinet",
-    "red_ball": "shelf",
-    "green_ball": "cabinet",
-    "yellow_ball": "drawer",
-    "white_ball": "shelf",
-}
+from .conftest import STUDY_PLACEMENT as PLACEMENT
 
 
 @pytest.fixture
