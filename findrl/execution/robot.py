@@ -533,7 +533,7 @@ class LoggingRobot(RobotBackend):
     performed actions (:attr:`performed`)."""
 
     def _do_reset(self, placement: Mapping[str, str]) -> None:
-        pass
+        return None  # nothing physical to put back: the base class keeps the placement
 
     def _do_point(self, location: str) -> MotionResult:
         return MotionResult()
