@@ -301,3 +301,18 @@ def _task():
     from findrl.task import load_task
 
     return load_task("find_study")
+
+
+def test_train_da_classifier_entry_point_writes_a_loadable_classifier(study_task, tmp_path):
+    from findrl import train_da_classifier
+    from findrl.config import compose
+
+    cfg = compose(
+        ["corpus.n_trials=60", "perception.da.epochs=3", "perception.da.n_aug=1",
+         "perception.da.synonyms=task"]
+    )  # fmt: skip
+    report = train_da_classifier.run(cfg, tmp_path)
+    assert report.test_accuracy > report.majority_accuracy
+    clf = DaClassifier.load(tmp_path / "da_classifier", study_task)
+    assert clf.predict("yes") in study_task.dialogue_acts
+    assert "accuracy" in (tmp_path / "da_classifier.md").read_text().lower()
