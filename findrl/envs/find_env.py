@@ -110,6 +110,10 @@ for _run in (_WORLD_COLS, _HEL_COLS, _LAST_COLS, _ELD_COLS, _NEWS_COLS):
     assert list(_run) == list(range(_run[0], _run[-1] + 1)), _run
 # The batch size from which _simulate looks for equal moves (below, it costs more than it saves).
 _DEDUP_FROM = 256
+# The fewest rows the simulator's network sees at once (see FindEnv._move_tables).
+_NET_ROWS = 64
+# The most moves whose tables an env keeps (a move's are 47 floats for the study's task).
+_CACHE_MOVES = 1 << 16
 # The table sizes of _distinct: primes, the largest below each power of 2.
 _TABLE_SIZES = (61, 127, 251, 509, 1021, 2039, 4093, 8191, 16381, 32749, 65521, 131071, 262139)
 _TABLE_SIZES += (524287, 1048573, 2097143, 4194301, 8388593, 16777213)
@@ -221,6 +225,7 @@ class FindEnv(EnvBase):
         self.state_dim = N_COLS + 2 * self.n_obj + 2 * self.n_loc
         B = cfg.batch_size
         self._build_step_tables(B)
+        self._cache_token: tuple | None = None  # see _cache_valid
         self.observation_spec = Composite(
             observation=Unbounded((B, self.obs_dim), dtype=torch.float32),
             hel_state=Bounded(0, 2, (B, 3), dtype=torch.int64),
@@ -293,6 +298,9 @@ class FindEnv(EnvBase):
         self._eld_da_list = torch.tensor([d + [0] * (k - len(d)) for d in das])
         pad = [[False] * len(d) + [True] * (k - len(d)) for d in das]
         self._eld_da_pad = torch.tensor(pad).T.unsqueeze(-1)
+        sizes = {self.simulator.head_sizes[h] for h in BELIEF_HEADS}
+        assert len(sizes) == 1, "the belief heads are drawn together"
+        self._belief_size = sizes.pop()
         # The simulator's input is a function of a few facts of each move (see _move_codes).
         # A row's facts as one integer (mixed radix) find the distinct inputs (see _distinct);
         # None if the product of their sizes overflows.
@@ -501,45 +509,140 @@ class FindEnv(EnvBase):
 
         The heads are drawn (or argmax-ed) separately, except that the DA is restricted to the
         action's DAs (an "affirm" is not uttered as a "reply_n"). The network sees each
-        distinct move once (with a random policy about 1,500 of 8,192 rows). A draw is by
-        inverse CDF, one uniform per head.
+        distinct move once (with a random policy about 1,500 of 8,192 rows); what a move's
+        draws need (see :meth:`_tables`) is kept across steps, by the move's key, so that a
+        step computes only the moves not seen before (after a few hundred steps about ten).
+        A draw is by inverse CDF, one uniform per head.
         """
         n = facts[0].shape[0]
+        if self._radix is None:
+            if n < _DEDUP_FROM:
+                inv = torch.arange(n)
+            else:
+                facts, inv = torch.unique(torch.stack(facts, -1), dim=0, return_inverse=True)
+                facts = facts.unbind(-1)
+            return self._draw_all(self._move_tables(facts), inv)
+        key = facts[-1].long()
+        for fact, r in zip(facts[:-1], self._radix[:-1], strict=True):
+            key.add_(fact, alpha=r)
         if n < _DEDUP_FROM:
-            inv = torch.arange(n)
-        elif self._radix is None:
-            facts, inv = torch.unique(torch.stack(facts, -1), dim=0, return_inverse=True)
-            facts = facts.unbind(-1)
+            first, inv = torch.arange(n), torch.arange(n)
         else:
-            key = facts[-1].long()
-            for fact, r in zip(facts[:-1], self._radix[:-1], strict=True):
-                key.add_(fact, alpha=r)
-            # the facts of one row per distinct move (all its rows have the same)
-            first, inv = _distinct(key)
+            first, inv = _distinct(key)  # the facts of one row per distinct move
+        if not self._cache_valid():
             facts = [f.index_select(0, first) for f in facts]
-        logits = self._logits(torch.stack(self._move_codes(*facts), -1))
+            return self._draw_all(self._move_tables(facts), inv)
+        entry = self._cache_find(key.index_select(0, first))
+        miss = (entry < 0).nonzero().squeeze(1)
+        if miss.numel():
+            new, at = torch.unique(key.index_select(0, first[miss]), return_inverse=True)
+            rows = torch.empty_like(new).scatter_(0, at, first[miss])
+            tables = self._move_tables([f.index_select(0, rows) for f in facts])
+            entry[miss] = self._cache_add(new, tables).index_select(0, at)
+        return self._draw_all(self._cache_table, entry.index_select(0, inv))
+
+    def _move_tables(self, facts: Sequence[torch.Tensor]) -> torch.Tensor:
+        """:meth:`_tables` of some moves, from their facts. A few moves are padded to
+        :data:`_NET_ROWS` (copies of the first), so that a move's tables do not depend on how
+        many moves are computed with it (a small matmul takes another kernel)."""
+        codes = torch.stack(self._move_codes(*facts), -1)
+        m = codes.shape[0]
+        if 0 < m < _NET_ROWS:
+            codes = torch.cat([codes, codes[:1].expand(_NET_ROWS - m, -1)])
+        return self._tables(self._logits(codes))[:, :m]
+
+    def _tables(self, logits: torch.Tensor) -> torch.Tensor:
+        """What the draws of each move need, ``(rows, moves)``: for ``argmax`` the answer
+        (action, DA, beliefs); else the inverse-CDF tables, laid out (value, move) so that
+        each op runs along the batch: beliefs (value, head), action, then the DA among each
+        action's k (value, action)."""
         heads = self.simulator.split(logits)
         if self.cfg.simulator_mode == "argmax":
             action = heads["action"].argmax(-1)
             da = torch.where(self._eld_das[action], heads["da"], -torch.inf).argmax(-1)
-            beliefs = [heads[h].argmax(-1)[inv] for h in BELIEF_HEADS]
-            return action[inv], da[inv], beliefs
-        # inverse CDF on tables laid out (value, input), so that each op runs along the batch
+            beliefs = [heads[h].argmax(-1) for h in BELIEF_HEADS]
+            return torch.stack([action, da, *beliefs]).float()
         n_in = logits.shape[0]
         sizes = [h.shape[1] for h in heads.values()]
         heads = dict(zip(heads, logits.T.contiguous().split(sizes), strict=True))
-        u = self._rand(len(BELIEF_HEADS) + 2, inv.shape[0])  # beliefs, action, DA
-        # the three belief heads (3 values each) at once: (value, head, input)
+        # the three belief heads (3 values each) at once: (value, head, move)
         belief_cdf = _cum(_weights(torch.stack([heads[h] for h in BELIEF_HEADS], 1)))
-        beliefs = [_draw(belief_cdf[:, i], inv, u[i]) for i in range(len(BELIEF_HEADS))]
-        action = _draw(_cum(_weights(heads["action"])), inv, u[3])
-        # then the DA among the action's k: a table (k, action, input)
+        action_cdf = _cum(_weights(heads["action"]))
         k = self._eld_da_list.shape[1]
         da = heads["da"].index_select(0, self._eld_da_list.T.flatten()).view(k, -1, n_in)
-        da = _weights(da.masked_fill_(self._eld_da_pad, -torch.inf))
-        j = _draw(_cum(da).flatten(1), torch.add(inv, action, alpha=n_in), u[4])
+        da_cdf = _cum(_weights(da.masked_fill_(self._eld_da_pad, -torch.inf)))
+        # a CDF's last entry (1) is never below a draw: it is left out
+        tables = [belief_cdf[:-1].flatten(0, 1), action_cdf[:-1], da_cdf[:-1].flatten(0, 1)]
+        return torch.cat(tables)
+
+    def _draw_all(self, table: torch.Tensor, idx: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """ELD's action, DA and beliefs in each row, from column ``idx`` of ``table`` (see
+        :meth:`_tables`): each draw counts the CDF entries <= its uniform."""
+        if self.cfg.simulator_mode == "argmax":
+            action, da, *beliefs = table.index_select(1, idx).long()
+            return action, da, beliefs
+        n_b, n_a = len(BELIEF_HEADS), len(EldAction)
+        u = self._rand(n_b + 2, idx.shape[0])  # beliefs, action, DA
+        nb = n_b * (self._belief_size - 1)
+        cdf = table[:nb].index_select(1, idx).view(-1, n_b, idx.shape[0])
+        beliefs = list((cdf <= u[:n_b]).sum(0, dtype=torch.int32))
+        cdf = table[nb : nb + n_a - 1].index_select(1, idx)
+        action = (cdf <= u[n_b]).sum(0, dtype=torch.int32)
+        # the DA: the rows (value j, the row's action) of its column, one gather
+        k, C = self._eld_da_list.shape[1], table.shape[1]
+        at = torch.add(idx, action, alpha=C).add_((nb + n_a - 1) * C)
+        at = at + torch.arange(0, (k - 1) * n_a * C, n_a * C).unsqueeze(1)
+        j = (table.view(-1).index_select(0, at.view(-1)).view(k - 1, -1) <= u[n_b + 1]).sum(0)
         da = self._eld_da_list.view(-1).index_select(0, torch.add(j, action, alpha=k))
         return action, da, beliefs
+
+    # -- the moves' tables, kept across steps ----------------------------------------------
+    def _cache_valid(self) -> bool:
+        """Whether the kept tables hold for the simulator as it is now (else they are
+        dropped); a simulator in training mode (dropout) is never cached."""
+        sim = self.simulator
+        if sim.training:
+            return False
+        params = [*sim.parameters(), *sim.buffers()]
+        token = (id(sim), self.cfg.simulator_mode, *((p.data_ptr(), p._version) for p in params))
+        if token != self._cache_token:
+            self._cache_token = token
+            self._cache_keys = torch.zeros(0, dtype=torch.long)  # sorted
+            self._cache_entry = torch.zeros(0, dtype=torch.long)  # their columns
+            self._cache_table = torch.zeros(0, 0)
+        return True
+
+    def _cache_find(self, keys: torch.Tensor) -> torch.Tensor:
+        """The table column of each key, -1 for a key not kept."""
+        kept = self._cache_keys
+        if not kept.numel():
+            return torch.full_like(keys, -1)
+        pos = torch.searchsorted(kept, keys).clamp_max_(kept.numel() - 1)
+        found = kept.index_select(0, pos) == keys
+        return torch.where(found, self._cache_entry.index_select(0, pos), -1)
+
+    def _cache_add(self, keys: torch.Tensor, tables: torch.Tensor) -> torch.Tensor:
+        """Keep the tables of new moves (``keys`` sorted, not kept yet); returns their
+        columns. Past :data:`_CACHE_MOVES` moves the kept ones are dropped."""
+        kept, entry, table = self._cache_keys, self._cache_entry, self._cache_table
+        n, m = kept.numel(), keys.numel()
+        if n + m > _CACHE_MOVES:
+            kept, entry, n = kept[:0], entry[:0], 0
+        if n + m > table.shape[1] or table.shape[0] != tables.shape[0]:
+            grown = tables.new_empty(tables.shape[0], max(2 * (n + m), 1024))
+            if n:
+                grown[:, :n] = table[:, :n]
+            self._cache_table = table = grown
+        table[:, n : n + m] = tables
+        new = torch.arange(n, n + m)
+        # merge the sorted keys: each one's place is its rank among both
+        at_new = torch.searchsorted(kept, keys).add_(torch.arange(m))
+        at_kept = torch.searchsorted(keys, kept).add_(torch.arange(n))
+        self._cache_keys = kept.new_empty(n + m).index_copy_(0, at_kept, kept)
+        self._cache_keys.index_copy_(0, at_new, keys)
+        self._cache_entry = entry.new_empty(n + m).index_copy_(0, at_kept, entry)
+        self._cache_entry.index_copy_(0, at_new, new)
+        return new
 
     def _logits(self, codes: torch.Tensor) -> torch.Tensor:
         """The simulator's logits for feature codes. Its input is one-hot, so a first linear
