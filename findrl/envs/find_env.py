@@ -226,6 +226,7 @@ class FindEnv(EnvBase):
         B = cfg.batch_size
         self._build_step_tables(B)
         self._cache_token: tuple | None = None  # see _cache_valid
+        self._cache_clear()
         self.observation_spec = Composite(
             observation=Unbounded((B, self.obs_dim), dtype=torch.float32),
             hel_state=Bounded(0, 2, (B, 3), dtype=torch.int64),
@@ -308,6 +309,7 @@ class FindEnv(EnvBase):
         sizes = [self.n_pairs, len(Match), 3, 3, 2, 2, 2] + [blocks[b] for b in _STATE_BLOCKS]
         radix = [math.prod(sizes[i + 1 :]) for i in range(len(sizes))]
         self._radix = radix if math.prod(sizes) < 2**62 else None
+        self._key_dtype = torch.int32 if math.prod(sizes) < 2**31 else torch.long
         # what each ELD action gives
         self._gives_ot = torch.zeros(len(EldAction), dtype=torch.bool)
         self._gives_l = torch.zeros(len(EldAction), dtype=torch.bool)
@@ -522,24 +524,22 @@ class FindEnv(EnvBase):
                 facts, inv = torch.unique(torch.stack(facts, -1), dim=0, return_inverse=True)
                 facts = facts.unbind(-1)
             return self._draw_all(self._move_tables(facts), inv)
-        key = facts[-1].long()
+        key = facts[-1].to(self._key_dtype)
         for fact, r in zip(facts[:-1], self._radix[:-1], strict=True):
             key.add_(fact, alpha=r)
-        if n < _DEDUP_FROM:
-            first, inv = torch.arange(n), torch.arange(n)
-        else:
-            first, inv = _distinct(key)  # the facts of one row per distinct move
         if not self._cache_valid():
-            facts = [f.index_select(0, first) for f in facts]
-            return self._draw_all(self._move_tables(facts), inv)
-        entry = self._cache_find(key.index_select(0, first))
+            if n < _DEDUP_FROM:
+                return self._draw_all(self._move_tables(facts), torch.arange(n))
+            first, inv = _distinct(key.long())  # the facts of one row per distinct move
+            return self._draw_all(self._move_tables([f.index_select(0, first) for f in facts]), inv)
+        entry = self._cache_find(key)
         miss = (entry < 0).nonzero().squeeze(1)
         if miss.numel():
-            new, at = torch.unique(key.index_select(0, first[miss]), return_inverse=True)
-            rows = torch.empty_like(new).scatter_(0, at, first[miss])
+            new, at = torch.unique(key.index_select(0, miss), return_inverse=True)
+            rows = miss.new_empty(new.shape).scatter_(0, at, miss)  # a row of each new move
             tables = self._move_tables([f.index_select(0, rows) for f in facts])
-            entry[miss] = self._cache_add(new, tables).index_select(0, at)
-        return self._draw_all(self._cache_table, entry.index_select(0, inv))
+            entry.index_copy_(0, miss, self._cache_add(new, tables).index_select(0, at))
+        return self._draw_all(self._cache_table, entry)
 
     def _move_tables(self, facts: Sequence[torch.Tensor]) -> torch.Tensor:
         """:meth:`_tables` of some moves, from their facts. A few moves are padded to
@@ -599,50 +599,74 @@ class FindEnv(EnvBase):
     # -- the moves' tables, kept across steps ----------------------------------------------
     def _cache_valid(self) -> bool:
         """Whether the kept tables hold for the simulator as it is now (else they are
-        dropped); a simulator in training mode (dropout) is never cached."""
+        dropped, as they are past :data:`_CACHE_MOVES` moves); a simulator in training mode
+        (dropout) is never cached."""
         sim = self.simulator
         if sim.training:
             return False
         params = [*sim.parameters(), *sim.buffers()]
         token = (id(sim), self.cfg.simulator_mode, *((p.data_ptr(), p._version) for p in params))
-        if token != self._cache_token:
+        if token != self._cache_token or self._cache_keys.numel() >= _CACHE_MOVES:
             self._cache_token = token
-            self._cache_keys = torch.zeros(0, dtype=torch.long)  # sorted
-            self._cache_entry = torch.zeros(0, dtype=torch.long)  # their columns
-            self._cache_table = torch.zeros(0, 0)
+            self._cache_clear()
         return True
 
+    def _cache_clear(self) -> None:
+        self._cache_keys = torch.zeros(0, dtype=self._key_dtype)  # sorted
+        self._cache_entry = torch.zeros(0, dtype=torch.long)  # their columns
+        self._cache_key_of = torch.zeros(0, dtype=self._key_dtype)  # each column's key
+        self._cache_table = torch.zeros(0, 0)
+        self._cache_slots = torch.zeros(0, dtype=torch.long)
+
     def _cache_find(self, keys: torch.Tensor) -> torch.Tensor:
-        """The table column of each key, -1 for a key not kept."""
-        kept = self._cache_keys
+        """The table column of each key, -1 for a key not kept. A slot per key (key modulo
+        the slots, a prime) finds most in a few ops; the others are looked up among the
+        sorted keys."""
+        kept, slots = self._cache_keys, self._cache_slots
         if not kept.numel():
-            return torch.full_like(keys, -1)
-        pos = torch.searchsorted(kept, keys).clamp_max_(kept.numel() - 1)
-        found = kept.index_select(0, pos) == keys
-        return torch.where(found, self._cache_entry.index_select(0, pos), -1)
+            return torch.full(keys.shape, -1, dtype=torch.long)
+        entry = slots.index_select(0, keys % slots.numel())  # a column, maybe another key's
+        todo = (self._cache_key_of.index_select(0, entry) != keys).nonzero().squeeze(1)
+        if todo.numel():
+            k = keys.index_select(0, todo)
+            pos = torch.searchsorted(kept, k).clamp_max_(kept.numel() - 1)
+            found = kept.index_select(0, pos) == k
+            entry.index_copy_(
+                0, todo, torch.where(found, self._cache_entry.index_select(0, pos), -1)
+            )
+        return entry
 
     def _cache_add(self, keys: torch.Tensor, tables: torch.Tensor) -> torch.Tensor:
         """Keep the tables of new moves (``keys`` sorted, not kept yet); returns their
-        columns. Past :data:`_CACHE_MOVES` moves the kept ones are dropped."""
+        columns."""
+        n, m = self._cache_keys.numel(), keys.numel()
         kept, entry, table = self._cache_keys, self._cache_entry, self._cache_table
-        n, m = kept.numel(), keys.numel()
-        if n + m > _CACHE_MOVES:
-            kept, entry, n = kept[:0], entry[:0], 0
         if n + m > table.shape[1] or table.shape[0] != tables.shape[0]:
-            grown = tables.new_empty(tables.shape[0], max(2 * (n + m), 1024))
+            size = max(2 * (n + m), 1024)
+            grown = tables.new_empty(tables.shape[0], size)
+            key_of = torch.full((size,), -1, dtype=keys.dtype)
             if n:
                 grown[:, :n] = table[:, :n]
-            self._cache_table = table = grown
+                key_of[:n] = self._cache_key_of[:n]
+            self._cache_table, self._cache_key_of = table, _ = grown, key_of
         table[:, n : n + m] = tables
-        new = torch.arange(n, n + m)
+        self._cache_key_of[n : n + m] = keys
+        cols = torch.arange(n, n + m)
         # merge the sorted keys: each one's place is its rank among both
         at_new = torch.searchsorted(kept, keys).add_(torch.arange(m))
         at_kept = torch.searchsorted(keys, kept).add_(torch.arange(n))
         self._cache_keys = kept.new_empty(n + m).index_copy_(0, at_kept, kept)
         self._cache_keys.index_copy_(0, at_new, keys)
         self._cache_entry = entry.new_empty(n + m).index_copy_(0, at_kept, entry)
-        self._cache_entry.index_copy_(0, at_new, new)
-        return new
+        self._cache_entry.index_copy_(0, at_new, cols)
+        # the slots, some 16 a move (rebuilt as the moves grow); where moves share a slot,
+        # any takes it (a slot's column counts only if its key is the one looked up)
+        if self._cache_slots.numel() < 8 * (n + m):
+            size = next((p for p in _TABLE_SIZES if p >= 16 * (n + m)), _TABLE_SIZES[-1])
+            self._cache_slots = torch.zeros(size, dtype=torch.long)
+            keys, cols = self._cache_keys, self._cache_entry
+        self._cache_slots.index_put_((keys % self._cache_slots.numel(),), cols)
+        return torch.arange(n, n + m)
 
     def _logits(self, codes: torch.Tensor) -> torch.Tensor:
         """The simulator's logits for feature codes. Its input is one-hot, so a first linear
