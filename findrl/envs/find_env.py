@@ -359,9 +359,9 @@ class FindEnv(EnvBase):
 
     def _mark(self, state: torch.Tensor, block: int, idx: torch.Tensor, rows: torch.Tensor):
         """``state[b, block + idx[b]] = 1`` where ``rows[b]``, in place (``state`` contiguous)."""
-        flat = state.view(-1)[block:]
-        i = self._starts(state) + idx
-        flat.index_put_((i,), flat.index_select(0, i) | rows)
+        at = rows.nonzero().squeeze(1)  # few rows: a fill there, not a write of every row
+        i = self._starts(state).index_select(0, at).add_(idx.index_select(0, at))
+        state.view(-1)[block:].index_fill_(0, i, 1)
 
     def _rand(self, *shape: int) -> torch.Tensor:
         return torch.rand(shape, generator=self._rng)
@@ -454,12 +454,10 @@ class FindEnv(EnvBase):
     def _reset_proc_data(
         self, tensordict: TensorDictBase | None, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
-        rows = partial_reset_rows(tensordict, tensordict_reset, self.reset_keys)
-        if rows is None:
-            return super()._reset_proc_data(tensordict, tensordict_reset)
         self._complete_done(self.full_done_spec, tensordict_reset)
         self._reset_check_done(tensordict, tensordict_reset)
-        return merge_reset_rows(tensordict, tensordict_reset, rows)
+        merged = merge_partial_reset(tensordict, tensordict_reset, self.reset_keys)
+        return super()._reset_proc_data(tensordict, tensordict_reset) if merged is None else merged
 
     def _new_episodes(self, n: int, request: TensorDictBase | None = None) -> torch.Tensor:
         """``n`` new episodes, after ELD's opening move (HEL may mishear it: ``request``, the
@@ -951,49 +949,43 @@ def _distinct(key: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return torch.empty_like(values).scatter_(0, inv, rows), inv
 
 
-def partial_reset_rows(
+def merge_partial_reset(
     tensordict: TensorDictBase | None, tensordict_reset: TensorDictBase, reset_keys: list
-) -> torch.Tensor | None:
-    """The rows that a partial reset resets, where :func:`merge_reset_rows` can merge it (one
-    batch dim, the root ``"_reset"`` only, tensors of equal shape and dtype on both sides);
-    None where TorchRL's merge should run (all rows or none, nested or non-tensor entries)."""
+) -> TensorDictBase | None:
+    """TorchRL's merge of a partial reset into its input (``_update_during_reset``: the reset
+    rows from the reset, the other rows kept, 0 in the rows that a side without the entry
+    gives), by copying the reset rows. TorchRL's ``torch.where`` over every element runs a
+    scalar kernel (about 2 ms a step at batch 8192; the copies take a fifth). The entries
+    are new tensors: the input's are those of the step's output. None, the input untouched,
+    where TorchRL's merge should run: all rows or none, more than one batch dim or reset key,
+    nested or non-tensor entries, shapes or dtypes that differ."""
     if tensordict is None or list(reset_keys) != ["_reset"] or tensordict.batch_dims != 1:
         return None
     reset = tensordict.get("_reset", None)
     if not isinstance(reset, torch.Tensor) or reset.numel() != tensordict.shape[0]:
         return None
-    for td, other in ((tensordict, tensordict_reset), (tensordict_reset, tensordict)):
-        for key, v in td.items():
-            w = other.get(key, None) if key != "_reset" else None
-            if not isinstance(v, torch.Tensor) or (
-                w is not None and (not isinstance(w, torch.Tensor) or w.shape != v.shape)
-            ):
-                return None
-            if w is not None and w.dtype != v.dtype:
-                return None
     rows = reset.reshape(-1).nonzero().squeeze(1)
-    return rows if 0 < rows.numel() < reset.numel() else None
-
-
-def merge_reset_rows(
-    tensordict: TensorDictBase, tensordict_reset: TensorDictBase, rows: torch.Tensor
-) -> TensorDictBase:
-    """TorchRL's merge of a partial reset into its input (``_update_during_reset``: the reset
-    ``rows`` from the reset, the other rows kept, 0 in the rows that a side without the entry
-    gives), by copying the rows. TorchRL's ``torch.where`` over every element runs a scalar
-    kernel (about 2 ms a step at batch 8192; the copies take a tenth). The entries are new
-    tensors: the input's are those of the step's output."""
-    tensordict.pop("_reset")
+    if not 0 < rows.numel() < reset.numel():
+        return None
     out = {}
     for key, old in tensordict.items():
+        if key == "_reset":
+            continue
         new = tensordict_reset.get(key, None)
+        if not isinstance(old, torch.Tensor):
+            return None
         if new is None:
             out[key] = old.index_fill(0, rows, 0)
-        else:
+        elif isinstance(new, torch.Tensor) and new.shape == old.shape and new.dtype == old.dtype:
             out[key] = old.index_copy(0, rows, new.index_select(0, rows))
+        else:
+            return None
     for key, new in tensordict_reset.items():
         if key not in out and key != "_reset":
+            if not isinstance(new, torch.Tensor):
+                return None
             out[key] = torch.zeros_like(new).index_copy_(0, rows, new.index_select(0, rows))
+    tensordict.pop("_reset")
     return tensordict.update(out)
 
 

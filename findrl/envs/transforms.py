@@ -16,7 +16,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Categorical, Composite
 from torchrl.envs.transforms import Transform, TransformedEnv
 
-from findrl.envs.find_env import MISHEAR, FindEnv, merge_reset_rows, partial_reset_rows
+from findrl.envs.find_env import MISHEAR, FindEnv, merge_partial_reset
 
 
 def _find_env(transform: Transform) -> FindEnv:
@@ -131,13 +131,11 @@ class PreconditionPenalty(Transform):
 class FindTransformedEnv(TransformedEnv):
     """A :class:`~torchrl.envs.TransformedEnv` whose partial resets (the auto-reset of
     ``step_and_maybe_reset`` and collectors) merge by copying the reset rows
-    (:func:`~findrl.envs.find_env.merge_reset_rows`), with TorchRL's result."""
+    (:func:`~findrl.envs.find_env.merge_partial_reset`), with TorchRL's result."""
 
     def _reset_proc_data(
         self, tensordict: TensorDictBase | None, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
-        rows = partial_reset_rows(tensordict, tensordict_reset, self.reset_keys)
-        if rows is None:
-            return super()._reset_proc_data(tensordict, tensordict_reset)
         self._reset_check_done(tensordict, tensordict_reset)
-        return merge_reset_rows(tensordict, tensordict_reset, rows)
+        merged = merge_partial_reset(tensordict, tensordict_reset, self.reset_keys)
+        return super()._reset_proc_data(tensordict, tensordict_reset) if merged is None else merged
