@@ -189,8 +189,9 @@ class FindEnv(EnvBase):
     Speed (DESIGN §4): on CPU a vector op over the batch costs a few microseconds whatever its
     length, so a step is kept to a few hundred of them. The state is int16 (one or two cache
     lines a row); what only some rows do (look at a location, name a new one) runs on those
-    rows; equal simulator inputs, common in a large batch, go through the network once; lookup
-    tables replace one-hot scatters; a partial reset computes only the rows it resets.
+    rows; the simulator's draw tables are kept by move across steps, so that the network sees
+    only moves not seen before; lookup tables replace one-hot scatters; a partial reset
+    computes only the rows it resets and merges them by copying (:func:`merge_partial_reset`).
     """
 
     batch_locked = True
