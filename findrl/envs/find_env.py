@@ -34,6 +34,7 @@ Example::
 from __future__ import annotations
 
 import enum
+import itertools
 import math
 from collections import Counter
 from collections.abc import Iterable, Sequence
@@ -49,6 +50,7 @@ from findrl.corpus.schema import Trial
 from findrl.envs.rewards import RewardConfig
 from findrl.modules.features import (
     BELIEF_HEADS,
+    HEAD_NAMES,
     HO_CODE,
     Match,
     OtCode,
@@ -294,15 +296,32 @@ class FindEnv(EnvBase):
         exact = torch.eye(n_obj, dtype=torch.long) * 8
         same_kind = (self._kind_of.unsqueeze(1) == self._kind_of.unsqueeze(0)).long()
         self._score_fresh, self._score_shown = exact + same_kind * 4 + 2, exact
-        # the DAs of each ELD action (action, k), padded with DA 0; the padding (k, action, 1)
+        # the DAs of each ELD action (action, k), padded with DA 0
         k = int(self._eld_das.sum(1).max())
         das = [d.nonzero().squeeze(1).tolist() for d in self._eld_das]
         self._eld_da_list = torch.tensor([d + [0] * (k - len(d)) for d in das])
-        pad = [[False] * len(d) + [True] * (k - len(d)) for d in das]
-        self._eld_da_pad = torch.tensor(pad).T.unsqueeze(-1)
         sizes = {self.simulator.head_sizes[h] for h in BELIEF_HEADS}
         assert len(sizes) == 1, "the belief heads are drawn together"
         self._belief_size = sizes.pop()
+        # The distributions of _tables, as logit rows (value, distribution), padded with the
+        # row past the logits (-inf): the belief heads, ELD's action, the DA of each action.
+        size = self.simulator.head_sizes
+        at = dict(zip(HEAD_NAMES, itertools.accumulate(size[h] for h in HEAD_NAMES), strict=True))
+        at = {h: at[h] - size[h] for h in HEAD_NAMES}  # where each head's logits start
+        dists = [[at[h] + j for j in range(size[h])] for h in BELIEF_HEADS]
+        dists.append([at["action"] + j for j in range(n_act)])
+        dists += [[at["da"] + j for j in d] for d in das]
+        n_values, pad = max(map(len, dists)), self.simulator.n_outputs
+        rows = [[d[j] if j < len(d) else pad for d in dists] for j in range(n_values)]
+        self._dist_logit = torch.tensor(rows).flatten()
+        self._dist_shape = (n_values, len(dists))
+        # the rows _draw_all reads: (value, head) of the beliefs, the action's, (value, action)
+        # of the DA; each without the last value
+        n_b, D = len(BELIEF_HEADS), len(dists)
+        table = [j * D + h for j in range(self._belief_size - 1) for h in range(n_b)]
+        table += [j * D + n_b for j in range(n_act - 1)]
+        table += [j * D + n_b + 1 + a for j in range(k - 1) for a in range(n_act)]
+        self._table_rows = torch.tensor(table)
         # The simulator's input is a function of a few facts of each move (see _move_codes).
         # A row's facts as one integer (mixed radix) find the distinct inputs (see _distinct);
         # None if the product of their sizes overflows.
@@ -554,25 +573,17 @@ class FindEnv(EnvBase):
         """What the draws of each move need, ``(rows, moves)``: for ``argmax`` the answer
         (action, DA, beliefs); else the inverse-CDF tables, laid out (value, move) so that
         each op runs along the batch: beliefs (value, head), action, then the DA among each
-        action's k (value, action)."""
+        action's k (value, action); a CDF's last entry (1, never below a draw) left out."""
         heads = self.simulator.split(logits)
         if self.cfg.simulator_mode == "argmax":
             action = heads["action"].argmax(-1)
             da = torch.where(self._eld_das[action], heads["da"], -torch.inf).argmax(-1)
             beliefs = [heads[h].argmax(-1) for h in BELIEF_HEADS]
             return torch.stack([action, da, *beliefs]).float()
-        n_in = logits.shape[0]
-        sizes = [h.shape[1] for h in heads.values()]
-        heads = dict(zip(heads, logits.T.contiguous().split(sizes), strict=True))
-        # the three belief heads (3 values each) at once: (value, head, move)
-        belief_cdf = _cum(_weights(torch.stack([heads[h] for h in BELIEF_HEADS], 1)))
-        action_cdf = _cum(_weights(heads["action"]))
-        k = self._eld_da_list.shape[1]
-        da = heads["da"].index_select(0, self._eld_da_list.T.flatten()).view(k, -1, n_in)
-        da_cdf = _cum(_weights(da.masked_fill_(self._eld_da_pad, -torch.inf)))
-        # a CDF's last entry (1) is never below a draw: it is left out
-        tables = [belief_cdf[:-1].flatten(0, 1), action_cdf[:-1], da_cdf[:-1].flatten(0, 1)]
-        return torch.cat(tables)
+        # every distribution at once (see _build_step_tables): -inf pads weigh 0 and come last
+        logits = torch.cat([logits.T, logits.new_full((1, logits.shape[0]), -torch.inf)])
+        cdf = _cum(_weights(logits.index_select(0, self._dist_logit).view(*self._dist_shape, -1)))
+        return cdf.flatten(0, 1).index_select(0, self._table_rows)
 
     def _draw_all(self, table: torch.Tensor, idx: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """ELD's action, DA and beliefs in each row, from column ``idx`` of ``table`` (see
