@@ -114,8 +114,9 @@ for _run in (_WORLD_COLS, _HEL_COLS, _LAST_COLS, _ELD_COLS, _NEWS_COLS):
 _DEDUP_FROM = 256
 # The fewest rows the simulator's network sees at once (see FindEnv._move_tables).
 _NET_ROWS = 64
-# The most moves whose tables an env keeps (a move's are 47 floats for the study's task).
-_CACHE_MOVES = 1 << 16
+# The most moves whose tables an env keeps (a move's are 47 floats for the study's task; a
+# random policy at batch 8192 meets about 12,000 in 600 steps).
+_CACHE_MOVES = 1 << 15
 # The table sizes of _distinct: primes, the largest below each power of 2.
 _TABLE_SIZES = (61, 127, 251, 509, 1021, 2039, 4093, 8191, 16381, 32749, 65521, 131071, 262139)
 _TABLE_SIZES += (524287, 1048573, 2097143, 4194301, 8388593, 16777213)
@@ -652,7 +653,7 @@ class FindEnv(EnvBase):
         n, m = self._cache_keys.numel(), keys.numel()
         kept, entry, table = self._cache_keys, self._cache_entry, self._cache_table
         if n + m > table.shape[1] or table.shape[0] != tables.shape[0]:
-            size = max(2 * (n + m), 1024)
+            size = max(n + m, min(2 * (n + m), _CACHE_MOVES), 1024)
             grown = tables.new_empty(tables.shape[0], size)
             key_of = torch.full((size,), -1, dtype=keys.dtype)
             if n:
@@ -669,10 +670,10 @@ class FindEnv(EnvBase):
         self._cache_keys.index_copy_(0, at_new, keys)
         self._cache_entry = entry.new_empty(n + m).index_copy_(0, at_kept, entry)
         self._cache_entry.index_copy_(0, at_new, cols)
-        # the slots, some 16 a move (rebuilt as the moves grow); where moves share a slot,
+        # the slots, some 8 a move (rebuilt as the moves grow); where moves share a slot,
         # any takes it (a slot's column counts only if its key is the one looked up)
-        if self._cache_slots.numel() < 8 * (n + m):
-            size = next((p for p in _TABLE_SIZES if p >= 16 * (n + m)), _TABLE_SIZES[-1])
+        if self._cache_slots.numel() < 4 * (n + m):
+            size = next((p for p in _TABLE_SIZES if p >= 8 * (n + m)), _TABLE_SIZES[-1])
             self._cache_slots = torch.zeros(size, dtype=torch.long)
             keys, cols = self._cache_keys, self._cache_entry
         self._cache_slots.index_put_((keys % self._cache_slots.numel(),), cols)
