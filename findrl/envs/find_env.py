@@ -529,10 +529,10 @@ class FindEnv(EnvBase):
         """ELD's answer: action, then a DA among those the task allows for it, and beliefs.
 
         The heads are drawn (or argmax-ed) separately, except that the DA is restricted to the
-        action's DAs (an "affirm" is not uttered as a "reply_n"). The network sees each
-        distinct move once (with a random policy about 1,500 of 8,192 rows); what a move's
-        draws need (see :meth:`_tables`) is kept across steps, by the move's key, so that a
-        step computes only the moves not seen before (after a few hundred steps about ten).
+        action's DAs (an "affirm" is not uttered as a "reply_n"). What a move's draws need
+        (see :meth:`_tables`) is kept across steps by the move's key, so that the network
+        sees only moves not seen before, each once (with a random policy at batch 8,192:
+        about 1,500 distinct moves a step, of them after a few hundred steps some ten new).
         A draw is by inverse CDF, one uniform per head.
         """
         n = facts[0].shape[0]
@@ -575,8 +575,8 @@ class FindEnv(EnvBase):
         (action, DA, beliefs); else the inverse-CDF tables, laid out (value, move) so that
         each op runs along the batch: beliefs (value, head), action, then the DA among each
         action's k (value, action); a CDF's last entry (1, never below a draw) left out."""
-        heads = self.simulator.split(logits)
-        if self.cfg.simulator_mode == "argmax":
+        if self.cfg.simulator_mode == "argmax":  # small integers: exact as floats
+            heads = self.simulator.split(logits)
             action = heads["action"].argmax(-1)
             da = torch.where(self._eld_das[action], heads["da"], -torch.inf).argmax(-1)
             beliefs = [heads[h].argmax(-1) for h in BELIEF_HEADS]
@@ -659,7 +659,7 @@ class FindEnv(EnvBase):
             if n:
                 grown[:, :n] = table[:, :n]
                 key_of[:n] = self._cache_key_of[:n]
-            self._cache_table, self._cache_key_of = table, _ = grown, key_of
+            self._cache_table, self._cache_key_of, table = grown, key_of, grown
         table[:, n : n + m] = tables
         self._cache_key_of[n : n + m] = keys
         cols = torch.arange(n, n + m)
@@ -1025,12 +1025,6 @@ def _cum(weights: torch.Tensor) -> torch.Tensor:
     for i in range(1, weights.shape[0]):  # faster than cumsum along a short leading dim
         weights[i] += weights[i - 1]
     return weights.div_(weights[-1].clone())
-
-
-def _draw(cdf: torch.Tensor, inv: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-    """Inverse-CDF draws: ``cdf`` (values, inputs), ``inv`` each row's input, ``u`` one uniform
-    per row -> the drawn value of each row: the number of entries <= u (the last, 1, never is)."""
-    return (cdf[:-1].index_select(1, inv) <= u).sum(0, dtype=torch.int32)
 
 
 def make_opening(trials: Sequence[Trial], task: FindTask) -> EldOpening:
