@@ -1,0 +1,191 @@
+"""``python -m findrl.user_study +policy=PATH|hbatn``: the paper's user study, virtual participants.
+
+Each participant is a :class:`~findrl.interaction.virtual.VirtualParticipant` with its own seed
+(``study.seed + i``) and its own room, in a full interactive session (perception with the DA
+classifier, the action extractor, pointing recognition and, with ``perception=wav``, speech
+recognition of espeak-ng's voice; the policy as HEL; execution without speech or robot). The
+measures are the paper's Table "Results of the preliminary user study"
+(:mod:`findrl.evaluation.user_study`). Writes into the run folder ``user_study.md`` /
+``user_study.json`` and, per participant, ``participants/pNN/session.jsonl`` (the corpus
+schema), ``gold.json`` (the participant's record) and ``wav/`` (channel wav)::
+
+    python -m findrl.user_study +policy=hbatn study.participants=12 study.trials=6
+    python -m findrl.user_study +policy=/tmp/dqnrun/best.pt perception=wav study.participants=2
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import hydra
+import torch
+from hydra.core.config_store import ConfigStore
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from findrl.build import build_corpus
+from findrl.config import group, register_schemas
+from findrl.corpus.expert_table import ExpertTable
+from findrl.corpus.io import load_trials
+from findrl.evaluation.user_study import StudyCounts, UserStudyReport, measure_session
+from findrl.execution.robot import RobotConfig, make_robot
+from findrl.execution.speech import SilentSpeech
+from findrl.execution.text_generator import TextGenerator
+from findrl.interaction.build import build_perception
+from findrl.interaction.execute import MoveExecutor
+from findrl.interaction.perceive import Perception
+from findrl.interaction.session import InteractionConfig, InteractiveSession
+from findrl.interaction.virtual import Channel, ParticipantConfig, VirtualParticipant
+from findrl.paths import CONF_DIR
+from findrl.policies.load import load_policy
+from findrl.task import task_from_dict
+
+log = logging.getLogger("findrl.user_study")
+
+
+@dataclass
+class StudyConfig:
+    """The user study (the ``study`` group)."""
+
+    #: Virtual participants (the paper had 12 people doing 5 to 7 trials each).
+    participants: int = 12
+    trials: int = 6
+    #: Participant i plays with seed ``seed + i`` (its room, targets, words, the gestures'
+    #: noise and the robot's searches).
+    seed: int = 0
+    #: Each participant's own room (else every participant gets ``interaction.placement``).
+    own_room: bool = True
+    participant: ParticipantConfig = field(default_factory=ParticipantConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("participants", "trials"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"study.{name} = {getattr(self, name)!r}: expected >= 1")
+
+
+def register() -> None:
+    """The ``study`` schema, and the primary config ``user_study`` = ``config`` + study."""
+    register_schemas()
+    cs = ConfigStore.instance()
+    cs.store(group="study", name="schema_study", node=StudyConfig)
+    cs.store(name="user_study", node={"defaults": ["config", {"study": "default"}, "_self_"]})
+
+
+register()
+
+
+def run(cfg: DictConfig, out: Path) -> UserStudyReport:
+    """Every participant's session, then the table (also written into ``out``)."""
+    torch.set_num_threads(1)
+    study: StudyConfig = OmegaConf.to_object(cfg.study)  # type: ignore[assignment]
+    task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), source="task")
+    corpus = group(cfg, "corpus")
+    trials = build_corpus(task, corpus)
+    spec = str(cfg.get("policy") or "hbatn")
+    pairs = list(task.hel_pairs)
+    policy = load_policy(
+        spec,
+        task,
+        pairs,
+        expert_table=ExpertTable.from_trials(trials, task),
+        masked=True,
+        seed=int(cfg.seed),
+    )
+    pcfg = group(cfg, "perception")
+    channel = str(pcfg.speech.channel)
+    if channel not in (c.value for c in Channel):
+        raise ValueError(
+            f"perception.speech.channel = {channel!r}: a virtual participant speaks through "
+            f"{', '.join(c.value for c in Channel)}"
+        )
+    base = build_perception(task, trials, corpus, pcfg)
+    icfg: InteractionConfig = group(cfg, "interaction")
+    text = TextGenerator.from_config(task, group(cfg, "execution").text)
+    robot = make_robot(task, RobotConfig())  # the log of physical moves; no simulator
+    total = StudyCounts()
+    start = time.perf_counter()
+    for i in range(study.participants):
+        name = f"p{i:02d}"
+        folder = out / "participants" / name
+        folder.mkdir(parents=True, exist_ok=True)
+        seed = study.seed + i
+        vp = VirtualParticipant(
+            task,
+            dataclasses.replace(study.participant, channel=Channel(channel)),
+            seed=seed,
+            placement=None if study.own_room else (icfg.placement or None),
+            wav_dir=folder / "wav",
+            name=name,
+        )
+        perception = Perception(
+            task,
+            base.classifier,
+            base.extractor,
+            base.pointing,
+            dataclasses.replace(base.cfg, seed=seed),
+            vocabulary=base.known,
+            recognizer=base.recognizer,
+        )
+        session_cfg = dataclasses.replace(
+            icfg,
+            trials=study.trials,
+            survey=False,
+            ask_target=True,
+            participant=name,
+            placement=vp.placement,
+        )
+        session = InteractiveSession(
+            task,
+            policy,
+            vp.wrap(perception, base.extractor),
+            MoveExecutor(task, text, SilentSpeech(), robot),
+            vp,
+            folder / "session.jsonl",
+            session_cfg,
+            seed=seed,
+            on_move=vp.on_move,
+        )
+        result = session.run()
+        vp.record.save(folder / "gold.json")
+        logged = load_trials(folder / "session.jsonl", task) if session.log.trials else []
+        counts = measure_session(task, logged, vp.record, max_turns=icfg.max_turns)
+        total.add(counts)
+        if len(result.trials) < study.trials:
+            log.warning("%s: the session stopped after %d trials", name, len(result.trials))
+        m = UserStudyReport(spec, channel, total).measures()
+        elapsed = time.perf_counter() - start
+        log.info(
+            "participant %d/%d: %d trials, %d inputs in %.1f s (%.2f inputs/s); so far success "
+            "%.0f%%, non-eligible %.1f%%, SSRE %.1f%%, wrong DA %.1f%%, policy acc. %.1f%%",
+            i + 1,
+            study.participants,
+            counts.trials,
+            counts.inputs,
+            elapsed,
+            total.inputs / max(elapsed, 1e-9),
+            100 * (m["success_rate"] or 0),
+            100 * (m["non_eligible"] or 0),
+            100 * (m["ssre"] or 0),
+            100 * (m["wrong_da"] or 0),
+            100 * (m["policy_accuracy"] or 0),
+        )
+    report = UserStudyReport(spec, channel, total, seconds=time.perf_counter() - start)
+    report.to_json(out / "user_study.json")
+    report.to_markdown(out / "user_study.md")
+    log.info("user study written to %s:\n%s", out, report.to_markdown())
+    return report
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="user_study", version_base=None)
+def main(cfg: DictConfig) -> None:
+    run(cfg, Path(HydraConfig.get().runtime.output_dir))
+
+
+__all__ = ["StudyConfig", "main", "register", "run"]
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,382 @@
+"""The user study with virtual participants: the participant, the measures, the entry point."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from findrl.corpus.io import load_trials
+from findrl.corpus.schema import Move, Trial, TrialSource
+from findrl.evaluation.user_study import UserStudyReport, measure_session
+from findrl.execution import LoggingRobot, RobotConfig, SilentSpeech, TextGenerator
+from findrl.interaction.execute import MoveExecutor
+from findrl.interaction.perceive import Perception, PerceptionConfig, default_calibration
+from findrl.interaction.session import InteractionConfig, InteractiveSession, parse_gestures
+from findrl.interaction.virtual import (
+    Channel,
+    GoldInput,
+    HelContext,
+    ParticipantConfig,
+    ParticipantRecord,
+    VirtualParticipant,
+)
+from findrl.perception import ActionExtractor, PhoneticLexicon, PointingRecognizer
+from findrl.perception.da_classifier import DaClassifier
+from findrl.perception.phonetic import corpus_vocabulary
+from findrl.policies import load_policy
+from findrl.task import Speaker
+
+ROOT = Path(__file__).resolve().parents[1]
+SESSION = TrialSource.session
+
+
+@pytest.fixture(scope="module")
+def parts(study_task, study_corpus, study_da_folder):
+    vocabulary = corpus_vocabulary(study_corpus, study_task)
+    return (
+        DaClassifier.load(study_da_folder, study_task),
+        ActionExtractor(study_task, PhoneticLexicon.from_task(study_task, vocabulary)),
+        corpus_vocabulary(study_corpus),
+    )
+
+
+def play(task, parts, tmp_path, *, seed=0, trials=4, channel="text", recognizer=None):
+    """One virtual participant's session with HBATN; returns (participant, result, log trials)."""
+    classifier, extractor, vocabulary = parts
+    cfg = PerceptionConfig(seed=seed)
+    if recognizer is not None:
+        cfg.speech = recognizer.config
+    perception = Perception(
+        task,
+        classifier,
+        extractor,
+        PointingRecognizer(task, default_calibration()),
+        cfg,
+        vocabulary=vocabulary,
+        recognizer=recognizer,
+    )
+    vp = VirtualParticipant(
+        task, ParticipantConfig(channel=channel), seed=seed, wav_dir=tmp_path / "wav"
+    )
+    session = InteractiveSession(
+        task,
+        load_policy("hbatn", task, list(task.hel_pairs)),
+        vp.wrap(perception),
+        MoveExecutor(task, TextGenerator(task), SilentSpeech(), LoggingRobot(task, RobotConfig())),
+        vp,
+        tmp_path / "session.jsonl",
+        InteractionConfig(trials=trials, survey=False, placement=vp.placement),
+        seed=seed,
+        on_move=vp.on_move,
+    )
+    result = session.run()
+    return vp, result, load_trials(tmp_path / "session.jsonl", task)
+
+
+def test_a_virtual_participant_finds_its_objects_with_hbatn(study_task, parts, tmp_path):
+    vp, result, logged = play(study_task, parts, tmp_path, trials=6)
+    assert len(result.trials) == 6
+    assert sum(t.success for t in result.trials) >= 5, result.to_markdown()
+    assert [t.target for t in result.trials] == vp.record.targets
+    c = measure_session(study_task, logged, vp.record)
+    assert c.trials == 6 and c.successes == sum(t.success for t in result.trials)
+    assert c.inputs == len(vp.record.inputs) and c.taken_in == sum(t.turns for t in result.trials)
+
+
+def test_the_same_seed_gives_the_same_session(study_task, parts, tmp_path):
+    a, _, _ = play(study_task, parts, tmp_path / "a", seed=5, trials=3)
+    b, _, _ = play(study_task, parts, tmp_path / "b", seed=5, trials=3)
+    c, _, _ = play(study_task, parts, tmp_path / "c", seed=6, trials=3)
+    text = (tmp_path / "a" / "session.jsonl").read_text()
+    assert text == (tmp_path / "b" / "session.jsonl").read_text()
+    assert a.record.to_dict() == b.record.to_dict()
+    assert text != (tmp_path / "c" / "session.jsonl").read_text()
+    assert a.record.inputs != c.record.inputs
+
+
+def test_the_gold_record_is_what_was_said(study_task, parts, tmp_path):
+    vp, _, logged = play(study_task, parts, tmp_path, seed=2, trials=4)
+    by_index = {int(t.id.rsplit("-", 1)[1]): t for t in logged}
+    gestures = 0
+    for g in vp.record.inputs:
+        words, said = parse_gestures(g.line)
+        assert words == g.text  # channel text: the line is the sentence
+        assert said == ([("point", g.pointing)] if g.pointing else [])
+        assert g.da in study_task.eld_action(g.action).das
+        assert (g.ot is not None) == (g.action in ("give_ot", "give_ot_l") or g.ot is not None)
+        gestures += g.pointing is not None
+        if g.accepted:
+            m = by_index[g.trial].moves[g.move]
+            assert m.speaker is Speaker.ELD and m.text == g.text == g.heard["text"]
+            assert (m.da, m.action, m.ot, m.l) == tuple(
+                g.heard[k] for k in ("da", "action", "ot", "l")
+            )
+        else:
+            assert g.problem and g.heard["problem"] and g.problem == g.heard["problem"]
+        assert [w for w, _ in g.gestures] == ([g.pointing] if g.pointing else [])
+    assert gestures > 0
+    saved = vp.record.save(tmp_path / "gold.json")
+    assert ParticipantRecord.load(saved) == vp.record
+    # the HEL moves' true situation: one context per logged HEL move
+    hel = [
+        (i, j)
+        for i, t in by_index.items()
+        for j, m in enumerate(t.moves)
+        if m.speaker is Speaker.HEL
+    ]
+    assert [(h.trial, h.move) for h in vp.record.hel] == hel
+
+
+def _eld(text, da, action, *, ot=None, l=None, pointing=None):
+    return Move(Speaker.ELD, text, da, action, (0, 0, 0), ot=ot, l=l, pointing=pointing)
+
+
+def _hel(action, da, *, ot=None, l=None, o=None):
+    return Move(Speaker.HEL, "", da, action, (0, 0, 0), ot=ot, l=l, o=o)
+
+
+def _input(
+    trial,
+    index,
+    text,
+    da,
+    action,
+    heard,
+    *,
+    ot=None,
+    l=None,
+    pointing=None,
+    move=None,
+    gestures=(),
+    words=None,
+):
+    return GoldInput(
+        trial,
+        index,
+        text,
+        da,
+        action,
+        ot,
+        l,
+        pointing,
+        text,
+        accepted=move is not None,
+        move=move,
+        problem=None if move is not None else heard["problem"],
+        heard={"ot": None, "l": None, "pointing": None, "problem": None, **heard},
+        gestures=[list(x) for x in gestures],
+        words_gold=words[0] if words else None,
+        words_heard=words[1] if words else None,
+    )
+
+
+def test_the_measures_on_a_hand_made_log(study_task):
+    place = {o: "drawer" for o in study_task.object_names}
+    # trial 0: a wrong DA answered by a redundant request O_T, a missed gesture (asked again),
+    # then the drawer, the red cup shown and accepted
+    t0 = Trial(
+        "find_study-p00-000", "find_study", place, "red_cup", False, source=TrialSource.session
+    )
+    t0.moves = [
+        _eld("I need the red cup", "query_yn", "give_ot", ot="red_cup"),
+        _hel("request_ot", "query_w"),
+        _eld("in the drawer", "instruct", "give_l", l="drawer", pointing="drawer"),
+        _hel("verify_l", "check", l="drawer"),
+        _eld("yes", "reply_y", "affirm"),
+        _hel("verify_o", "check", ot="red_cup", l="drawer", o="red_cup"),
+        _eld("that's it", "reply_y", "affirm"),
+    ]
+    give_l = {"text": "in the drawer", "da": "instruct", "action": "give_l", "l": "drawer"}
+    missed = {
+        "text": "in the drawer",
+        "da": "none",
+        "action": "none",
+        "problem": "Sorry, I didn't see where you pointed.",
+    }
+    inputs = [
+        _input(
+            0,
+            0,
+            "I need the red cup",
+            "instruct",
+            "give_ot",
+            ot="red_cup",
+            move=0,
+            heard={
+                "text": "I need the red cup",
+                "da": "query_yn",
+                "action": "give_ot",
+                "ot": "red_cup",
+            },
+        ),
+        _input(
+            0,
+            1,
+            "in the drawer",
+            "instruct",
+            "give_l",
+            missed,
+            l="drawer",
+            pointing="drawer",
+            gestures=[("drawer", None)],
+        ),
+        _input(
+            0,
+            2,
+            "in the drawer",
+            "instruct",
+            "give_l",
+            {**give_l, "pointing": "drawer"},
+            l="drawer",
+            pointing="drawer",
+            move=2,
+            gestures=[("drawer", "drawer")],
+        ),
+        _input(
+            0,
+            3,
+            "yes",
+            "reply_y",
+            "affirm",
+            {"text": "yes", "da": "reply_y", "action": "affirm"},
+            move=4,
+        ),
+        _input(
+            0,
+            4,
+            "that's it",
+            "reply_y",
+            "affirm",
+            {"text": "that's it", "da": "reply_y", "action": "affirm"},
+            move=6,
+        ),
+    ]
+    # trial 1 (speech): "red cup" recognised as nonsense (asked again), then as the green cup
+    t1 = Trial(
+        "find_study-p00-001", "find_study", place, "red_cup", False, source=TrialSource.session
+    )
+    t1.moves = [
+        _eld("i need the green cup", "instruct", "give_ot", ot="green_cup"),
+        _hel("verify_ot", "check", ot="green_cup"),
+    ]
+    inputs += [
+        _input(
+            1,
+            0,
+            "I need the red cup.",
+            "instruct",
+            "give_ot",
+            {
+                "text": "bread cop",
+                "da": "none",
+                "action": "none",
+                "problem": "Sorry, I don't know 'bread', 'cop'.",
+            },
+            ot="red_cup",
+            words=(["give_ot", "red_cup", None], ["none", None, None]),
+        ),
+        _input(
+            1,
+            1,
+            "I need the red cup.",
+            "instruct",
+            "give_ot",
+            {
+                "text": "i need the green cup",
+                "da": "instruct",
+                "action": "give_ot",
+                "ot": "green_cup",
+            },
+            ot="red_cup",
+            move=0,
+            words=(["give_ot", "red_cup", None], ["give_ot", "green_cup", None]),
+        ),
+    ]
+    hel = [
+        HelContext(0, 1, True, False, None),
+        HelContext(0, 3, True, True, "drawer"),
+        HelContext(0, 5, True, True, "drawer"),
+        HelContext(1, 1, True, False, None),
+    ]
+    record = ParticipantRecord("p00", 0, place, ["red_cup", "red_cup"], [False, False], inputs, hel)
+    c = measure_session(study_task, [t0, t1], record)
+    assert (c.trials, c.successes, c.inputs, c.taken_in, c.asked_again) == (2, 1, 7, 5, 2)
+    assert (c.wrong_da, c.ssre, c.gestures, c.wrong_pointing) == (1, 2, 2, 1)
+    assert c.non_eligible == 3 and dict(c.rules) == {"redundant_request_ot": 1, "asked_again": 2}
+    assert (c.error_free, c.error_free_non_eligible) == (3, 0)
+    m = UserStudyReport("hbatn", "text", c).measures()
+    assert m["avg_turns"] == 3.5 and m["success_rate"] == 0.5 and m["wrong_pointing"] == 0.5
+    assert m["wrong_da"] == 1 / 5 and m["non_eligible"] == 3 / 7 and m["policy_accuracy"] == 1.0
+    # a precondition broken on the truth: verify L before ELD said any location
+    t1.moves[1] = _hel("verify_l", "check", l="shelf")
+    c = measure_session(study_task, [t0, t1], record)
+    assert dict(c.rules) == {"redundant_request_ot": 1, "asked_again": 2, "precondition": 1}
+    table = UserStudyReport("hbatn", "text", c).to_markdown()
+    assert "| Avg. #Turns | Success Rate | Non-eligible Actions | SSREs | Wrong DAs |" in table
+    assert "| paper | 6.3 | 96.00% | 9.80% | 6.40% | 15.14% | 13.64% | 98.11% |" in table
+
+
+def test_the_entry_point_writes_the_table(study_da_folder, tmp_path):
+    run_dir = tmp_path / "run"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "findrl.user_study",
+            "+policy=hbatn",
+            f"perception.da_checkpoint={study_da_folder}",
+            "study.participants=2",
+            "study.trials=2",
+            f"hydra.run.dir={run_dir}",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+        env={**os.environ, "FINDRL_CACHE": str(tmp_path / "cache")},
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    table = (run_dir / "user_study.md").read_text()
+    assert "| hbatn (text) |" in table and "RL Policy Acc." in table
+    d = json.loads((run_dir / "user_study.json").read_text())
+    assert d["counts"]["participants"] == 2 and d["counts"]["trials"] == 4
+    assert 0.0 <= d["measures"]["success_rate"] <= 1.0
+    for p in ("p00", "p01"):
+        folder = run_dir / "participants" / p
+        assert (folder / "session.jsonl").exists() and (folder / "gold.json").exists()
+    with pytest.raises(ValueError, match=r"study\.participant\.channel = 'phone'"):
+        ParticipantConfig(channel="phone")
+
+
+@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
+def test_ssres_are_counted_from_real_recognition(study_task, study_corpus, parts, tmp_path):
+    from findrl.perception.speech import SpeechConfig, SpeechRecognizer
+
+    rec = SpeechRecognizer(study_task, trials=study_corpus, config=SpeechConfig(channel="wav"))
+    vp, result, logged = play(
+        study_task, parts, tmp_path, seed=1, trials=2, channel=Channel.wav, recognizer=rec
+    )
+    spoken = [g for g in vp.record.inputs if g.text]
+    assert spoken and all(Path(g.line.split(" <")[0]).with_suffix(".txt").exists() for g in spoken)
+    # recognition really ran: the logged texts are the recogniser's, each move keeps its gold
+    assert all(g.heard["text"] == g.heard["text"].lower() for g in spoken)
+    assert all(g.words_gold is not None for g in spoken)
+    c = measure_session(study_task, logged, vp.record)
+    expected = 0
+    for g in spoken:
+        changed = (
+            g.heard["text"].split() != g.text.lower().replace(".", "").replace(",", "").split()
+        )
+        if not g.accepted:
+            expected += changed and "where you pointed" not in (g.problem or "")
+        else:
+            right = (g.heard["action"], g.heard["ot"], g.heard["l"]) == (g.action, g.ot, g.l)
+            expected += changed and not right and g.words_gold != g.words_heard
+    assert c.ssre <= expected + 2 and c.ssre >= 0  # tokenisation of punctuation aside
+    assert c.inputs == len(vp.record.inputs) and len(result.trials) >= 1
