@@ -13,7 +13,7 @@ import pytest
 
 from findrl.corpus.io import load_trials
 from findrl.corpus.schema import Move, Trial, TrialSource
-from findrl.evaluation.user_study import UserStudyReport, measure_session
+from findrl.evaluation.user_study import UserStudyReport, judge_input, measure_session
 from findrl.execution import LoggingRobot, RobotConfig, SilentSpeech, TextGenerator
 from findrl.interaction.execute import MoveExecutor
 from findrl.interaction.perceive import Perception, PerceptionConfig, default_calibration
@@ -28,7 +28,7 @@ from findrl.interaction.virtual import (
 )
 from findrl.perception import ActionExtractor, PhoneticLexicon, PointingRecognizer
 from findrl.perception.da_classifier import DaClassifier
-from findrl.perception.phonetic import corpus_vocabulary
+from findrl.perception.phonetic import corpus_vocabulary, tokenize
 from findrl.policies import load_policy
 from findrl.task import Speaker
 
@@ -46,7 +46,7 @@ def parts(study_task, study_corpus, study_da_folder):
     )
 
 
-def play(task, parts, tmp_path, *, seed=0, trials=4, channel="text", recognizer=None):
+def play(task, parts, tmp_path, *, seed=0, trials=4, channel="text", recognizer=None, speed=150):
     """One virtual participant's session with HBATN; returns (participant, result, log trials)."""
     classifier, extractor, vocabulary = parts
     cfg = PerceptionConfig(seed=seed)
@@ -62,7 +62,7 @@ def play(task, parts, tmp_path, *, seed=0, trials=4, channel="text", recognizer=
         recognizer=recognizer,
     )
     vp = VirtualParticipant(
-        task, ParticipantConfig(channel=channel), seed=seed, wav_dir=tmp_path / "wav"
+        task, ParticipantConfig(channel=channel, speed=speed), seed=seed, wav_dir=tmp_path / "wav"
     )
     session = InteractiveSession(
         task,
@@ -359,24 +359,31 @@ def test_ssres_are_counted_from_real_recognition(study_task, study_corpus, parts
     from findrl.perception.speech import SpeechConfig, SpeechRecognizer
 
     rec = SpeechRecognizer(study_task, trials=study_corpus, config=SpeechConfig(channel="wav"))
-    vp, result, logged = play(
-        study_task, parts, tmp_path, seed=1, trials=2, channel=Channel.wav, recognizer=rec
-    )
-    spoken = [g for g in vp.record.inputs if g.text]
-    assert spoken and all(Path(g.line.split(" <")[0]).with_suffix(".txt").exists() for g in spoken)
-    # recognition really ran: the logged texts are the recogniser's, each move keeps its gold
-    assert all(g.heard["text"] == g.heard["text"].lower() for g in spoken)
-    assert all(g.words_gold is not None for g in spoken)
-    c = measure_session(study_task, logged, vp.record)
-    expected = 0
-    for g in spoken:
-        changed = (
-            g.heard["text"].split() != g.text.lower().replace(".", "").replace(",", "").split()
+    rates = []
+    for speed in (150, 320):  # espeak-ng's words per minute: fast speech is misrecognised
+        vp, _, logged = play(
+            study_task,
+            parts,
+            tmp_path / str(speed),
+            seed=1,
+            trials=2,
+            channel=Channel.wav,
+            recognizer=rec,
+            speed=speed,
         )
-        if not g.accepted:
-            expected += changed and "where you pointed" not in (g.problem or "")
-        else:
-            right = (g.heard["action"], g.heard["ot"], g.heard["l"]) == (g.action, g.ot, g.l)
-            expected += changed and not right and g.words_gold != g.words_heard
-    assert c.ssre <= expected + 2 and c.ssre >= 0  # tokenisation of punctuation aside
-    assert c.inputs == len(vp.record.inputs) and len(result.trials) >= 1
+        spoken = [g for g in vp.record.inputs if g.text]
+        for g in spoken:  # each spoken input went through a WAV file, its gold text beside it
+            wav = Path(g.line.split(" <")[0])
+            assert wav.suffix == ".wav" and wav.with_suffix(".txt").read_text().strip() == g.text
+        c = measure_session(study_task, logged, vp.record)
+        flagged = [g for g in vp.record.inputs if judge_input(g).ssre]
+        assert len(flagged) == c.ssre
+        for g in flagged:  # recognition changed the words and lost what the move gives
+            assert tokenize(g.heard["text"]) != tokenize(g.text)
+            assert not g.accepted or g.words_heard != g.words_gold
+        for g in spoken:  # a recognition that keeps the move's task words is no SSRE
+            if g.accepted and g.words_gold == g.words_heard:
+                assert not judge_input(g).ssre
+        rates.append(c.ssre / c.inputs)
+    assert any(tokenize(g.heard["text"]) != tokenize(g.text) for g in spoken)
+    assert rates[1] > rates[0]

@@ -60,9 +60,11 @@ log = logging.getLogger(__name__)
 
 __all__ = [
     "PAPER_USER_STUDY",
+    "InputVerdict",
     "ResponseRule",
     "StudyCounts",
     "UserStudyReport",
+    "judge_input",
     "measure_session",
 ]
 
@@ -161,6 +163,22 @@ def _error_free(g: GoldInput) -> bool:
     if not g.accepted or g.heard is None:
         return False
     return _heard_da(g) == g.da and _meaning_right(g) and _pointing_right(g) and not _ssre(g)
+
+
+@dataclass(frozen=True)
+class InputVerdict:
+    """What went wrong with one input (see the module docstring)."""
+
+    wrong_da: bool
+    ssre: bool
+    wrong_pointing: int
+    error_free: bool
+
+
+def judge_input(g: GoldInput) -> InputVerdict:
+    """The perception errors of one input of a participant's record."""
+    wrong = sum(want != got for want, got in g.gestures if want is not None)
+    return InputVerdict(g.accepted and _heard_da(g) != g.da, _ssre(g), wrong, _error_free(g))
 
 
 def _heard_da(g: GoldInput) -> str:
@@ -307,16 +325,15 @@ def measure_session(
         for g, rule in zip(inputs, rules, strict=True):
             c.taken_in += int(g.accepted)
             c.asked_again += int(not g.accepted)
-            c.wrong_da += int(g.accepted and _heard_da(g) != g.da)
-            c.ssre += int(_ssre(g))
-            for want, got in g.gestures:
-                if want is not None:
-                    c.gestures += 1
-                    c.wrong_pointing += int(want != got)
+            v = judge_input(g)
+            c.wrong_da += int(v.wrong_da)
+            c.ssre += int(v.ssre)
+            c.gestures += sum(want is not None for want, _ in g.gestures)
+            c.wrong_pointing += v.wrong_pointing
             if rule is not None:
                 c.non_eligible += 1
                 c.rules[rule.value] += 1
-            if _error_free(g):
+            if v.error_free:
                 c.error_free += 1
                 c.error_free_non_eligible += int(rule is not None)
     return c
