@@ -152,6 +152,8 @@ class TrialTracker:
                 self.rejected[0] = True
             elif last.l is not None:  # the believed object is not at this location
                 self.eliminated.add(last.l)
+        elif last.action == "verify_o" and last.l is not None:  # HEL found the place empty
+            self.eliminated.add(last.l)
 
     def hel_move(self, action: str, da: str) -> HelMoveResult:
         """Apply HEL's move to the world (as the env does) and return what it did."""

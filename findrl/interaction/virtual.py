@@ -13,7 +13,9 @@ hook and answers each one as the synthetic corpus' ELD does
 * request O_T: O_T (sometimes with L); request L: a guess among the unsearched locations, often
   with a ``<point L>`` gesture, or "I don't know" when it has no idea (``p_unsure``);
 * verify O_T / verify O: affirms when HEL holds up / shows the target, else negates, with a
-  correction ("no, the red one") with ``p_correct``;
+  correction ("no, the red one") with ``p_correct``; when HEL had the right type but found
+  nothing or another object, the correction is another location (the corpus' ELD, never shown
+  an empty location, has no such case);
 * verify L: affirms when HEL opened the target's location (or points at ELD's guess of an open
   one), else negates, with a new location with ``p_correct``;
 * HEL's "not here": another location; acknowledge / affirm / wait: acknowledges (or gives a
@@ -450,7 +452,12 @@ class VirtualParticipant:
         if a == "verify_o":
             if hel.o is not None and hel.o == self.target:
                 return _Plan("affirm", self._da("affirm"))
-            return self._negate(correct_ot=hel.ot != self.target)
+            if hel.ot != self.target:
+                return self._negate(correct_ot=True)
+            # the right type, nothing or another object found there: ELD saw the place does
+            # not hold it and may name another (a correction after the negation)
+            loc = self._guess() if self.rng.random() < c.p_correct else None
+            return self._negate(l=loc if loc != hel.l else None)
         if a == "negate":
             return self._give_l()
         if a == "acknowledge" and not self.l_given and self.rng.random() < 0.5:
