@@ -18,7 +18,6 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import hydra
@@ -28,10 +27,15 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from findrl.build import build_corpus
-from findrl.config import group, register_schemas
+from findrl.config import SCHEMAS, group, register_schemas
 from findrl.corpus.expert_table import ExpertTable
 from findrl.corpus.io import load_trials
-from findrl.evaluation.user_study import StudyCounts, UserStudyReport, measure_session
+from findrl.evaluation.user_study import (
+    StudyConfig,
+    StudyCounts,
+    UserStudyReport,
+    measure_session,
+)
 from findrl.execution.robot import RobotConfig, make_robot
 from findrl.execution.speech import SilentSpeech
 from findrl.execution.text_generator import TextGenerator
@@ -39,7 +43,7 @@ from findrl.interaction.build import build_perception
 from findrl.interaction.execute import MoveExecutor
 from findrl.interaction.perceive import Perception
 from findrl.interaction.session import InteractionConfig, InteractiveSession
-from findrl.interaction.virtual import Channel, ParticipantConfig, VirtualParticipant
+from findrl.interaction.virtual import Channel, VirtualParticipant
 from findrl.paths import CONF_DIR
 from findrl.policies.load import load_policy
 from findrl.task import task_from_dict
@@ -47,32 +51,16 @@ from findrl.task import task_from_dict
 log = logging.getLogger("findrl.user_study")
 
 
-@dataclass
-class StudyConfig:
-    """The user study (the ``study`` group)."""
-
-    #: Virtual participants (the paper had 12 people doing 5 to 7 trials each).
-    participants: int = 12
-    trials: int = 6
-    #: Participant i plays with seed ``seed + i`` (its room, targets, words, the gestures'
-    #: noise and the robot's searches).
-    seed: int = 0
-    #: Each participant's own room (else every participant gets ``interaction.placement``).
-    own_room: bool = True
-    participant: ParticipantConfig = field(default_factory=ParticipantConfig)
-
-    def __post_init__(self) -> None:
-        for name in ("participants", "trials"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"study.{name} = {getattr(self, name)!r}: expected >= 1")
-
-
 def register() -> None:
-    """The ``study`` schema, and the primary config ``user_study`` = ``config`` + study."""
+    """The ``study`` schema, and the primary config ``user_study``: ``config`` plus the study
+    group (until ``conf/config.yaml`` and :data:`findrl.config.SCHEMAS` list it themselves)."""
     register_schemas()
     cs = ConfigStore.instance()
-    cs.store(group="study", name="schema_study", node=StudyConfig)
-    cs.store(name="user_study", node={"defaults": ["config", {"study": "default"}, "_self_"]})
+    defaults: list[object] = ["config", "_self_"]
+    if "study" not in SCHEMAS:
+        cs.store(group="study", name="schema_study", node=StudyConfig)
+        defaults.insert(1, {"study": "default"})
+    cs.store(name="user_study", node={"defaults": defaults})
 
 
 register()

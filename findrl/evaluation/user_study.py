@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from findrl.corpus.schema import Move, Trial
-from findrl.interaction.virtual import GoldInput, HelContext, ParticipantRecord
+from findrl.interaction.virtual import GoldInput, HelContext, ParticipantConfig, ParticipantRecord
 from findrl.perception.phonetic import tokenize
 from findrl.task import FindTask, Speaker
 from findrl.utils.atomic import atomic_write_text
@@ -62,6 +62,7 @@ __all__ = [
     "PAPER_USER_STUDY",
     "InputVerdict",
     "ResponseRule",
+    "StudyConfig",
     "StudyCounts",
     "UserStudyReport",
     "judge_input",
@@ -79,6 +80,26 @@ PAPER_USER_STUDY: Mapping[str, float] = {
     "policy_accuracy": 0.9811,
     "by_policy": 0.1522,
 }
+
+
+@dataclass
+class StudyConfig:
+    """The user study (the ``study`` group)."""
+
+    #: Virtual participants (the paper had 12 people doing 5 to 7 trials each).
+    participants: int = 12
+    trials: int = 6
+    #: Participant i plays with seed ``seed + i`` (its room, targets, words, the gestures'
+    #: noise and the robot's searches).
+    seed: int = 0
+    #: Each participant's own room (else every participant gets ``interaction.placement``).
+    own_room: bool = True
+    participant: ParticipantConfig = field(default_factory=ParticipantConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("participants", "trials"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"study.{name} = {getattr(self, name)!r}: expected >= 1")
 
 
 class ResponseRule(enum.StrEnum):
