@@ -16,6 +16,7 @@ defaults:
   - execution: default
   - robot: none
   - interaction: default
+  - study: default
   - _self_
 
 # The run's seed: every random source (corpus, simulator training, env, agent) derives from it.

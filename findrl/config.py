@@ -22,6 +22,7 @@ perception     :class:`~findrl.interaction.perceive.PerceptionConfig`  speech ch
 execution      :class:`~findrl.interaction.execute.ExecutionConfig`  text generation, speech
 robot          :class:`~findrl.execution.RobotConfig`  none (logs) or pybullet (simulated room)
 interaction    :class:`~findrl.interaction.session.InteractionConfig`  trials, turns, survey
+study          :class:`~findrl.evaluation.user_study.StudyConfig`  virtual participants' study
 =============  =====================================  ===========================================
 """
 
@@ -38,6 +39,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from findrl.envs.find_env import FindEnvConfig
 from findrl.envs.rewards import RewardConfig
+from findrl.evaluation.user_study import StudyConfig
 from findrl.execution.robot import RobotConfig
 from findrl.interaction.execute import ExecutionConfig
 from findrl.interaction.perceive import PerceptionConfig
@@ -169,6 +171,7 @@ SCHEMAS: dict[str, type] = {
     "execution": ExecutionConfig,
     "robot": RobotConfig,
     "interaction": InteractionConfig,
+    "study": StudyConfig,
 }
 
 

@@ -22,12 +22,11 @@ from pathlib import Path
 
 import hydra
 import torch
-from hydra.core.config_store import ConfigStore
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from findrl.build import build_corpus
-from findrl.config import SCHEMAS, group, register_schemas
+from findrl.config import group, register_schemas
 from findrl.corpus.expert_table import ExpertTable
 from findrl.corpus.io import load_trials
 from findrl.evaluation.user_study import (
@@ -51,19 +50,7 @@ from findrl.task import task_from_dict
 log = logging.getLogger("findrl.user_study")
 
 
-def register() -> None:
-    """The ``study`` schema, and the primary config ``user_study``: ``config`` plus the study
-    group (until ``conf/config.yaml`` and :data:`findrl.config.SCHEMAS` list it themselves)."""
-    register_schemas()
-    cs = ConfigStore.instance()
-    defaults: list[object] = ["config", "_self_"]
-    if "study" not in SCHEMAS:
-        cs.store(group="study", name="schema_study", node=StudyConfig)
-        defaults.insert(1, {"study": "default"})
-    cs.store(name="user_study", node={"defaults": defaults})
-
-
-register()
+register_schemas()
 
 
 def run(cfg: DictConfig, out: Path) -> UserStudyReport:
@@ -168,12 +155,12 @@ def run(cfg: DictConfig, out: Path) -> UserStudyReport:
     return report
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="user_study", version_base=None)
+@hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
 def main(cfg: DictConfig) -> None:
     run(cfg, Path(HydraConfig.get().runtime.output_dir))
 
 
-__all__ = ["StudyConfig", "main", "register", "run"]
+__all__ = ["StudyConfig", "main", "run"]
 
 if __name__ == "__main__":
     main()

@@ -316,3 +316,28 @@ def test_train_da_classifier_entry_point_writes_a_loadable_classifier(study_task
     clf = DaClassifier.load(tmp_path / "da_classifier", study_task)
     assert clf.predict("yes") in study_task.dialogue_acts
     assert "accuracy" in (tmp_path / "da_classifier.md").read_text().lower()
+
+
+def test_a_trial_the_robot_cannot_understand_stops_and_the_next_begins(
+    study_task, perception, tmp_path
+):
+    lines = ["red_cup", *["blorf"] * 3, "green_ball", "quit"]
+    _, result, out, _ = session(study_task, perception, lines, tmp_path, trials=2, max_reprompts=2)
+    assert [t.ended for t in result.trials] == ["not_understood", "quit"]
+    assert result.trials[0].reprompts == 3 and not result.trials[0].success
+    assert any("Let's stop this trial" in line for line in out)
+
+
+def test_a_search_that_finds_nothing_is_not_worded_as_a_find(study_task):
+    from findrl.interaction.tracker import HelMoveResult
+
+    robot = LoggingRobot(study_task, RobotConfig())
+    robot.reset({o: "drawer" for o in study_task.object_names})  # the shelf is empty
+    executor = MoveExecutor(study_task, TextGenerator(study_task), SilentSpeech(), robot)
+    found = HelMoveResult("verify_o", "check", "red_cup", "drawer", "red_cup")
+    empty = HelMoveResult("verify_o", "check", "red_cup", "shelf", None)
+    generator = TextGenerator(study_task)
+    found_text, _ = executor.execute(found)
+    empty_text, _ = executor.execute(empty)
+    nothing = {generator.generate("state_n", "negate", ot="red_cup", l="shelf") for _ in range(40)}
+    assert empty_text in nothing and found_text not in nothing

@@ -46,9 +46,14 @@ class MoveExecutor:
         spec = self.task.hel_action(move.action)
         l = move.l if move.l is not None else None
         record = self.robot.execute(move.action, ot=move.ot, l=l, o=move.o)
+        da, action = move.da, move.action
+        if action == "verify_o" and move.o is None:
+            # the search found nothing to show: the robot says so (HEL's "not here" phrasing)
+            # instead of presenting an object; the logged move stays the verify_o it was
+            da, action = "state_n", "negate"
         sentence = self.text.generate(
-            move.da,
-            move.action,
+            da,
+            action,
             ot=move.ot,
             l=l,
             o=move.o,

@@ -63,7 +63,8 @@ class InteractionConfig:
     max_turns: int = 15
     #: Ask the paper's 15 survey questions at the end.
     survey: bool = True
-    #: Times one move may be asked again (empty input, unknown words) before the trial stops.
+    #: Times one move may be asked again (empty input, unknown words) before the trial stops
+    #: (as failed; the next trial starts).
     max_reprompts: int = 5
     #: Ask the person for the target at the start of each trial (else drawn at random: for
     #: scripted participants); the policy never sees it, the log and success check do.
@@ -135,7 +136,8 @@ class TrialResult:
     moves: int
     reprompts: int
     #: "success", "wrong_object" (ELD accepted an object that is not the target),
-    #: "max_turns" or "quit".
+    #: "max_turns", "not_understood" (more than ``max_reprompts`` inputs in a row asked again:
+    #: the trial stops, the session goes on) or "quit" (the session stops).
     ended: str
 
 
@@ -268,8 +270,8 @@ class InteractiveSession:
         while turns < self.cfg.max_turns:
             heard, asked = self._eld_turn(tracker)
             reprompts += asked
-            if heard is None:
-                ended = "quit"
+            if isinstance(heard, str):  # the person quit, or the robot gave up understanding
+                ended = heard
                 break
             turns += 1
             shown = tracker.last_hel.o if tracker.last_hel is not None else None
@@ -295,13 +297,14 @@ class InteractiveSession:
         return TrialResult(trial.id, target, success, turns, len(trial.moves), reprompts, ended)
 
     # -- ELD ------------------------------------------------------------------------------
-    def _eld_turn(self, tracker: TrialTracker) -> tuple[Heard | None, int]:
-        """The person's next usable move (None: they quit), and how often it was asked again."""
+    def _eld_turn(self, tracker: TrialTracker) -> tuple[Heard | str, int]:
+        """The person's next usable move, or why the trial ends ("quit", "not_understood"),
+        and how often the robot asked again."""
         asked = 0
         while True:
             line = self.io.ask("ELD> ")
             if line.strip().lower() in ("quit", "exit"):
-                return None, asked
+                return "quit", asked
             heard = self.perceiver.perceive(line, tracker)
             if heard.problem is None:
                 return heard, asked
@@ -309,7 +312,7 @@ class InteractiveSession:
             log.info("asked again (%s): %r", heard.problem, line)
             if asked > self.cfg.max_reprompts:
                 self.io.tell("HEL: I'm sorry, I can't understand. Let's stop this trial.")
-                return None, asked
+                return "not_understood", asked
             self.io.tell(f"HEL: {heard.problem}")
 
     def _show_intent(self, heard: Heard, tracker: TrialTracker) -> None:
