@@ -28,11 +28,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from findrl.build import build_corpus
 from findrl.config import group, register_schemas
-from findrl.corpus.expert_table import ExpertTable
-from findrl.interaction.build import build_executor, build_perception
+from findrl.interaction.build import build_executor, build_perception, session_policy
 from findrl.interaction.session import InteractiveSession, SessionIO, SessionResult
 from findrl.paths import CONF_DIR
-from findrl.policies.load import load_policy
 from findrl.task import task_from_dict
 from findrl.utils.atomic import atomic_write_text
 
@@ -55,17 +53,7 @@ def run(cfg: DictConfig, out: Path, io: SessionIO) -> SessionResult:
     task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), source="task")
     corpus = group(cfg, "corpus")
     trials = build_corpus(task, corpus)
-    spec = str(cfg.get("policy") or "hbatn")
-    pairs = list(task.hel_pairs)
-    # masked: facing a person, the robot never tries a move whose precondition fails
-    policy = load_policy(
-        spec,
-        task,
-        pairs,
-        expert_table=ExpertTable.from_trials(trials, task),
-        masked=True,
-        seed=int(cfg.seed),
-    )
+    spec, policy = session_policy(cfg, task, trials)
     io.tell(f"HEL policy: {spec}; building perception (first run: trains the DA classifier)...")
     perception = build_perception(task, trials, corpus, group(cfg, "perception"))
     executor, robot = build_executor(task, group(cfg, "execution"), group(cfg, "robot"), out)

@@ -27,7 +27,6 @@ from omegaconf import DictConfig, OmegaConf
 
 from findrl.build import build_corpus
 from findrl.config import group, register_schemas
-from findrl.corpus.expert_table import ExpertTable
 from findrl.corpus.io import load_trials
 from findrl.evaluation.user_study import (
     StudyConfig,
@@ -38,13 +37,12 @@ from findrl.evaluation.user_study import (
 from findrl.execution.robot import RobotConfig, make_robot
 from findrl.execution.speech import SilentSpeech
 from findrl.execution.text_generator import TextGenerator
-from findrl.interaction.build import build_perception
+from findrl.interaction.build import build_perception, session_policy
 from findrl.interaction.execute import MoveExecutor
 from findrl.interaction.perceive import Perception
 from findrl.interaction.session import InteractionConfig, InteractiveSession
 from findrl.interaction.virtual import Channel, VirtualParticipant
 from findrl.paths import CONF_DIR
-from findrl.policies.load import load_policy
 from findrl.task import task_from_dict
 
 log = logging.getLogger("findrl.user_study")
@@ -60,16 +58,7 @@ def run(cfg: DictConfig, out: Path) -> UserStudyReport:
     task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), source="task")
     corpus = group(cfg, "corpus")
     trials = build_corpus(task, corpus)
-    spec = str(cfg.get("policy") or "hbatn")
-    pairs = list(task.hel_pairs)
-    policy = load_policy(
-        spec,
-        task,
-        pairs,
-        expert_table=ExpertTable.from_trials(trials, task),
-        masked=True,
-        seed=int(cfg.seed),
-    )
+    spec, policy = session_policy(cfg, task, trials)
     pcfg = group(cfg, "perception")
     channel = str(pcfg.speech.channel)
     if channel not in (c.value for c in Channel):

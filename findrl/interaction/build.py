@@ -14,8 +14,12 @@ import logging
 from collections.abc import Sequence
 from pathlib import Path
 
+from omegaconf import DictConfig
+from torch import nn
+
 from findrl.build import cache_dir
 from findrl.config import CorpusConfig
+from findrl.corpus.expert_table import ExpertTable
 from findrl.corpus.schema import Trial
 from findrl.execution.robot import RobotBackend, RobotConfig, make_robot
 from findrl.execution.speech import make_speech
@@ -26,11 +30,29 @@ from findrl.perception.action_extractor import ActionExtractor
 from findrl.perception.da_classifier import DaClassifier, DaClassifierConfig
 from findrl.perception.phonetic import PhoneticLexicon, corpus_vocabulary
 from findrl.perception.pointing import CameraCalibration, PointingRecognizer
+from findrl.policies.load import load_policy
 from findrl.task import FindTask
 
 log = logging.getLogger(__name__)
 
-__all__ = ["build_executor", "build_perception", "cached_da_classifier"]
+__all__ = ["build_executor", "build_perception", "cached_da_classifier", "session_policy"]
+
+
+def session_policy(
+    cfg: DictConfig, task: FindTask, trials: Sequence[Trial]
+) -> tuple[str, nn.Module]:
+    """The HEL policy ``+policy=`` names (default ``hbatn``), and its name. Masked: facing a
+    person, the robot never tries a move whose precondition fails."""
+    spec = str(cfg.get("policy") or "hbatn")
+    policy = load_policy(
+        spec,
+        task,
+        list(task.hel_pairs),
+        expert_table=ExpertTable.from_trials(trials, task),
+        masked=True,
+        seed=int(cfg.seed),
+    )
+    return spec, policy
 
 
 def cached_da_classifier(
