@@ -457,3 +457,21 @@ def test_png_bytes_round_trip_and_colours(tmp_path, caplog):
     with caplog.at_level(logging.WARNING):
         assert colour_rgba("mauve") == colour_rgba("grey")
     assert "unknown colour 'mauve'" in caplog.text
+
+
+def test_pybullet_prints_nothing_on_the_console():
+    # pybullet's C code prints its build time and "argv[0]=": the session's console is the person's
+    import subprocess
+    import sys
+
+    code = (
+        "from findrl.task import load_task\n"
+        "from findrl.execution import PybulletRobot, RobotConfig\n"
+        "import tempfile\n"
+        "r = PybulletRobot(load_task('find_study'), RobotConfig(image_dir=tempfile.mkdtemp()))\n"
+        "r.shutdown()\n"
+        "print('done')\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == "done\n" and "build time" not in proc.stderr

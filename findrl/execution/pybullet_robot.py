@@ -38,10 +38,13 @@ Example::
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import logging
 import math
+import os
 import random
 import struct
+import sys
 import tempfile
 import zlib
 from collections.abc import Mapping, Sequence
@@ -50,13 +53,50 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-import pybullet
-import pybullet_data
-from pybullet_utils.bullet_client import BulletClient
 
 from findrl.execution.robot import MotionResult, RobotBackend, RobotConfig
 from findrl.task import FindTask, LocationKind
 from findrl.utils.atomic import atomic_write
+
+
+@contextlib.contextmanager
+def _c_output_silenced(*fds: int):
+    """pybullet's C code writes "argv[0]=" to stdout at each connection and its build time to
+    stderr on import; in an interactive session those are the person's console: send them
+    nowhere (file descriptors ``fds``, default stdout)."""
+    fds = fds or (1,)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    try:
+        saved = [os.dup(fd) for fd in fds]
+    except OSError:  # no such descriptor (a detached process): nothing to protect
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            for fd in fds:
+                os.dup2(null.fileno(), fd)
+            try:
+                yield
+            finally:
+                if _LIBC is not None:  # C's buffered output goes to /dev/null, not the console
+                    _LIBC.fflush(None)
+    finally:
+        for fd, old in zip(fds, saved, strict=True):
+            os.dup2(old, fd)
+            os.close(old)
+
+
+try:
+    _LIBC: ctypes.CDLL | None = ctypes.CDLL(None)
+except OSError:  # no C library to load by that name (Windows): C buffers are not flushed
+    _LIBC = None
+
+
+with _c_output_silenced(1, 2):
+    import pybullet
+import pybullet_data  # noqa: E402 - after pybullet, whose import prints
+from pybullet_utils.bullet_client import BulletClient  # noqa: E402
 
 __all__ = ["COLOURS", "PybulletRobot", "colour_rgba", "png_bytes"]
 
@@ -498,7 +538,8 @@ class PybulletRobot(RobotBackend):
         self.image_dir = Path(cfg.image_dir).resolve()
         self._images = 0
         mode = pybullet.GUI if cfg.gui else pybullet.DIRECT
-        self._p = BulletClient(connection_mode=mode)
+        with _c_output_silenced():
+            self._p = BulletClient(connection_mode=mode)
         self._tmp = tempfile.TemporaryDirectory(prefix="findrl-room-")
         try:
             self._build()
@@ -595,7 +636,8 @@ class PybulletRobot(RobotBackend):
             for link in range(-1, p.getNumJoints(uid)):
                 p.setCollisionFilterGroupMask(uid, link, 0, 0)
         # The kinematic twin the inverse kinematics is solved on (see ``_ik``).
-        self._twin = BulletClient(connection_mode=pybullet.DIRECT)
+        with _c_output_silenced():
+            self._twin = BulletClient(connection_mode=pybullet.DIRECT)
         self._twin_arm = self._twin.loadURDF(
             str(data / "kuka_iiwa" / "model.urdf"),
             basePosition=(0, 0, _PEDESTAL),
