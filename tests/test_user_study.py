@@ -198,6 +198,7 @@ def test_the_measures_on_a_hand_made_log(study_task):
         "da": "none",
         "action": "none",
         "problem": "Sorry, I didn't see where you pointed.",
+        "problem_kind": "missed_gesture",
     }
     inputs = [
         _input(

@@ -51,6 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from findrl.corpus.schema import Move, Trial
+from findrl.interaction.session import InputProblem
 from findrl.interaction.virtual import GoldInput, HelContext, ParticipantConfig, ParticipantRecord
 from findrl.perception.phonetic import tokenize
 from findrl.task import FindTask, Speaker
@@ -148,8 +149,8 @@ class StudyCounts:
                 setattr(self, name, getattr(self, name) + getattr(other, name))
 
 
-def _is_gesture_problem(problem: str | None) -> bool:
-    return problem is not None and "where you pointed" in problem
+def _is_gesture_problem(heard: Mapping[str, Any]) -> bool:
+    return heard.get("problem_kind") == InputProblem.missed_gesture
 
 
 def _ssre(g: GoldInput) -> bool:
@@ -158,7 +159,7 @@ def _ssre(g: GoldInput) -> bool:
     if tokenize(g.heard["text"]) == tokenize(g.text):
         return False
     if not g.accepted:
-        return not _is_gesture_problem(g.heard.get("problem"))
+        return not _is_gesture_problem(g.heard)
     if _meaning_right(g):
         return False
     return g.words_gold is not None and g.words_gold != g.words_heard

@@ -37,7 +37,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from findrl.interaction.session import Heard, parse_gestures
+from findrl.interaction.session import Heard, InputProblem, parse_gestures
 from findrl.interaction.tracker import TrialTracker
 from findrl.perception.action_extractor import ActionExtractor
 from findrl.perception.da_classifier import DaClassifierConfig
@@ -154,11 +154,22 @@ class Perception:
             pointing = self._gestures(gestures)
         except (AudioError, ValueError) as e:
             log.warning("input not usable: %s", e)
-            return Heard(line, "none", "none", problem=f"Sorry, I couldn't take that in ({e}).")
+            return Heard(
+                line,
+                "none",
+                "none",
+                problem=f"Sorry, I couldn't take that in ({e}).",
+                problem_kind=InputProblem.unusable,
+            )
         if not text.strip() and pointing is None:
             what = "see where you pointed" if gestures else "catch that"
+            kind = InputProblem.missed_gesture if gestures else InputProblem.nothing_heard
             return Heard(
-                text, "none", "none", problem=f"Sorry, I didn't {what}. Could you say it again?"
+                text,
+                "none",
+                "none",
+                problem=f"Sorry, I didn't {what}. Could you say it again?",
+                problem_kind=kind,
             )
         kind = _kind(self.task, tracker.hel_ot)
         ex = self.extractor.extract(text, pointing, kind_hint=kind)
@@ -171,10 +182,17 @@ class Perception:
                 "none",
                 "none",
                 problem=f"Sorry, I don't know {unknown}. Could you say it another way?",
+                problem_kind=InputProblem.unknown_words,
             )
         action = ex.action.name
         if action in ("give_ot", "give_ot_l") and ex.ot is None:
-            return Heard(text, "none", "none", problem="Sorry, which object do you mean?")
+            return Heard(
+                text,
+                "none",
+                "none",
+                problem="Sorry, which object do you mean?",
+                problem_kind=InputProblem.unresolved_object,
+            )
         if not text.strip():  # a gesture alone
             return Heard("", "none", "give_l", l=ex.l, pointing=pointing, gold_text=gold)
         proba = self.classifier.predict_proba(text)

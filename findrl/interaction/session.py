@@ -22,6 +22,7 @@ the console.
 
 from __future__ import annotations
 
+import enum
 import logging
 import random
 import re
@@ -44,6 +45,7 @@ log = logging.getLogger(__name__)
 
 __all__ = [
     "Heard",
+    "InputProblem",
     "InteractionConfig",
     "InteractiveSession",
     "SessionIO",
@@ -97,6 +99,16 @@ class SessionIO(Protocol):
     def tell(self, text: str) -> None: ...
 
 
+class InputProblem(enum.StrEnum):
+    """Why the robot cannot act on an input (it asks again)."""
+
+    unusable = "unusable"  # unreadable audio, a malformed gesture
+    nothing_heard = "nothing_heard"  # no words and no gesture
+    missed_gesture = "missed_gesture"  # only a gesture, and the camera did not see where
+    unknown_words = "unknown_words"  # no word the robot knows
+    unresolved_object = "unresolved_object"  # a colour without a kind ("the green one")
+
+
 @dataclass(frozen=True)
 class Heard:
     """One input of the person, as the channel and perception make it out."""
@@ -109,8 +121,10 @@ class Heard:
     pointing: str | None = None
     #: What was really said, where the channel knows it and it differs (a scripted WAV).
     gold_text: str | None = None
-    #: Why the robot cannot act on it (it asks again), else None.
+    #: What the robot answers when it cannot act on the input (it asks again), else None.
     problem: str | None = None
+    #: Why it cannot act on it (set exactly when ``problem`` is).
+    problem_kind: InputProblem | None = None
     #: Words the phonetic dictionary corrected (heard -> task word).
     corrections: Mapping[str, str] = field(default_factory=dict)
 

@@ -150,7 +150,8 @@ class GoldInput:
     move: int | None = None
     #: What the robot answered when it asked again (None: taken in).
     problem: str | None = None
-    #: What perception made of it: Heard's text, da, action, ot, l, pointing, problem.
+    #: What perception made of it: Heard's text, da, action, ot, l, pointing, problem and
+    #: problem_kind.
     heard: dict[str, Any] | None = None
     #: Each gesture as the pointing recogniser saw it: [intended, recognised].
     gestures: list[list[str | None]] = field(default_factory=list)
@@ -503,6 +504,7 @@ class RecordingPerceiver:
             "l": heard.l,
             "pointing": heard.pointing,
             "problem": heard.problem,
+            "problem_kind": None if heard.problem_kind is None else heard.problem_kind.value,
         }
         if seen is not None:
             gold.gestures = [[w, g] for w, g in seen[before:]]
