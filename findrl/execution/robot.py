@@ -439,7 +439,7 @@ class RobotBackend(ABC):
     def _exemplar(self, action: str, ot: str) -> str | None:
         """The object to hold up for type ``ot``: the held one or ``ot`` itself if it fits,
         else one of its kind, preferring objects on open surfaces (seeded choice)."""
-        kind = self.task.object(ot).kind if self.task.has("object", ot) else ot
+        kind = self.task.kind_of(ot)
         if ot in self.placement:
             return ot
         if self.held is not None and self.task.object(self.held).kind == kind:
@@ -463,7 +463,7 @@ class RobotBackend(ABC):
         }
         kind = None
         if ot is not None:
-            kind = self.task.object(ot).kind if self.task.has("object", ot) else ot
+            kind = self.task.kind_of(ot)
         same = [x for x in here if _kind(self, x) == kind]
         for pool in (
             [x for x in here if x == ot],

@@ -171,7 +171,7 @@ class Perception:
                 problem=f"Sorry, I didn't {what}. Could you say it again?",
                 problem_kind=kind,
             )
-        kind = _kind(self.task, tracker.hel_ot)
+        kind = None if tracker.hel_ot is None else self.task.kind_of(tracker.hel_ot)
         ex = self.extractor.extract(text, pointing, kind_hint=kind)
         corrections = {c.heard: c.task_word for c in ex.corrections}
         tokens = tokenize(text)
@@ -283,9 +283,3 @@ class Perception:
 
 def _best(proba: dict[str, float], allowed: Sequence[str]) -> str:
     return max(allowed, key=lambda d: (proba.get(d, 0.0), -allowed.index(d)))
-
-
-def _kind(task: FindTask, ot: str | None) -> str | None:
-    if ot is None:
-        return None
-    return task.object(ot).kind if task.has("object", ot) else ot

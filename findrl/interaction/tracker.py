@@ -199,7 +199,7 @@ class TrialTracker:
         if not here:
             return None
         ot = self.hel_ot
-        kind = self._kind(ot) if ot is not None else None
+        kind = self.task.kind_of(ot) if ot is not None else None
 
         def score(o: str) -> tuple[int, int, float]:
             exact = int(o == ot)
@@ -216,6 +216,3 @@ class TrialTracker:
         if self.task.has("object", ot):
             return ot not in here
         return not any(self.task.object(o).kind == ot for o in here)
-
-    def _kind(self, ot: str) -> str:
-        return self.task.object(ot).kind if self.task.has("object", ot) else ot

@@ -511,9 +511,8 @@ class RecordingPerceiver:
         elif gold.pointing is not None:
             gold.gestures = [[gold.pointing, heard.pointing]]
         if heard.gold_text is not None and self.extractor is not None:
-            kind = tracker.hel_ot
-            if kind is not None and self.participant.task.has("object", kind):
-                kind = self.participant.task.object(kind).kind
+            ot = tracker.hel_ot
+            kind = None if ot is None else self.participant.task.kind_of(ot)
             gold.words_gold = _words(self.extractor, heard.gold_text, kind)
             gold.words_heard = _words(self.extractor, heard.text, kind)
         return heard

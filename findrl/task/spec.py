@@ -222,6 +222,11 @@ class FindTask:
     def objects_of_kind(self, kind: str) -> tuple[TaskObject, ...]:
         return tuple(o for o in self.objects if o.kind == kind)
 
+    def kind_of(self, ot: str) -> str:
+        """The kind an O_T value speaks of: an object's kind, or the value itself when it is
+        already a kind name (ELD said only "my cup")."""
+        return self.object(ot).kind if self.has("object", ot) else ot
+
     def _lookup(self, table: str, name: str) -> int:
         try:
             return self._index[table][name]
