@@ -8,7 +8,7 @@ PYTEST_ARGS ?=
 # first keeps pip from resolving torch itself (which would pull a huge CUDA build).
 TORCH_PIN ?= torch==2.13.0
 
-.PHONY: install train test test-all lint bench clean
+.PHONY: install system-deps train test test-all lint bench clean
 
 $(VENV)/.installed: pyproject.toml
 	@if [ ! -x $(VENV)/bin/python ]; then $(PYTHON) -m venv $(VENV); fi
@@ -17,7 +17,11 @@ $(VENV)/.installed: pyproject.toml
 	$(PIP) install -e ".[dev]"
 	touch $@
 
-install: $(VENV)/.installed
+# espeak-ng and wordnet-base, where the machine allows (see the script); never fails.
+system-deps:
+	@bash scripts/system-deps.sh
+
+install: $(VENV)/.installed system-deps
 
 train: install
 	if [ -f findrl/train.py ]; then \

@@ -143,7 +143,7 @@ def test_higher_order_lowers_held_out_perplexity(study_task, train_corpus, held_
     assert ppl[3] < ppl[2] < ppl[1], ppl
 
 
-def test_arpa_round_trip_and_every_task_word_in_vocabulary(study_task, task_lm, tmp_path):
+def test_arpa_round_trip(task_lm, tmp_path):
     path = task_lm.write(tmp_path / "task.lm")
     back = ArpaModel.read(path)
     assert back.order == 3 and back.counts() == task_lm.counts()
@@ -151,13 +151,18 @@ def test_arpa_round_trip_and_every_task_word_in_vocabulary(study_task, task_lm, 
         for gram, (lp, bo) in task_lm.ngrams[n].items():
             lp2, bo2 = back.ngrams[n][gram]
             assert abs(lp - lp2) < 1e-5 and abs(bo - bo2) < 1e-5
+    assert not list(tmp_path.glob(".*.tmp"))  # atomic write left no temporary file
+
+
+# "ballie" (a synonym of ball) is in no dictionary: only espeak-ng's rules pronounce it.
+@needs_espeak
+def test_every_task_word_in_vocabulary(study_task, task_lm):
     task_words = set(study_task.colours)
     for kind in study_task.object_kinds:
         task_words.update(w for name in (kind.name, *kind.synonyms) for w in words(name))
     for loc in study_task.locations:
         task_words.update(w for name in (loc.name, *loc.synonyms) for w in words(name))
-    assert task_words - set(back.vocabulary) == set()
-    assert not list(tmp_path.glob(".*.tmp"))  # atomic write left no temporary file
+    assert task_words - set(task_lm.vocabulary) == set()
 
 
 def test_language_model_is_deterministic(study_task, train_corpus, task_lm):

@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# System packages of the robot side: espeak-ng (speech synthesis, for pyttsx3 and the speech
+# tests) and wordnet-base (the offline synonyms of the DA classifier's augmentation).
+# Installs them with apt-get where the machine allows (root, Debian); elsewhere it says what is
+# missing and the tests that need them skip with the reason. `make install` runs it.
+set -uo pipefail
+
+missing=()
+command -v espeak-ng >/dev/null 2>&1 || missing+=(espeak-ng)
+[ -f /usr/share/wordnet/index.noun ] || missing+=(wordnet-base)
+[ ${#missing[@]} -eq 0 ] && exit 0
+
+if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+    if apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}"; then
+        exit 0
+    fi
+fi
+echo "warning: could not install ${missing[*]} (needs root and apt-get);" \
+    "the speech and synonym tests will skip with the reason" >&2
+exit 0
