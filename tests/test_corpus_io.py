@@ -117,3 +117,68 @@ def test_write_is_atomic(tmp_path, trials, study_task):
 
 def test_check_trial_accepts_every_generated_trial(trials, study_task):
     assert all(check_trial(t.to_dict(), study_task) == [] for t in trials)
+
+
+def _first_eld_give(t):
+    return next(m for m in t["moves"] if m["speaker"] == "ELD" and m["action"] == "give_ot")
+
+
+def _first_hel(t, action):
+    return next(m for m in t["moves"] if m["speaker"] == "HEL" and m["action"] == action)
+
+
+@pytest.mark.parametrize(
+    ("edit", "field", "message"),
+    [
+        # names that are not strings (a list or an object where a name belongs)
+        (lambda t: t.update(target=["red_cup"]), "target", "expected a name"),
+        (lambda t: t["placement"].update(red_cup=["drawer"]), "placement.red_cup", "a name"),
+        (lambda t: t["moves"][0].update(da={"tag": "instruct"}), "moves[0].da", "a name"),
+        (lambda t: t["moves"][0].update(action=["give_ot"]), "moves[0].action", "a name"),
+        (lambda t: t["moves"][0].update(speaker=["ELD"]), "moves[0].speaker", "a name"),
+        (lambda t: t["moves"][0].update(gold={"da": ["x"]}), "moves[0].gold.da", "a string"),
+        # a DA that its action does not allow; a give or verify without its slot
+        (lambda t: _first_eld_give(t).update(da="reply_y"), None, "not a dialogue act of ELD"),
+        (lambda t: _first_hel(t, "verify_o").update(da="instruct"), None, "of HEL verify_o"),
+        (lambda t: _first_eld_give(t).update(ot=None), None, "ELD give_ot needs its 'ot'"),
+        (lambda t: _first_hel(t, "verify_l").update(l=None), None, "verify_l needs its 'l'"),
+    ],
+)
+def test_type_and_task_errors_are_problems_not_exceptions(
+    tmp_path, trials, study_task, edit, field, message
+):
+    p = _corrupt(tmp_path, trials, 3, edit)
+    problems = validate_file(p, study_task)
+    assert len(problems) == 1 and problems[0].line == 3, problems
+    assert message in problems[0].problem.message
+    if field is not None:
+        assert problems[0].problem.field == field
+
+
+def test_bad_bytes_long_lines_deep_nesting_and_folders_name_the_line(tmp_path, trials, study_task):
+    good = [dumps_trial(t).encode() + b"\n" for t in trials[:3]]
+    cases = {
+        "latin1": b'{"id": "caf\xe9"}\n',
+        "binary": b"\x00\x8a\xff\xfe garbage\n",
+        "deep": b"[" * 100_000 + b"]" * 100_000 + b"\n",
+        "deep9": json.dumps({"a": [[[[[[[[[1]]]]]]]]]}).encode() + b"\n",
+        "long": b'"' + b"a" * (2 << 20) + b'"\n',
+    }
+    expected = {
+        "latin1": "not UTF-8: byte 12 of the line (0xe9)",
+        "binary": "not UTF-8",
+        "deep": "nested deeper than 8 levels",
+        "deep9": "nested deeper than 8 levels",
+        "long": "longer than 1,048,576",
+    }
+    for name, bad in cases.items():
+        p = tmp_path / f"{name}.jsonl"
+        p.write_bytes(good[0] + bad + good[1])
+        problems = validate_file(p, study_task)
+        assert [lp.line for lp in problems] == [2], (name, problems)
+        assert expected[name] in problems[0].problem.message, (name, problems)
+        with pytest.raises(CorpusError, match=rf"{name}\.jsonl:2: "):
+            load_trials(p, study_task)
+    with pytest.raises(CorpusError, match="is a folder; expected a file"):
+        load_trials(tmp_path, study_task)
+    assert corpus_cli(["validate", str(tmp_path)]) == 2

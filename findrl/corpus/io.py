@@ -29,9 +29,44 @@ class LineProblem:
         return f"line {self.line}: {self.problem}"
 
 
+#: The longest line read (a trial of the real corpus is a few KB): a longer one is reported,
+#: not parsed, so a corrupt or hostile file cannot take the reader's memory.
+MAX_LINE_BYTES = 1 << 20
+#: The deepest JSON nesting of a valid trial is 4 (trial, moves, move, gold); deeper is invalid.
+MAX_DEPTH = 8
+
+
+_TOO_DEEP = object()
+
+
+def _depth(x: object, limit: int) -> int:
+    """The nesting depth of a parsed JSON value, counted up to ``limit + 1``."""
+    if limit < 0 or not isinstance(x, dict | list):
+        return 0
+    children = x.values() if isinstance(x, dict) else x
+    return 1 + max((_depth(c, limit - 1) for c in children), default=0)
+
+
+def _open(path: Path):
+    if path.is_dir():
+        raise CorpusError(path, 0, Problem("<file>", str(path), "is a folder; expected a file"))
+    return path.open("rb")  # decoded line by line, so that a bad byte names its line
+
+
 def _parse(path: Path, task: FindTask) -> Iterator[tuple[int, Trial | None, list[Problem]]]:
-    with path.open(encoding="utf-8") as f:
-        for lineno, line in enumerate(f, start=1):
+    with _open(path) as f:
+        for lineno, raw_line in enumerate(f, start=1):
+            if len(raw_line) > MAX_LINE_BYTES:
+                size = f"{len(raw_line):,} bytes"
+                yield lineno, None, [Problem("<line>", size, f"longer than {MAX_LINE_BYTES:,}")]
+                continue
+            try:
+                line = raw_line.decode("utf-8")
+            except UnicodeDecodeError as e:
+                snippet = raw_line[max(0, e.start - 10) : e.start + 10]
+                msg = f"not UTF-8: byte {e.start + 1} of the line ({raw_line[e.start]:#04x})"
+                yield lineno, None, [Problem("<encoding>", snippet, msg)]
+                continue
             if not line.strip():
                 continue
             try:
@@ -43,6 +78,12 @@ def _parse(path: Path, task: FindTask) -> Iterator[tuple[int, Trial | None, list
                     [Problem("<json>", line.strip()[:60], f"not valid JSON: {e.msg}")],
                 )
                 continue
+            except RecursionError:  # nested beyond the parser's stack
+                raw = _TOO_DEEP
+            if raw is _TOO_DEEP or _depth(raw, MAX_DEPTH) > MAX_DEPTH:
+                msg = f"JSON nested deeper than {MAX_DEPTH} levels (a trial has 4)"
+                yield lineno, None, [Problem("<json>", line.strip()[:60], msg)]
+                continue
             problems = check_trial(raw, task)
             yield lineno, (None if problems else trial_from_dict(raw)), problems
 
@@ -51,7 +92,8 @@ def read_trials(path: str | Path, task: FindTask) -> Iterator[Trial]:
     """Stream the trials of a JSONL file, validating each line against ``task``.
 
     Raises:
-        CorpusError: at the first invalid line (file, line, field, value, what is allowed).
+        CorpusError: at the first invalid line (file, line, field, value, what is allowed),
+            and for a folder given as the file (line 0).
         FileNotFoundError: when the file does not exist.
     """
     path = Path(path)

@@ -163,6 +163,25 @@ def _allowed(values: Any) -> str:
     return "allowed: " + ", ".join(map(str, values))
 
 
+def _name_problem(field: str, value: Any, allowed: Any, known: bool) -> Problem | None:
+    """The problem of a field that holds a name (a string among ``allowed``), if any."""
+    if not isinstance(value, str):
+        return Problem(field, value, f"expected a name (a string); {_allowed(allowed)}")
+    return None if known else Problem(field, value, _allowed(allowed))
+
+
+#: The slots each action's move must carry (a give names what it gives; a verification what it
+#: verifies). HEL's verify_o may find nothing at the location (``o`` null), so ``o`` is optional.
+REQUIRED_SLOTS: dict[tuple[str, str], tuple[str, ...]] = {
+    ("ELD", "give_ot"): ("ot",),
+    ("ELD", "give_l"): ("l",),
+    ("ELD", "give_ot_l"): ("ot", "l"),
+    ("HEL", "verify_ot"): ("ot",),
+    ("HEL", "verify_l"): ("l",),
+    ("HEL", "verify_o"): ("ot", "l"),
+}
+
+
 def check_trial(raw: Any, task: FindTask) -> list[Problem]:
     """Every problem of one parsed trial against ``task`` (empty when it is valid)."""
     out: list[Problem] = []
@@ -179,8 +198,10 @@ def check_trial(raw: Any, task: FindTask) -> list[Problem]:
         out.append(Problem("id", raw["id"], "expected a non-empty string"))
     if raw["task"] != task.name:
         out.append(Problem("task", raw["task"], f"the corpus is read against task '{task.name}'"))
-    if raw.get("source", "synthetic") not in [s.value for s in TrialSource]:
-        out.append(Problem("source", raw["source"], _allowed([s.value for s in TrialSource])))
+    sources = [s.value for s in TrialSource]
+    source = raw.get("source", "synthetic")
+    if (bad := _name_problem("source", source, sources, source in sources)) is not None:
+        out.append(bad)
     for k in ("eld_knows_location", "augmented"):
         if k in raw and not isinstance(raw[k], bool):
             out.append(Problem(k, raw[k], "expected true or false"))
@@ -194,12 +215,15 @@ def check_trial(raw: Any, task: FindTask) -> list[Problem]:
     for obj, loc in placement.items():
         if not task.has("object", obj):
             out.append(Problem(f"placement.{obj}", obj, _allowed(task.object_names)))
-        if not task.has("location", loc):
-            out.append(Problem(f"placement.{obj}", loc, _allowed(task.location_names)))
-    if not task.has("object", raw["target"]):
-        out.append(Problem("target", raw["target"], _allowed(task.object_names)))
-    elif placement and raw["target"] not in placement:
-        out.append(Problem("target", raw["target"], "the target must be placed in the room"))
+        known = isinstance(loc, str) and task.has("location", loc)
+        if (bad := _name_problem(f"placement.{obj}", loc, task.location_names, known)) is not None:
+            out.append(bad)
+    target = raw["target"]
+    known = isinstance(target, str) and task.has("object", target)
+    if (bad := _name_problem("target", target, task.object_names, known)) is not None:
+        out.append(bad)
+    elif placement and target not in placement:
+        out.append(Problem("target", target, "the target must be placed in the room"))
 
     moves = raw["moves"]
     if not isinstance(moves, list) or not moves:
@@ -220,21 +244,33 @@ def _check_move(p: str, m: Any, task: FindTask) -> list[Problem]:
         out.append(Problem(f"{p}.{k}", None, "required field is missing"))
     if out:
         return out
-    speaker = m["speaker"]
-    if speaker not in ("ELD", "HEL"):
-        out.append(Problem(f"{p}.speaker", speaker, _allowed(["ELD", "HEL"])))
+    speaker, action, da = m["speaker"], m["action"], m["da"]
+    action_ok = False
+    if bad := _name_problem(f"{p}.speaker", speaker, ["ELD", "HEL"], speaker in ("ELD", "HEL")):
+        out.append(bad)
     else:
         names = task.hel_action_names if speaker == "HEL" else task.eld_action_names
-        if m["action"] not in names:
-            out.append(
-                Problem(f"{p}.action", m["action"], f"not a {speaker} action; {_allowed(names)}")
-            )
+        action_ok = isinstance(action, str) and action in names
+        if not action_ok:
+            msg = f"not an action of {speaker}; {_allowed(names)}"
+            if not isinstance(action, str):
+                msg = f"expected a name (a string); {msg}"
+            out.append(Problem(f"{p}.action", action, msg))
     if not isinstance(m["text"], str):
         out.append(Problem(f"{p}.text", m["text"], "expected a string"))
-    if not task.has("da", m["da"]):
-        out.append(Problem(f"{p}.da", m["da"], _allowed(task.dialogue_acts)))
-    elif isinstance(m["text"], str) and m["text"].strip() and m["da"] == "none":
-        out.append(Problem(f"{p}.da", m["da"], "a move with speech needs a dialogue act"))
+    da_ok = isinstance(da, str) and task.has("da", da)
+    if (bad := _name_problem(f"{p}.da", da, task.dialogue_acts, da_ok)) is not None:
+        out.append(bad)
+    elif isinstance(m["text"], str) and m["text"].strip() and da == "none":
+        out.append(Problem(f"{p}.da", da, "a move with speech needs a dialogue act"))
+    elif action_ok and da not in (das := task.action(speaker, action).das):
+        out.append(
+            Problem(f"{p}.da", da, f"not a dialogue act of {speaker} {action}; {_allowed(das)}")
+        )
+    if action_ok:
+        for slot in REQUIRED_SLOTS.get((speaker, action), ()):
+            if m.get(slot) is None:
+                out.append(Problem(f"{p}.{slot}", None, f"{speaker} {action} needs its '{slot}'"))
 
     kinds = [k.name for k in task.object_kinds]
     for slot, ok in (
@@ -253,8 +289,9 @@ def _check_move(p: str, m: Any, task: FindTask) -> list[Problem]:
             }.get(slot, [*task.location_names, *task.object_names])
             out.append(Problem(f"{p}.{slot}", v, _allowed(allowed)))
     ho = m.get("ho_action")
-    if ho is not None and ho not in [h.value for h in HoAction]:
-        out.append(Problem(f"{p}.ho_action", ho, _allowed([h.value for h in HoAction])))
+    hos = [h.value for h in HoAction]
+    if ho is not None and (bad := _name_problem(f"{p}.ho_action", ho, hos, ho in hos)):
+        out.append(bad)
     if (ho is None) != (m.get("ho_target") is None):
         out.append(
             Problem(f"{p}.ho_target", m.get("ho_target"), "'ho_action' and 'ho_target' go together")
@@ -274,8 +311,12 @@ def _check_move(p: str, m: Any, task: FindTask) -> list[Problem]:
                 out.append(
                     Problem(f"{p}.gold.{k}", gold[k], f"unknown gold field; {_allowed(GOLD_KEYS)}")
                 )
-            if "da" in gold and gold["da"] is not None and not task.has("da", gold["da"]):
-                out.append(Problem(f"{p}.gold.da", gold["da"], _allowed(task.dialogue_acts)))
+            for k in sorted(set(gold) & set(GOLD_KEYS)):
+                if gold[k] is not None and not isinstance(gold[k], str):
+                    out.append(Problem(f"{p}.gold.{k}", gold[k], "expected a string or null"))
+            g = gold.get("da")
+            if isinstance(g, str) and not task.has("da", g):
+                out.append(Problem(f"{p}.gold.da", g, _allowed(task.dialogue_acts)))
     if "augmented" in m and not isinstance(m["augmented"], bool):
         out.append(Problem(f"{p}.augmented", m["augmented"], "expected true or false"))
     return out
