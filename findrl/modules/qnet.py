@@ -98,35 +98,95 @@ def save_qnet(
     return atomic_write(path, lambda f: torch.save(obj, f))
 
 
+class CheckpointError(ValueError):
+    """A HEL policy checkpoint cannot be used: names the file and what does not fit."""
+
+
+#: The header every HEL policy checkpoint holds: key -> the type its value must have.
+_HEADER = {
+    "format": str,
+    "task": str,
+    "obs_dim": int,
+    "pairs": list,
+    "config": dict,
+    "state_dict": dict,
+}
+
+
 def load_qnet(
     path: str | Path, pairs: list[tuple[str, str]], task_name: str, obs_dim: int
 ) -> tuple[HelQNetwork, dict[str, object]]:
-    """Load a HEL Q-network checkpoint; raises ValueError naming what does not fit."""
+    """Load a HEL Q-network checkpoint.
+
+    The header (format, task, observation width, action space, network config) is checked
+    before any weight is read into a network, then the tensors' names and shapes, and every
+    weight must be finite.
+
+    Raises:
+        FileNotFoundError: no file at ``path``.
+        CheckpointError: (a ``ValueError``) the file is not a readable findrl HEL policy
+            checkpoint, or it does not fit ``task_name``/``obs_dim``/``pairs``; the message
+            names the file and every mismatch.
+    """
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no HEL policy checkpoint at {path}")
+    if path.is_dir():
+        raise CheckpointError(f"{path}: is a folder; expected a checkpoint file (e.g. best.pt)")
     try:
         ck = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # a truncated or foreign file
-        raise ValueError(f"{path}: not a readable checkpoint ({e})") from e
+    except Exception as e:  # a truncated or foreign file, or a pickle weights_only refuses
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise CheckpointError(f"{path}: not a readable checkpoint ({first[:200]})") from None
     if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(
-            f"{path}: not a findrl HEL policy checkpoint (format "
-            f"{ck.get('format') if isinstance(ck, dict) else type(ck).__name__!r}, "
+        found = ck.get("format") if isinstance(ck, dict) else type(ck).__name__
+        raise CheckpointError(
+            f"{path}: not a findrl HEL policy checkpoint (format {found!r}, "
             f"expected {CHECKPOINT_FORMAT!r})"
         )
+    bad = [
+        f"{k}: {'missing' if k not in ck else type(ck[k]).__name__}, expected {t.__name__}"
+        for k, t in _HEADER.items()
+        if not isinstance(ck.get(k), t)
+    ]
+    if bad:
+        raise CheckpointError(f"{path}: a damaged header: " + "; ".join(bad))
     problems = []
     if ck["task"] != task_name:
         problems.append(f"task: checkpoint {ck['task']!r}, given {task_name!r}")
     if ck["obs_dim"] != obs_dim:
         problems.append(f"observation dim: checkpoint {ck['obs_dim']}, given {obs_dim}")
-    if [tuple(p) for p in ck["pairs"]] != list(pairs):
+    ck_pairs = [tuple(p) if isinstance(p, list) else p for p in ck["pairs"]]
+    if ck_pairs != list(pairs):
+        extra = sorted(map(str, set(map(str, ck_pairs)) - set(map(str, pairs))))[:3]
         problems.append(
-            f"action pairs: checkpoint {len(ck['pairs'])}, given {len(pairs)} (or in another order)"
+            f"action pairs: checkpoint {len(ck_pairs)}, given {len(pairs)}"
+            + (f" (the checkpoint's {', '.join(extra)} are not the task's)" if extra else "")
+            + ("" if extra or len(ck_pairs) != len(pairs) else " (in another order)")
         )
+    try:
+        cfg = HelQNetworkConfig(**ck["config"])
+    except (TypeError, ValueError) as e:
+        problems.append(f"network config {ck['config']!r}: {e}")
+        cfg = None
     if problems:
-        raise ValueError(f"{path} does not fit: " + "; ".join(problems))
-    net = HelQNetwork(obs_dim, len(pairs), HelQNetworkConfig(**ck["config"]))
+        raise CheckpointError(f"{path} does not fit: " + "; ".join(problems))
+    net = HelQNetwork(obs_dim, len(pairs), cfg)
+    want = {k: tuple(v.shape) for k, v in net.state_dict().items()}
+    have = {
+        k: tuple(v.shape) if isinstance(v, torch.Tensor) else None
+        for k, v in ck["state_dict"].items()
+    }
+    if have != want:
+        diff = [
+            f"{k}: checkpoint {have.get(k, 'missing')}, network {want.get(k, 'none')}"
+            for k in sorted(set(want) | set(have))
+            if have.get(k) != want.get(k)
+        ]
+        raise CheckpointError(f"{path}: weights do not fit the network: " + "; ".join(diff[:4]))
+    nonfinite = [k for k, v in ck["state_dict"].items() if not torch.isfinite(v).all()]
+    if nonfinite:
+        raise CheckpointError(f"{path}: weights that are not finite (NaN or inf): {nonfinite}")
     net.load_state_dict(ck["state_dict"])
     return net, ck
 
