@@ -250,6 +250,47 @@ def test_audio_errors_name_the_file_the_problem_and_what_is_allowed(tmp_path):
         assert str(path) in msg and problem in msg and "allowed: a RIFF/WAVE file of 16-bit" in msg
 
 
+def _raw_wav(path, *, channels=1, rate=16000, byte_rate=None, align=None, declared=None, n=1600):
+    """A 16-bit PCM WAV whose header may lie (rate, byte rate, block align, data size)."""
+    body = np.zeros(n * channels, np.int16).tobytes()
+    align = 2 * channels if align is None else align
+    byte_rate = rate * align if byte_rate is None else byte_rate
+    fmt = struct.pack("<HHIIHH", 1, channels, rate, byte_rate, align, 16)
+    size = len(body) if declared is None else declared
+    path.write_bytes(
+        b"RIFF"
+        + struct.pack("<I", 4 + 8 + len(fmt) + 8 + len(body))
+        + b"WAVEfmt "
+        + struct.pack("<I", len(fmt))
+        + fmt
+        + b"data"
+        + struct.pack("<I", size)
+        + body
+    )
+    return path
+
+
+def test_wav_headers_out_of_bounds_or_inconsistent_are_refused_before_decoding(tmp_path):
+    cases = {
+        "rate1": ({"rate": 1}, "sample rate = 1 Hz"),
+        "rate192k": ({"rate": 192_000}, "sample rate = 192,000 Hz"),
+        "channels0": ({"channels": 0, "align": 2, "byte_rate": 32000}, "channels = 0"),
+        "channels9": ({"channels": 9}, "channels = 9"),
+        "byte_rate": ({"byte_rate": 16000}, "an inconsistent header"),
+        "align": ({"align": 4, "byte_rate": 64000}, "an inconsistent header"),
+        "truncated": ({"declared": 1_000_000}, "declares 1,000,000 bytes but the file holds"),
+        "too_long": ({"rate": 8000, "n": 8000 * 121}, "121 s of audio"),
+    }
+    for name, (header, problem) in cases.items():
+        path = _raw_wav(tmp_path / f"{name}.wav", **header)
+        with pytest.raises(AudioError) as info:
+            read_wav(path)
+        msg = str(info.value)
+        assert str(path) in msg and problem in msg and "8,000 to 96,000 Hz" in msg, msg
+    samples, rate = read_wav(_raw_wav(tmp_path / "good.wav", channels=2, rate=44100))
+    assert rate == 44100 and samples.shape == (1600,)
+
+
 def test_stereo_is_downmixed_and_resampling_keeps_the_pitch(tmp_path):
     t = np.arange(22050) / 22050
     tone = (8000 * np.sin(2 * np.pi * 440 * t)).astype(np.int16)

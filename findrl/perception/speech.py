@@ -206,7 +206,15 @@ class SpeechConfig:
 # ------------------------------------------------------------------------------------------
 # Audio
 # ------------------------------------------------------------------------------------------
-_WAVE_ALLOWED = "a RIFF/WAVE file of 16-bit PCM samples, mono or stereo, any sample rate"
+#: Bounds of a usable recording: a header outside them is corrupt or not speech.
+WAV_RATES = (8_000, 96_000)
+WAV_MAX_CHANNELS = 8
+#: The longest utterance read (a longer file is refused before its samples are decoded).
+WAV_MAX_SECONDS = 120
+_WAVE_ALLOWED = (
+    f"a RIFF/WAVE file of 16-bit PCM samples, 1 to {WAV_MAX_CHANNELS} channels, "
+    f"{WAV_RATES[0]:,} to {WAV_RATES[1]:,} Hz, at most {WAV_MAX_SECONDS} s"
+)
 
 
 def read_wav(path: str | Path) -> tuple[np.ndarray, int]:
@@ -233,13 +241,23 @@ def read_wav(path: str | Path) -> tuple[np.ndarray, int]:
         if cid == b"fmt ":
             if len(body) < 16:
                 raise AudioError(path, f"'fmt ' chunk of {len(body)} bytes", _WAVE_ALLOWED)
-            tag, channels, rate, _, _, bits = struct.unpack_from("<HHIIHH", body)
+            tag, channels, rate, byte_rate, align, bits = struct.unpack_from("<HHIIHH", body)
             if tag == 0xFFFE and len(body) >= 40:  # WAVE_FORMAT_EXTENSIBLE: the real tag
                 tag = struct.unpack_from("<H", body, 24)[0]
             fmt = (tag, channels, rate, bits)
+            _check_header(path, channels, rate, byte_rate, align, bits, tag)
         elif cid == b"data":
             # Writers that stream (espeak-ng --stdout) leave the size at 0 or 0xFFFFFFFF.
-            data = raw[pos + 8 :] if size in (0, 0xFFFFFFFF) else body
+            if size in (0, 0xFFFFFFFF):
+                data = raw[pos + 8 :]
+            elif len(body) < size:
+                raise AudioError(
+                    path,
+                    f"the data chunk declares {size:,} bytes but the file holds {len(body):,}",
+                    _WAVE_ALLOWED,
+                )
+            else:
+                data = body
             break
         pos += 8 + size + (size & 1)
     if fmt is None:
@@ -250,17 +268,36 @@ def read_wav(path: str | Path) -> tuple[np.ndarray, int]:
         raise AudioError(path, f"{kind} samples, not integer PCM", _WAVE_ALLOWED)
     if bits != 16:
         raise AudioError(path, f"{bits}-bit PCM", _WAVE_ALLOWED)
-    if channels < 1 or rate < 1:
-        raise AudioError(path, f"{channels} channel(s) at {rate} Hz", _WAVE_ALLOWED)
     if not data:
         raise AudioError(path, "no audio: the data chunk is empty or missing", _WAVE_ALLOWED)
     frame = 2 * channels
+    if len(data) // frame > WAV_MAX_SECONDS * rate:
+        seconds = len(data) / frame / rate
+        raise AudioError(path, f"{seconds:,.0f} s of audio", _WAVE_ALLOWED)
     samples = np.frombuffer(data[: len(data) // frame * frame], dtype="<i2")
     if samples.size == 0:
         raise AudioError(path, "no audio: less than one sample frame", _WAVE_ALLOWED)
     if channels > 1:
         samples = np.round(samples.reshape(-1, channels).mean(axis=1)).astype(np.int16)
     return samples.astype(np.int16, copy=False), rate
+
+
+def _check_header(
+    path: Path, channels: int, rate: int, byte_rate: int, align: int, bits: int, tag: int
+) -> None:
+    """The 'fmt ' chunk's numbers within bounds and consistent with each other (a header that
+    lies about the rate would otherwise be decoded as noise, or take minutes to resample)."""
+    if not 1 <= channels <= WAV_MAX_CHANNELS:
+        raise AudioError(path, f"channels = {channels}", _WAVE_ALLOWED)
+    if not WAV_RATES[0] <= rate <= WAV_RATES[1]:
+        raise AudioError(path, f"sample rate = {rate:,} Hz", _WAVE_ALLOWED)
+    if tag == 1 and bits == 16 and (align != 2 * channels or byte_rate != rate * align):
+        raise AudioError(
+            path,
+            f"an inconsistent header: {rate:,} Hz x {channels} channel(s) x 2 bytes, but "
+            f"block align {align} and byte rate {byte_rate:,}",
+            _WAVE_ALLOWED,
+        )
 
 
 def resample(samples: np.ndarray, rate: int, target: int = DECODER_RATE) -> np.ndarray:
