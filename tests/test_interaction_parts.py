@@ -151,5 +151,16 @@ def test_survey_answers_validate_and_round_trip(tmp_path):
         SurveyAnswers({**good.answers, "Q1": 8})
     with pytest.raises(ValueError, match="missing"):
         SurveyAnswers({"Q1": 3})
-    with pytest.raises(ValueError, match="no valid answer"):
-        ask_survey(lambda _q: "x", max_tries=2)
+
+
+def test_survey_records_a_refusal_instead_of_crashing(tmp_path):
+    # Q1 never gets a valid answer, Q2 is declined, the rest are answered
+    replies = iter(["x", "\x00", "skip"] + ["4"] * (len(QUESTIONS) - 2))
+    told = []
+    answers = ask_survey(lambda _q: next(replies), told.append, max_tries=2)
+    assert answers.declined == ["Q1", "Q2"] and told[-1] == "No answer recorded for Q1."
+    assert answers.group_means()["G1"] == 4  # over the answered question of G1 only
+    assert SurveyAnswers.load(answers.save(tmp_path / "s.json")) == answers
+    nobody = ask_survey(lambda _q: "skip")
+    assert set(nobody.group_means().values()) == {None}
+    assert "| average Likert | – |" in survey_table([nobody])

@@ -190,9 +190,10 @@ _BY_ID = {q.id: q for q in QUESTIONS}
 
 @dataclass(frozen=True)
 class SurveyAnswers:
-    """One participant's answers: question id -> Likert value."""
+    """One participant's answers: question id -> Likert value, or ``None`` where the
+    participant declined to answer (said so, or gave no valid answer in the tries allowed)."""
 
-    answers: Mapping[str, int]
+    answers: Mapping[str, int | None]
 
     def __post_init__(self) -> None:
         missing = [q.id for q in QUESTIONS if q.id not in self.answers]
@@ -204,11 +205,18 @@ class SurveyAnswers:
             )
         for qid, v in self.answers.items():
             q = _BY_ID[qid]
+            if v is None:
+                continue
             if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= q.scale:
                 raise ValueError(f"survey answer {qid} = {v!r}: expected an integer 1..{q.scale}")
 
-    def group_means(self) -> dict[str, float]:
+    def group_means(self) -> dict[str, float | None]:
         return group_means([self])
+
+    @property
+    def declined(self) -> list[str]:
+        """The questions left unanswered."""
+        return [qid for qid, v in self.answers.items() if v is None]
 
     def to_dict(self) -> dict[str, object]:
         return {"answers": dict(self.answers), "group_means": self.group_means()}
@@ -222,6 +230,10 @@ class SurveyAnswers:
         if not isinstance(raw, dict) or not isinstance(raw.get("answers"), dict):
             raise ValueError(f"{path}: expected a JSON object with an 'answers' object")
         return cls(dict(raw["answers"]))
+
+
+#: Typed answers that decline a question (recorded as ``None``, not asked again).
+DECLINE = ("skip", "pass", "-", "no answer", "decline", "refuse")
 
 
 def parse_answer(question: Question, text: str) -> int | None:
@@ -241,34 +253,43 @@ def ask_survey(
 ) -> SurveyAnswers:
     """Ask every question with ``ask(prompt) -> answer``, re-asking on an invalid answer.
 
+    An answer in :data:`DECLINE` (``skip``, ...) declines the question; after ``max_tries``
+    invalid answers the question counts as declined too (``None``), so a participant who
+    cannot or will not answer never ends the session.
+
     Raises:
-        ValueError: after ``max_tries`` invalid answers to one question.
         EOFError: from ``ask`` when the input ends (the caller keeps what was logged).
     """
-    answers: dict[str, int] = {}
+    answers: dict[str, int | None] = {}
     for q in questions:
+        answers[q.id] = None
         for _ in range(max_tries):
-            value = parse_answer(q, ask(q.prompt()))
+            text = ask(q.prompt())
+            if text.strip().lower() in DECLINE:
+                break
+            value = parse_answer(q, text)
             if value is not None:
                 answers[q.id] = value
                 break
-            tell(f"Please answer with a number from 1 to {q.scale}.")
+            tell(f"Please answer with a number from 1 to {q.scale}, or 'skip'.")
         else:
-            raise ValueError(f"survey {q.id}: no valid answer (1..{q.scale}) in {max_tries} tries")
+            tell(f"No answer recorded for {q.id}.")
     return SurveyAnswers(answers)
 
 
-def group_means(participants: Iterable[SurveyAnswers]) -> dict[str, float]:
-    """Mean Likert value per group over all participants' answers to its questions."""
+def group_means(participants: Iterable[SurveyAnswers]) -> dict[str, float | None]:
+    """Mean Likert value per group over all participants' answers to its questions (declined
+    questions left out; ``None`` for a group nobody answered)."""
     values: dict[str, list[int]] = {g: [] for g in GROUPS}
     n = 0
     for p in participants:
         n += 1
         for q in QUESTIONS:
-            values[q.group].append(p.answers[q.id])
+            if (v := p.answers[q.id]) is not None:
+                values[q.group].append(v)
     if n == 0:
         raise ValueError("group_means: no participants")
-    return {g: statistics.fmean(v) for g, v in values.items()}
+    return {g: statistics.fmean(v) if v else None for g, v in values.items()}
 
 
 def survey_table(participants: Sequence[SurveyAnswers]) -> str:
@@ -277,5 +298,9 @@ def survey_table(participants: Sequence[SurveyAnswers]) -> str:
     head = "| | " + " | ".join(GROUPS) + " |"
     names = "| group | " + " | ".join(GROUPS.values()) + " |"
     sep = "|---" * (len(GROUPS) + 1) + "|"
-    row = "| average Likert | " + " | ".join(f"{means[g]:.2f}" for g in GROUPS) + " |"
+    row = (
+        "| average Likert | "
+        + " | ".join("–" if means[g] is None else f"{means[g]:.2f}" for g in GROUPS)
+        + " |"
+    )
     return "\n".join([head, sep, names, row, "", f"participants: {len(participants)}"])
