@@ -73,6 +73,17 @@ def test_second_task_is_config_only(kitchen_task, study_task):
         (lambda r: r.update(eld={"knows_location_prob": 1.5}), "eld.knows_location_prob", 1.5),
         (lambda r: r.update(colour=["red"]), "colour", ["red"]),
         (lambda r: r["dialogue_acts"].reverse(), "dialogue_acts[0]", "align"),
+        # a word that names two locations, or a location and a kind
+        (
+            lambda r: r["locations"][1]["synonyms"].append("cupboard"),
+            "locations[2].synonyms[0]",
+            "cupboard",
+        ),
+        (
+            lambda r: r["object_kinds"][1]["synonyms"].append("Shelf"),
+            "object_kinds[1].synonyms[2]",
+            "Shelf",
+        ),
         (
             lambda r: r["objects"].append({"kind": "cup", "colour": "red", "name": "red_cup_2"}),
             "objects[7]",

@@ -349,6 +349,16 @@ def task_from_dict(raw: Mapping[str, Any], source: str = "<dict>") -> FindTask:
         )
     c.unique("object_kinds", [x.name for x in kinds])
     kind_names = [k.name for k in kinds]
+    # A word may name one location or one kind only: perception could not tell which is meant.
+    owner: dict[str, str] = {}
+    named = [(f"locations[{i}]", x) for i, x in enumerate(locations)]
+    named += [(f"object_kinds[{i}]", x) for i, x in enumerate(kinds)]
+    for p, x in named:
+        for j, word in enumerate(x.synonyms):
+            first = owner.setdefault(word.lower(), f"{p} ('{x.name}')")
+            if not first.startswith(f"{p} "):
+                where = f"{p}.name" if j == 0 else f"{p}.synonyms[{j - 1}]"
+                c.fail(where, word, f"already names {first}; a word names one place or kind")
 
     colours = [
         c.name(f"colours[{i}]", x) for i, x in enumerate(c.nonempty_list("colours", raw["colours"]))
