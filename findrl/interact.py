@@ -23,15 +23,14 @@ import sys
 from pathlib import Path
 
 import hydra
-from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from findrl.build import build_corpus
 from findrl.config import group, register_schemas
+from findrl.entry import hydra_entry, task_of
 from findrl.interaction.build import build_executor, build_perception, session_policy
 from findrl.interaction.session import InteractiveSession, SessionIO, SessionResult
 from findrl.paths import CONF_DIR
-from findrl.task import task_from_dict
 from findrl.utils.atomic import atomic_write_text
 
 log = logging.getLogger("findrl.interact")
@@ -50,7 +49,7 @@ class ConsoleIO:
 
 
 def run(cfg: DictConfig, out: Path, io: SessionIO) -> SessionResult:
-    task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), source="task")
+    task = task_of(cfg)
     corpus = group(cfg, "corpus")
     trials = build_corpus(task, corpus)
     spec, policy = session_policy(cfg, task, trials)
@@ -67,14 +66,17 @@ def run(cfg: DictConfig, out: Path, io: SessionIO) -> SessionResult:
         group(cfg, "interaction"),
         seed=int(cfg.seed),
     )
+    interrupted = False
     try:
         result = session.run()
     except KeyboardInterrupt:
         io.tell(f"\n(interrupted: every move so far is in {session.log.path})")
-        result = session.result()
+        result, interrupted = session.result(), True
     finally:
         robot.shutdown()
     write_results(result, out, perception.gestures)
+    if interrupted:  # the results are written: the entry point exits with ExitCode.interrupted
+        raise KeyboardInterrupt
     return result
 
 
@@ -93,8 +95,8 @@ def write_results(
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
-def main(cfg: DictConfig) -> None:
-    out = Path(HydraConfig.get().runtime.output_dir)
+@hydra_entry("findrl.interact")
+def main(cfg: DictConfig, out: Path) -> None:
     # the console is the person's: only warnings there; the run's log file keeps everything
     for handler in logging.getLogger().handlers:
         if type(handler) is logging.StreamHandler:

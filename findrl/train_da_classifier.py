@@ -18,13 +18,12 @@ import logging
 from pathlib import Path
 
 import hydra
-from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from findrl.build import build_corpus
 from findrl.config import group, register_schemas
+from findrl.entry import hydra_entry, task_of
 from findrl.paths import CONF_DIR
-from findrl.task import task_from_dict
 from findrl.trainers import DaReport, train_da_classifier
 
 log = logging.getLogger("findrl.train_da_classifier")
@@ -32,7 +31,7 @@ register_schemas()
 
 
 def run(cfg: DictConfig, out_dir: Path) -> DaReport:
-    task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), source="task")
+    task = task_of(cfg)
     trials = build_corpus(task, group(cfg, "corpus"))
     classifier, report = train_da_classifier(task, trials, group(cfg, "perception").da)
     classifier.save(out_dir / "da_classifier")
@@ -47,8 +46,9 @@ def run(cfg: DictConfig, out_dir: Path) -> DaReport:
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
-def main(cfg: DictConfig) -> None:
-    run(cfg, Path(HydraConfig.get().runtime.output_dir))
+@hydra_entry("findrl.train_da_classifier")
+def main(cfg: DictConfig, out: Path) -> None:
+    run(cfg, out)
 
 
 if __name__ == "__main__":

@@ -17,13 +17,12 @@ import logging
 from pathlib import Path
 
 import hydra
-from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from findrl.build import build_corpus, train_simulator
 from findrl.config import group, register_schemas
+from findrl.entry import hydra_entry, task_of
 from findrl.paths import CONF_DIR
-from findrl.task import task_from_dict
 from findrl.trainers import write_table1
 from findrl.utils.atomic import atomic_write_text
 
@@ -32,7 +31,7 @@ register_schemas()
 
 
 def run(cfg: DictConfig, out_dir: Path) -> dict[str, float]:
-    task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), source="task")
+    task = task_of(cfg)
     trials = build_corpus(task, group(cfg, "corpus"))
     trainer = train_simulator(task, trials, group(cfg, "simulator"))
     metrics, baseline = trainer.test_metrics or {}, trainer.baseline()
@@ -49,8 +48,9 @@ def run(cfg: DictConfig, out_dir: Path) -> dict[str, float]:
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
-def main(cfg: DictConfig) -> None:
-    run(cfg, Path(HydraConfig.get().runtime.output_dir))
+@hydra_entry("findrl.train_simulator")
+def main(cfg: DictConfig, out: Path) -> None:
+    run(cfg, out)
 
 
 if __name__ == "__main__":

@@ -70,6 +70,8 @@ class DaggerConfig:
             )
         if not 0.0 <= self.beta_decay <= 1.0:
             raise ValueError(f"agent.dagger.beta_decay = {self.beta_decay!r}: expected [0, 1]")
+        if not self.lr > 0:
+            raise ValueError(f"agent.dagger.lr = {self.lr!r}: expected > 0")
 
 
 def corpus_examples(

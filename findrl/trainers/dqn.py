@@ -120,6 +120,11 @@ class DqnConfig:
                 raise ValueError(f"agent.dqn.{name} = {getattr(self, name)!r}: expected >= 1")
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"agent.dqn.gamma = {self.gamma!r}: expected [0, 1]")
+        for name in ("lr", "max_grad_norm"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"agent.dqn.{name} = {getattr(self, name)!r}: expected > 0")
+        if self.learning_starts < 0:
+            raise ValueError(f"agent.dqn.learning_starts = {self.learning_starts!r}: expected >= 0")
         if not 0.0 <= self.eps_end <= self.eps_start <= 1.0:
             raise ValueError(
                 f"agent.dqn.eps_start/eps_end = {self.eps_start!r}/{self.eps_end!r}:"
