@@ -123,9 +123,10 @@ def evaluator(setup: Setup, seed: int):
 # -- stage 2: DAgger warm-up -------------------------------------------------------------------
 def warm_up(setup: Setup, net: HelQNetwork, seed: int) -> HelQNetwork:
     agent = group(setup.cfg, "agent")
-    warm = setup.out / "warmup.pt"
-    if group(setup.cfg, "trainer").resume and warm.exists():
-        log.info("resume: warm-up checkpoint %s", warm)
+    warm, state = setup.out / "warmup.pt", setup.out / "dagger_state.pt"
+    resume = group(setup.cfg, "trainer").resume
+    if resume and warm.exists() and not state.exists():
+        log.info("resume: warm-up checkpoint %s", warm)  # a run from before dagger_state.pt
     else:
         d = agent.dagger
         env = setup.env(d.episodes_per_iteration, d.max_turns, seed)
@@ -133,7 +134,7 @@ def warm_up(setup: Setup, net: HelQNetwork, seed: int) -> HelQNetwork:
         initial = (
             corpus_examples(setup.expert_table, setup.task, setup.pairs) if d.corpus_data else None
         )
-        DaggerTrainer(
+        trainer = DaggerTrainer(
             env,
             net,
             expert,
@@ -144,7 +145,11 @@ def warm_up(setup: Setup, net: HelQNetwork, seed: int) -> HelQNetwork:
             initial=initial,
             evaluate=evaluator(setup, seed + 1),
             seed=seed,
-        ).run()
+        )
+        if resume and state.exists():
+            trainer.load_state(state)
+        if trainer.iteration < d.iterations:
+            trainer.run()
     loaded, _ = load_qnet(warm, setup.pairs, setup.task.name, net.obs_dim)
     return loaded
 
@@ -168,7 +173,9 @@ def train_dqn(setup: Setup, net: HelQNetwork, seed: int) -> Path:
     )
     state = setup.out / "dqn_state.pt"
     if run.resume and state.exists():
-        trainer.load_state(state)
+        trainer.load_state(state)  # torch's stream too
+    else:  # exploration and dropout draw from torch's stream: independent of what ran before
+        torch.manual_seed(seed)
     return trainer.run()
 
 
@@ -233,6 +240,7 @@ def run(cfg: DictConfig, out: Path) -> dict[str, EvalResult]:
     obs_dim = observation_dim(len(setup.task.dialogue_acts))
     policies: dict[str, nn.Module] = {}
     if agent.kind in (AgentKind.dqn, AgentKind.dagger):
+        torch.manual_seed(cfg.seed)  # the initial weights, whether the simulator was trained
         net = HelQNetwork(obs_dim, len(setup.pairs), agent.network)
         if agent.kind is AgentKind.dagger or agent.warm_start:
             t = time.perf_counter()

@@ -10,7 +10,9 @@ Each iteration *i* of N:
    (and, at the start, the corpus' own HEL moves: the paper's roll-outs of the human data).
 4. **Retrain** the network by cross-entropy on the aggregate (its outputs read as logits).
 
-The weights are saved after every iteration; the paper's choice (iteration 10, "a good
+The weights are saved after every iteration, with everything the loop carries (the aggregate,
+the optimiser, the random streams) in ``dagger_state.pt``: :meth:`DaggerTrainer.load_state`
+continues an interrupted warm-up exactly where it stopped. The paper's choice (iteration 10, "a good
 mid-point where the loss is not minimised and the success rate is not maximised yet") is
 copied to ``warmup.pt`` to initialise DQN. Curves: training loss, success rate and average turns
 per iteration (the paper's Fig. 3), as CSV and PNG.
@@ -35,11 +37,14 @@ from findrl.envs.observation import encode_observation
 from findrl.modules.qnet import HelQNetwork, save_qnet
 from findrl.policies.scripted import CorpusExpertPolicy
 from findrl.task import FindTask, HelAction, typical_pairs
+from findrl.utils.atomic import atomic_write
 from findrl.utils.metrics import MetricsRecorder, fmt
 
 log = logging.getLogger(__name__)
 
 Evaluate = Callable[[nn.Module], dict[str, float]]
+
+STATE_FORMAT = "findrl.dagger_state/1"
 
 
 @dataclass
@@ -116,6 +121,8 @@ class DaggerTrainer:
         self.out_dir = Path(out_dir)
         self.task, self.pairs, self.evaluate = task, pairs, evaluate
         self.gen = torch.Generator().manual_seed(seed)
+        self.seed = seed
+        self.iteration = 0  # iterations done
         self.data_obs: list[torch.Tensor] = []
         self.data_act: list[torch.Tensor] = []
         if initial is not None and initial[0].numel():
@@ -181,11 +188,16 @@ class DaggerTrainer:
         return epoch_loss
 
     def run(self) -> Path:
-        """All iterations; returns the warm-up checkpoint's path."""
+        """All iterations (from the one after :attr:`iteration`, after a resume); returns the
+        warm-up checkpoint's path."""
         cfg = self.cfg
         ck_dir = self.out_dir / "dagger"
         t0 = time.perf_counter()
-        for i in range(1, cfg.iterations + 1):
+        if self.iteration == 0:
+            # dropout draws from torch's global stream: seeded here, the warm-up does not
+            # depend on what ran before it in the process (a simulator trained or loaded)
+            torch.manual_seed(self.seed)
+        for i in range(self.iteration + 1, cfg.iterations + 1):
             # -- 1-2. run the mixture, record the expert ------------------------------------
             beta = cfg.beta_decay ** (i - 1)
             row = self.rollout(beta)
@@ -212,6 +224,8 @@ class DaggerTrainer:
             self.checkpoints.append(path)
             if i == cfg.warmup_iteration:
                 shutil.copyfile(path, self.out_dir / "warmup.pt")
+            self.iteration = i
+            self.save_state(self.out_dir / "dagger_state.pt")
             log.info(
                 "dagger iteration %d/%d %s (%.1f s)",
                 i,
@@ -230,3 +244,55 @@ class DaggerTrainer:
             title="DAgger warm-up (paper Fig. 3)",
         )
         return self.out_dir / "warmup.pt"
+
+    # -- resume -----------------------------------------------------------------------------
+    def state(self) -> dict[str, object]:
+        """Everything the loop carries from one iteration to the next."""
+        base = getattr(self.env, "base_env", self.env)
+        return {
+            "format": STATE_FORMAT,
+            "iteration": self.iteration,
+            "net": {k: v.detach().clone() for k, v in self.net.state_dict().items()},
+            "opt": self.opt.state_dict(),
+            "gen": self.gen.get_state(),
+            "torch_rng": torch.get_rng_state(),
+            "env_rng": base._rng.get_state(),
+            "data_obs": torch.cat(self.data_obs) if self.data_obs else torch.zeros(0),
+            "data_act": torch.cat(self.data_act) if self.data_act else torch.zeros(0),
+            "metrics": self.metrics.state(),
+            "checkpoints": [str(p) for p in self.checkpoints],
+        }
+
+    def save_state(self, path: Path) -> Path:
+        obj = self.state()
+        return atomic_write(path, lambda f: torch.save(obj, f))
+
+    def load_state(self, path: Path) -> None:
+        """Continue from ``path`` (written by :meth:`save_state` after an iteration).
+
+        Raises:
+            ValueError: the file is not a DAgger resume checkpoint of this configuration.
+        """
+        try:
+            st = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as e:
+            raise ValueError(f"{path}: not a readable DAgger resume checkpoint ({e})") from None
+        if not isinstance(st, dict) or st.get("format") != STATE_FORMAT:
+            raise ValueError(f"{path}: not a findrl DAgger resume checkpoint ({STATE_FORMAT})")
+        if not 0 <= st["iteration"] <= self.cfg.iterations:
+            raise ValueError(
+                f"{path}: iteration {st['iteration']} of agent.dagger.iterations = "
+                f"{self.cfg.iterations}"
+            )
+        self.net.load_state_dict(st["net"])
+        self.opt.load_state_dict(st["opt"])
+        self.gen.set_state(st["gen"])
+        torch.set_rng_state(st["torch_rng"])
+        getattr(self.env, "base_env", self.env)._rng.set_state(st["env_rng"])
+        # the aggregate as one block: torch.cat of it is the same tensor as of its parts
+        self.data_obs = [st["data_obs"]] if st["data_obs"].numel() else []
+        self.data_act = [st["data_act"]] if st["data_act"].numel() else []
+        self.metrics.load_state(st["metrics"])
+        self.checkpoints = [Path(p) for p in st["checkpoints"]]
+        self.iteration = st["iteration"]
+        log.info("dagger: resumed after iteration %d from %s", self.iteration, path)
