@@ -30,6 +30,8 @@ from findrl.envs.find_env import EldOpening, FindEnv, FindEnvConfig
 from findrl.envs.rewards import RewardConfig
 from findrl.envs.transforms import ErrorInjection, FindTransformedEnv, PreconditionPenalty
 from findrl.modules.user_simulator import UserSimulator
+from findrl.participants import Persona
+from findrl.participants.batched import PersonaUser
 from findrl.task import FindTask
 from findrl.trainers.simulator_trainer import SimulatorTrainer
 
@@ -110,11 +112,15 @@ def build_env(
     preconditions: PreconditionConfig | None = None,
     reward: RewardConfig | None = None,
     seed: int = 0,
+    participant: Persona | None = None,
 ) -> TransformedEnv:
-    """FindEnv with its transforms: error injection, then the preconditions' penalty or mask."""
+    """FindEnv with its transforms: error injection, then the preconditions' penalty or mask.
+    ``participant``: a persona that answers as ELD instead of the simulator (None: the
+    simulator, trained on the corpus)."""
     error = error or ErrorConfig()
     preconditions = preconditions or PreconditionConfig()
-    base = FindEnv(env_cfg, simulator, task, opening, reward=reward, seed=seed)
+    user = None if participant is None else PersonaUser(participant)
+    base = FindEnv(env_cfg, simulator, task, opening, reward=reward, seed=seed, user=user)
     transforms = [ErrorInjection(p_ot=error.p_ot, p_l=error.p_l)]
     if preconditions.mode is PreconditionMode.penalty:
         transforms.append(PreconditionPenalty(preconditions.z))

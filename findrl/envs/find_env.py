@@ -39,6 +39,7 @@ import math
 from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import torch
 import torch.nn.functional as F
@@ -60,6 +61,9 @@ from findrl.modules.features import (
 )
 from findrl.modules.user_simulator import UserSimulator
 from findrl.task import CLOSED_KINDS, EldAction, FindTask, HelAction, HoAction, Speaker
+
+if TYPE_CHECKING:
+    from findrl.participants.batched import EldAnswer, PersonaUser
 
 
 class Col(enum.IntEnum):
@@ -207,7 +211,11 @@ class FindEnv(EnvBase):
         opening: EldOpening,
         reward: RewardConfig | None = None,
         seed: int | None = None,
+        user: PersonaUser | None = None,
     ) -> None:
+        """``user``: a batched user model (:class:`~findrl.participants.PersonaUser`) that
+        answers instead of the simulator and opens the episodes instead of the corpus'
+        openings (the simulator then only fixes the feature layout)."""
         super().__init__(batch_size=torch.Size([cfg.batch_size]))
         self.cfg, self.task = cfg, task
         self.reward_cfg = reward or RewardConfig()
@@ -227,6 +235,13 @@ class FindEnv(EnvBase):
         self._open_keys, self._open_w = opening.tensors()
         self.obs_dim = 9 + len(EldAction) + self.n_da
         self.state_dim = N_COLS + 2 * self.n_obj + 2 * self.n_loc
+        self.user = user
+        self._knows_prob = task.eld_knows_location_prob
+        if user is not None:  # its memory columns come after the world's
+            user.bind(self, self.state_dim)
+            self.state_dim += user.memory_cols
+            if user.knows_location_prob is not None:
+                self._knows_prob = user.knows_location_prob
         B = cfg.batch_size
         self._build_step_tables(B)
         self._cache_token: tuple | None = None  # see _cache_valid
@@ -365,7 +380,7 @@ class FindEnv(EnvBase):
             state[:, o : o + n_obj],
             state[:, o + n_obj : o + n_obj + n_loc],
             state[:, o + n_obj + n_loc : o + n_obj + 2 * n_loc],
-            state[:, o + n_obj + 2 * n_loc :],
+            state[:, o + n_obj + 2 * n_loc : o + 2 * n_obj + 2 * n_loc],
         )
 
     def _starts(self, state: torch.Tensor) -> torch.Tensor:
@@ -489,11 +504,15 @@ class FindEnv(EnvBase):
         placement.copy_(u_place * self.n_loc)  # truncates to the location index
         target = (u_target.squeeze(1) * self.n_obj).long()
         target_loc = self._cells(state, self._placement_at, target)
-        knows = u_knows.squeeze(1) < self.task.eld_knows_location_prob
+        knows = u_knows.squeeze(1) < self._knows_prob
         intended = torch.where(knows, target_loc, -1)
         _put(state, _WORLD_COLS, target, target_loc, knows, intended)
         c[:, Col.HEL_OT : Col.HEL_SHOWN + 1] = -1
         c[:, Col.LAST_LOC] = -1  # LAST_HEL: none (0)
+        if self.user is not None:  # the user model's opening
+            answer = self.user.open(state)
+            self._ground_eld(state, answer.action, answer.da, answer.beliefs, None, request, answer)
+            return state
         # ELD's opening move, drawn from the corpus' openings
         if n:
             pick = torch.multinomial(self._open_w, n, replacement=True, generator=self._rng)
@@ -510,19 +529,39 @@ class FindEnv(EnvBase):
         pair = tensordict.get("action").reshape(-1)
         act = self._pair_action.index_select(0, pair)
         facts = self._hel_move(state, pair, act)
-        eld_action, eld_da, beliefs = self._simulate(facts)
         c = state[:, :N_COLS]
+        answer = None
+        if self.user is None:
+            eld_action, eld_da, beliefs = self._simulate(facts)
+        else:
+            answer = self.user.respond(state, act, facts[4])  # facts[4]: HEL's "not here"
+            eld_action, eld_da, beliefs = answer.action, answer.da, answer.beliefs
+            self._change_target(state, answer.target)
         shown_target = (act == HelAction.verify_o) & (c[:, Col.HEL_SHOWN] == c[:, Col.TARGET])
         success = shown_target & (eld_action == EldAction.affirm)
-        self._ground_eld(state, eld_action, eld_da, beliefs, act, tensordict)
+        self._ground_eld(state, eld_action, eld_da, beliefs, act, tensordict, answer)
         turn = c[:, Col.TURN] + 1
         c[:, Col.TURN] = turn
         trunc = (turn >= self.cfg.max_turns) & ~success
+        if answer is not None:  # a user who gives up ends the episode as a failure
+            trunc |= answer.quit & ~success
         r = self.reward_cfg
         reward = torch.where(
             success, float(r.success), torch.where(trunc, float(r.failure), float(r.step))
         )
         return TensorDict(self._out(state, reward, success, trunc), batch_size=[B])
+
+    def _change_target(self, state: torch.Tensor, target: torch.Tensor) -> None:
+        """ELD's new target where ``target >= 0``: its location, and no location is known to
+        lack it yet (the eliminated block of those rows is cleared)."""
+        rows = (target >= 0).nonzero().squeeze(1)
+        if not rows.numel():
+            return
+        new = target.index_select(0, rows)
+        loc = self._cells(state.index_select(0, rows), self._placement_at, new)
+        state[rows, Col.TARGET] = new.to(state.dtype)
+        state[rows, Col.TARGET_LOC] = loc
+        state[rows, self._elim_at : self._elim_at + self.n_loc] = 0
 
     @torch.no_grad()
     def _simulate(self, facts: list[torch.Tensor]) -> tuple[torch.Tensor, ...]:
@@ -846,10 +885,12 @@ class FindEnv(EnvBase):
         beliefs: list[torch.Tensor],
         hel_act: torch.Tensor | None = None,
         request: TensorDictBase | None = None,
+        named: EldAnswer | None = None,
     ) -> None:
         """Apply ELD's move to the world: what ELD names, rejects and accepts, and what HEL
         hears (a mishearing where the step's or reset's input ``request`` asks for it, see
-        :data:`MISHEAR`)."""
+        :data:`MISHEAR`). ``named``: a user model's answer, which says what ELD names (the
+        object and location HEL takes, maybe wrong) and the location ELD has in mind."""
         c = state[:, :N_COLS]
         gives_ot = self._gives_ot.index_select(0, action)
         gives_l = self._gives_l.index_select(0, action)
@@ -866,6 +907,12 @@ class FindEnv(EnvBase):
             intended = intended.index_copy(0, rows, guess.to(intended.dtype))
         hel_ot = torch.where(gives_ot, c[:, Col.TARGET], c[:, Col.HEL_OT])
         hel_loc = torch.where(gives_l, intended, c[:, Col.HEL_LOC])
+        if named is not None:  # a user model says what ELD names, and what it has in mind
+            gives_ot, gives_l = named.ot >= 0, named.loc >= 0
+            gives = gives_ot | gives_l
+            intended = named.intended.to(state.dtype)
+            hel_ot = torch.where(gives_ot, named.ot.to(state.dtype), c[:, Col.HEL_OT])
+            hel_loc = torch.where(gives_l, named.loc.to(state.dtype), c[:, Col.HEL_LOC])
         given_ot, given_l = c[:, Col.OT_GIVEN], c[:, Col.L_GIVEN]
         # a new value is not known to be wrong yet
         rev_ot = c[:, Col.REV_OT] & ~gives_ot
