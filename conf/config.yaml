@@ -17,6 +17,8 @@ defaults:
   - robot: none
   - interaction: default
   - study: default
+  # who answers as ELD: the neural simulator (corpus), a persona, or all (findrl.participants)
+  - participant: corpus
   - _self_
 
 # The run's seed: every random source (corpus, simulator training, env, agent) derives from it.

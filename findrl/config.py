@@ -23,7 +23,12 @@ execution      :class:`~findrl.interaction.execute.ExecutionConfig`  text genera
 robot          :class:`~findrl.execution.RobotConfig`  none (logs) or pybullet (simulated room)
 interaction    :class:`~findrl.interaction.session.InteractionConfig`  trials, turns, survey
 study          :class:`~findrl.evaluation.user_study.StudyConfig`  virtual participants' study
+participant    one per option (:data:`OPTION_SCHEMAS`)  who answers as ELD: the simulator, a
+                                                      persona, or all (cross-evaluation)
 =============  =====================================  ===========================================
+
+A group whose options have different fields (``participant``: each persona its parameters) has
+one schema per option, ``<group>/schema_<group>_<option>`` (:data:`OPTION_SCHEMAS`).
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ from findrl.interaction.perceive import PerceptionConfig
 from findrl.interaction.session import InteractionConfig
 from findrl.modules.qnet import HelQNetworkConfig
 from findrl.modules.user_simulator import UserSimulatorConfig
+from findrl.participants.config import option_schemas as participant_schemas
 from findrl.paths import CONF_DIR
 from findrl.trainers.dagger import DaggerConfig
 from findrl.trainers.dqn import BufferConfig, DqnConfig
@@ -175,6 +181,13 @@ SCHEMAS: dict[str, type] = {
 }
 
 
+#: (group, option) -> schema, for groups with one schema per option; the persona options' are
+#: the persona dataclasses themselves (findrl.participants.PERSONAS, the one list).
+OPTION_SCHEMAS: dict[tuple[str, str], type] = {
+    ("participant", option): schema for option, schema in participant_schemas().items()
+}
+
+
 def compose(overrides: list[str] | None = None, config_name: str = "config") -> DictConfig:
     """Compose the config from ``conf/`` outside a Hydra app (tests, notebooks)."""
     register_schemas()
@@ -192,3 +205,5 @@ def register_schemas() -> None:
     cs = ConfigStore.instance()
     for group, schema in SCHEMAS.items():
         cs.store(group=group, name=f"schema_{group}", node=schema)
+    for (group, option), schema in OPTION_SCHEMAS.items():
+        cs.store(group=group, name=f"schema_{group}_{option}", node=schema)

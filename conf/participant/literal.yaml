@@ -1,0 +1,8 @@
+# participant=literal: Reacts to odd robot moves as a person would: a "No"/"Yes" answering its
+# request or instruction gets, with probability ``p_confused``, confusion ("what do you mean,
+# no?", a clarify/query DA), else a repeat of what it said, never a new location; a verify
+# before it has said what it wants gets "I haven't told you yet" and O_T.
+# Parameters (defaults in findrl.participants.personas.LiteralMinded): knows_location_prob, p_confused.
+defaults:
+  - schema_participant_literal
+  - _self_
