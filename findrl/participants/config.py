@@ -11,6 +11,7 @@ and their parameters.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -67,17 +68,24 @@ def participants_of(cfg: DictConfig | Any) -> dict[str, Persona | None]:
     persona}`` for one persona, every persona (and ``"corpus"``) for ``all``. A value out of
     range raises ``ValueError("participant.<key> = <value>: expected ...")``: call it right
     after composing, before any work."""
-    node = cfg[GROUP] if isinstance(cfg, DictConfig) and GROUP in cfg else cfg
+    node = cfg
+    if isinstance(cfg, DictConfig) and "name" not in cfg:  # the whole config
+        node = cfg.get(GROUP, None)  # a config from before the group: the simulator
     if node is None:
         return {CORPUS: None}
-    name = node["name"] if isinstance(node, DictConfig) else node.name
+    name = node["name"] if isinstance(node, DictConfig | Mapping) else node.name
     schema = option_schemas().get(name)
     if schema is None:
         allowed = ", ".join(option_schemas())
         raise ValueError(f"{GROUP}.name = {name!r}: expected one of {allowed}")
-    obj = OmegaConf.to_object(node) if isinstance(node, DictConfig) else node
-    if not isinstance(obj, schema):  # a plain mapping: the schema checks it
-        obj = schema(**dict(obj))
+    if isinstance(node, DictConfig):
+        obj = OmegaConf.to_object(node)  # the schema's __post_init__ checks the values
+    elif isinstance(node, Mapping):
+        obj = schema(**node)
+    else:
+        obj = node
+    if not isinstance(obj, schema):
+        raise TypeError(f"{GROUP}: {type(obj).__name__} is not the schema of {name!r}")
     if isinstance(obj, CorpusParticipant):
         return {CORPUS: None}
     if isinstance(obj, AllParticipants):
