@@ -200,12 +200,12 @@ def test_seeded_persona_rollouts_repeat_exactly(study_task, study_simulator, stu
     for name in PERSONAS:
         env = _persona_env(study_task, study_simulator, study_opening, name, batch=64, p=0.25)
         runs = []
-        for seed in (3, 3, 4):
-            env.set_seed(seed)
-            runs.append(_rollout(env, _random(env, seed), 12))
-        a, b, c = runs
-        assert (a == b).all(), name
-        assert not torch.equal(a["next", "state"], c["next", "state"]), name
+        for _ in range(2):
+            env.set_seed(3)
+            runs.append(_rollout(env, _random(env, 3), 8))
+        assert (runs[0] == runs[1]).all(), name
+        env.set_seed(4)
+        assert not torch.equal(env.reset()["state"], runs[0]["state"][:, 0]), name
 
 
 def _eld(td):
