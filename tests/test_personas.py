@@ -416,4 +416,10 @@ def test_literal_says_it_has_not_told_yet(study_task, study_simulator, study_ope
     env = _persona_env(study_task, study_simulator, study_opening, "literal", mode="none")
     td = env.reset()
     silent = td["state"][:, Col.OT_GIVEN] == 0
-    assert not silent.any()  # a persona opens by saying what it wants
+    assert 0.2 < silent.float().mean() < 0.4  # p_open_silent = 0.3
+    td.set("action", torch.full((512,), env.base_env.pair_index("verify_o")))
+    nxt = env.step(td)["next"]
+    s, move = nxt["state"], nxt["eld_move"]
+    assert (move[silent, 0] == EldAction.give_ot).all()
+    assert (move[silent, 1] == study_task.da_index("explain")).all()
+    assert torch.equal(s[silent, Col.HEL_OT], s[silent, Col.TARGET])

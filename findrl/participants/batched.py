@@ -131,6 +131,8 @@ class PersonaUser:
         """Resolve each answer kind's (action, DA) against ``env``'s task; remember where the
         persona's memory column is (``memory_at``) and the env (its generator, its views)."""
         task: FindTask = env.task
+        if self._env is not None and self._env is not env:
+            raise ValueError("a PersonaUser answers in one env: make one for each env")
         self._env, self._memory_at = env, memory_at
         missing = [a.name for a in EldAction if not task.has("eld", a.name)]
         if missing:
@@ -244,6 +246,8 @@ class PersonaUser:
             keep_loc = after_give
             untold = (vot | vl | vo) & ~ot_given & ~l_given
             kind = torch.where(untold, A.not_yet, kind)
+            if opening:  # approaches HEL without a word
+                kind = torch.where(u[:, 1] < p.p_open_silent, A.silent, kind)
         elif isinstance(p, WrongThenCorrects):
             # the move after a wrong naming: "no wait, the red one" (not when HEL succeeds)
             fix = (memory == 1) & (u[:, 0] < p.p_self_correct) & (kind != A.affirm)
@@ -256,7 +260,7 @@ class PersonaUser:
                 span = p.max_turn - p.min_turn + 1
                 at = p.min_turn + (u[:, 0] * span).long().clamp_max(span - 1)
                 memory = torch.where(u[:, 1] < p.p_change, at, 0)
-            else:
+            elif env.n_obj > 1:  # with one object there is nothing else to want
                 shown = vo & (hel_shown == target) & (turn >= p.min_turn)
                 change = (memory > 0) & ((turn >= memory) | shown)
                 kind = torch.where(change, A.give_ot, kind)
@@ -264,7 +268,7 @@ class PersonaUser:
 
         # -- what ELD names ----------------------------------------------------------------
         new_target = target
-        if isinstance(p, ChangesMind) and bool(change.any()):
+        if isinstance(p, ChangesMind) and env.n_obj > 1 and bool(change.any()):
             shift = 1 + (u[:, 2] * (env.n_obj - 1)).long().clamp_max(env.n_obj - 2)
             new_target = torch.where(change, (target + shift) % env.n_obj, target)
             placement = state[:, env._placement_at : env._placement_at + env.n_obj].long()

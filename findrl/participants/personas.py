@@ -218,15 +218,18 @@ class LiteralMinded(Persona):
     """Reacts to odd robot moves as a person would: a "No"/"Yes" answering its request or
     instruction gets, with probability ``p_confused``, confusion ("what do you mean, no?", a
     clarify/query DA), else a repeat of what it said, never a new location; a verify before
-    it has said what it wants gets "I haven't told you yet" and O_T."""
+    it has said what it wants gets "I haven't told you yet" and O_T. It opens, with
+    probability ``p_open_silent``, by approaching HEL without a word (as the corpus' ELD
+    does), so that HEL may act before anything was said."""
 
     NAME: ClassVar[str] = "literal"
     name: str = NAME
     p_confused: float = 0.7
+    p_open_silent: float = 0.3
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _check_prob(self, "p_confused")
+        _check_prob(self, "p_confused", "p_open_silent")
 
 
 #: name -> dataclass: the one list of personas (config options, env users, virtual participants).
