@@ -287,10 +287,15 @@ class PersonaUser:
             left = cand & ~skip
             cand = torch.where(left.any(1, keepdim=True), left, cand)
             ot = torch.where(vague_ot, _pick(cand, u_obj), ot)
-        loc = self._mind(state, intended, target_loc, knows, exclude, wrong_guess, u_loc)
-        loc = torch.where(keep_loc & (hel_loc >= 0), hel_loc, loc)
         ot = torch.where(names_ot, ot, -1)
-        loc = torch.where(names_l, loc, -1)
+        loc = torch.full_like(hel_loc, -1)
+        rows = names_l.nonzero().squeeze(1)  # the rows that name a location (a few)
+        if rows.numel():
+            of = (intended, target_loc, knows, exclude, wrong_guess, u_loc)
+            guess = self._mind(state.index_select(0, rows), *(x.index_select(0, rows) for x in of))
+            kept = hel_loc.index_select(0, rows)
+            keep = keep_loc.index_select(0, rows) & (kept >= 0)
+            loc.index_copy_(0, rows, torch.where(keep, kept, guess))
         intended = torch.where(names_l, loc, intended)
         success = (kind == A.affirm) & vo & (hel_shown == new_target)
         quit = torch.zeros(n, dtype=torch.bool)
