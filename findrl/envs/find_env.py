@@ -5,6 +5,8 @@ applied to the world, the user simulator answers as ELD, ELD's action is grounde
 (which location ELD names, what HEL finds when it opens a location or takes an object out),
 and HEL's state is updated. Every part is a tensor operation over the batch; there is no Python
 loop over episodes. Episodes start with ELD's opening move, drawn from the corpus' openings.
+With a user model (``FindEnv(..., user=PersonaUser(persona))``, :mod:`findrl.participants`)
+the user opens and answers instead of the simulator, from the true world state.
 
 The whole episode state lives in the tensordict (``"state"``, one int16 row per episode), as
 in TorchRL's stateless envs: transforms such as :class:`~findrl.envs.transforms.ErrorInjection`
@@ -67,7 +69,8 @@ if TYPE_CHECKING:
 
 
 class Col(enum.IntEnum):
-    """Columns of the ``state`` tensor (after them: placement, seen, eliminated, shown)."""
+    """Columns of the ``state`` tensor (after them: placement, seen, eliminated, shown, then
+    a user model's memory columns, see ``FindEnv(user=...)``)."""
 
     TARGET = 0  # ELD's target object
     TARGET_LOC = 1  # where it is
