@@ -267,7 +267,7 @@ def test_vague_names_the_kind_and_hel_guesses_the_colour(
     same = (kind.unsqueeze(0) == kind[target].unsqueeze(1)).sum(1).float()  # of the kind
     bound = p_vague * ((same - 1) / same).mean().item()  # share of same-kind distractors
     wrong = (hel_ot != target).float().mean().item()
-    assert wrong >= bound - 0.03  # expected: the bound; 0.03 is five standard errors
+    assert wrong >= bound - 0.03  # expected: the bound; 0.03 is about four standard errors
     # the rational ELD (terse) names the colour: HEL has the target
     terse = _persona_env(study_task, study_simulator, study_opening, "terse", batch=512)
     s = terse.reset()["state"]
