@@ -101,6 +101,10 @@ def validate_config(cfg: DictConfig) -> dict[str, Any]:
                 raise ConfigError(f"{key}: {str(e).splitlines()[0]}") from None
     if "task" in cfg:
         task_of(cfg)
+    if "participant" in cfg:  # its options have their own schemas (findrl.participants)
+        from findrl.participants import participants_of
+
+        groups["participant"] = participants_of(cfg)
     buffer = groups.get("buffer")
     if buffer is not None and buffer.batch_size > buffer.size:
         raise ConfigError(

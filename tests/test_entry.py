@@ -26,6 +26,7 @@ BAD_OVERRIDES = [
     (["corpus=file", "corpus.path=/no/such.jsonl"], "/no/such.jsonl: No such file or directory"),
     (["task.locations.0.kind=spaceship"], "find_study.yaml: field 'locations[0].kind'"),
     (["task.locations.1.synonyms=[cupboard]"], "'cupboard': already names"),
+    (["participant=impatient", "participant.patience=0"], "participant.patience = 0: expected"),
 ]
 
 
