@@ -12,7 +12,8 @@ paper's survey. Writes into the run folder: ``session.jsonl``, ``session.md``/``
     python -m findrl.interact +policy=hbatn perception=wav      # each line: a WAV file
     python -m findrl.interact +policy=hbatn perception=microphone execution.speech.backend=pyttsx3
 
-Typed input: words, with ``<point drawer>`` for a pointing gesture; ``quit`` ends the session.
+Typed input: words, with ``<point drawer>`` for a pointing gesture; ``give up`` ends the
+trial as failed (the next one starts), ``quit`` ends the session.
 """
 
 from __future__ import annotations

@@ -1,15 +1,18 @@
 """``python -m findrl.user_study +policy=PATH|hbatn``: the paper's user study, virtual participants.
 
 Each participant is a :class:`~findrl.interaction.virtual.VirtualParticipant` with its own seed
-(``study.seed + i``) and its own room, in a full interactive session (perception with the DA
-classifier, the action extractor, pointing recognition and, with ``perception=wav``, speech
-recognition of espeak-ng's voice; the policy as HEL; execution without speech or robot). The
-measures are the paper's Table "Results of the preliminary user study"
+(``study.seed + i``), its own room and its persona (``study.personas``: by default the corpus'
+ELD and every held-out persona of :mod:`findrl.participants.personas`, participant i the i-th
+mod their number; ``study.personas=[corpus]`` the corpus' ELD alone), in a full interactive
+session (perception with the DA classifier, the action extractor, pointing recognition and,
+with ``perception=wav``, speech recognition of espeak-ng's voice; the policy as HEL; execution
+without speech or robot). The measures are the paper's Table "Results of the preliminary user study"
 (:mod:`findrl.evaluation.user_study`). Writes into the run folder ``user_study.md`` /
 ``user_study.json`` and, per participant, ``participants/pNN/session.jsonl`` (the corpus
 schema), ``gold.json`` (the participant's record) and ``wav/`` (channel wav)::
 
     python -m findrl.user_study +policy=hbatn study.participants=12 study.trials=6
+    python -m findrl.user_study +policy=hbatn 'study.personas=[corpus]'   # the corpus' ELD only
     python -m findrl.user_study +policy=/tmp/dqnrun/best.pt perception=wav study.participants=2
 """
 
@@ -29,6 +32,7 @@ from findrl.build import build_corpus
 from findrl.config import group, register_schemas
 from findrl.corpus.io import load_trials
 from findrl.evaluation.user_study import (
+    CORPUS_PARTICIPANT,
     StudyConfig,
     StudyCounts,
     UserStudyReport,
@@ -42,6 +46,7 @@ from findrl.interaction.execute import MoveExecutor
 from findrl.interaction.perceive import Perception
 from findrl.interaction.session import InteractionConfig, InteractiveSession
 from findrl.interaction.virtual import Channel, VirtualParticipant
+from findrl.participants.personas import persona
 from findrl.paths import CONF_DIR
 from findrl.task import task_from_dict
 
@@ -71,12 +76,15 @@ def run(cfg: DictConfig, out: Path) -> UserStudyReport:
     text = TextGenerator.from_config(task, group(cfg, "execution").text)
     robot = make_robot(task, RobotConfig())  # the log of physical moves; no simulator
     total = StudyCounts()
+    # in the study's order, each persona once
+    by_persona = {name: StudyCounts() for name in dict.fromkeys(study.personas)}
     start = time.perf_counter()
     for i in range(study.participants):
         name = f"p{i:02d}"
         folder = out / "participants" / name
         folder.mkdir(parents=True, exist_ok=True)
         seed = study.seed + i
+        who = study.persona_of(i)
         vp = VirtualParticipant(
             task,
             dataclasses.replace(study.participant, channel=Channel(channel)),
@@ -84,6 +92,7 @@ def run(cfg: DictConfig, out: Path) -> UserStudyReport:
             placement=None if study.own_room else (icfg.placement or None),
             wav_dir=folder / "wav",
             name=name,
+            persona=None if who == CORPUS_PARTICIPANT else persona(who),
         )
         perception = Perception(
             task,
@@ -118,15 +127,17 @@ def run(cfg: DictConfig, out: Path) -> UserStudyReport:
         logged = load_trials(folder / "session.jsonl", task) if session.log.trials else []
         counts = measure_session(task, logged, vp.record, max_turns=icfg.max_turns)
         total.add(counts)
+        by_persona[who].add(counts)
         if len(result.trials) < study.trials:
             log.warning("%s: the session stopped after %d trials", name, len(result.trials))
         m = UserStudyReport(spec, channel, total).measures()
         elapsed = time.perf_counter() - start
         log.info(
-            "participant %d/%d: %d trials, %d inputs in %.1f s (%.2f inputs/s); so far success "
-            "%.0f%%, non-eligible %.1f%%, SSRE %.1f%%, wrong DA %.1f%%, policy acc. %.1f%%",
+            "participant %d/%d (%s): %d trials, %d inputs in %.1f s (%.2f inputs/s); so far "
+            "success %.0f%%, non-eligible %.1f%%, SSRE %.1f%%, wrong DA %.1f%%, policy acc. %.1f%%",
             i + 1,
             study.participants,
+            who,
             counts.trials,
             counts.inputs,
             elapsed,
@@ -137,7 +148,13 @@ def run(cfg: DictConfig, out: Path) -> UserStudyReport:
             100 * (m["wrong_da"] or 0),
             100 * (m["policy_accuracy"] or 0),
         )
-    report = UserStudyReport(spec, channel, total, seconds=time.perf_counter() - start)
+    report = UserStudyReport(
+        spec,
+        channel,
+        total,
+        seconds=time.perf_counter() - start,
+        by_persona={k: v for k, v in by_persona.items() if v.participants},
+    )
     report.to_json(out / "user_study.json")
     report.to_markdown(out / "user_study.md")
     log.info("user study written to %s:\n%s", out, report.to_markdown())

@@ -9,9 +9,14 @@ perception made of it, and the true situation at each HEL move). Definitions as 
   act on and *asked again* for are inputs too (the paper's non-understandings); they get no
   logged move. Every input gets one response: the HEL move after it, the robot's "could you
   say it again?", or its "here you go" when it takes the input as accepting the object shown.
+* **Participants** — each plays as a persona (``study.personas``, participant i the i-th mod
+  their number): ``corpus`` (the corpus' ELD, worded by the corpus grammar) or a held-out
+  persona of :mod:`findrl.participants.personas`; the report gives every measure per persona
+  beside the pooled one. A trial the participant *gave up* (impatient) is a failure.
 * **Turns** — inputs per trial (one human move and the robot's response), so asked-again
   inputs count; **moves** — logged moves per trial. **Success** — the robot closed the trial on
-  the target (HEL showed it and took ELD's affirmation) within ``max_turns`` inputs.
+  the target (HEL showed it and took ELD's affirmation) within ``max_turns`` inputs; where
+  ELD changed its mind, the final target (the record's ``final_targets``) is the target.
 * **Wrong DA** — a taken-in input whose perceived DA differs from the gold DA (denominator:
   the inputs taken in; an asked-again input has no DA).
 * **SSRE** — an input with speech whose recognised words differ from the gold words, where the
@@ -45,7 +50,7 @@ import enum
 import json
 import logging
 from collections import Counter
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -53,6 +58,7 @@ from typing import Any
 from findrl.corpus.schema import Move, Trial
 from findrl.interaction.session import InputProblem
 from findrl.interaction.virtual import GoldInput, HelContext, ParticipantConfig, ParticipantRecord
+from findrl.participants.personas import PERSONAS
 from findrl.perception.phonetic import tokenize
 from findrl.task import FindTask, Speaker
 from findrl.utils.atomic import atomic_write_text
@@ -60,6 +66,7 @@ from findrl.utils.atomic import atomic_write_text
 log = logging.getLogger(__name__)
 
 __all__ = [
+    "CORPUS_PARTICIPANT",
     "PAPER_USER_STUDY",
     "InputVerdict",
     "ResponseRule",
@@ -83,6 +90,14 @@ PAPER_USER_STUDY: Mapping[str, float] = {
 }
 
 
+#: ``study.personas``' name of the corpus' ELD (the participant without a persona).
+CORPUS_PARTICIPANT = "corpus"
+
+
+def _all_participants() -> list[str]:
+    return [CORPUS_PARTICIPANT, *PERSONAS]
+
+
 @dataclass
 class StudyConfig:
     """The user study (the ``study`` group)."""
@@ -95,12 +110,32 @@ class StudyConfig:
     seed: int = 0
     #: Each participant's own room (else every participant gets ``interaction.placement``).
     own_room: bool = True
+    #: The corpus' ELD (its probabilities; the channel and voice are every participant's).
     participant: ParticipantConfig = field(default_factory=ParticipantConfig)
+    #: Who plays: participant i is ``personas[i % len(personas)]``, ``corpus`` (the corpus'
+    #: ELD) or a persona's name (its default parameters). Default: the corpus' ELD and every
+    #: persona; ``[corpus]`` is the study of the corpus' ELD alone.
+    personas: list[str] = field(default_factory=_all_participants)
 
     def __post_init__(self) -> None:
         for name in ("participants", "trials"):
             if getattr(self, name) < 1:
                 raise ValueError(f"study.{name} = {getattr(self, name)!r}: expected >= 1")
+        self.personas = list(self.personas)
+        if not self.personas:
+            raise ValueError(
+                f"study.personas = []: expected at least one of {', '.join(_all_participants())}"
+            )
+        for i, name in enumerate(self.personas):
+            if name != CORPUS_PARTICIPANT and name not in PERSONAS:
+                raise ValueError(
+                    f"study.personas[{i}] = {name!r}: unknown participant; allowed: "
+                    f"{', '.join(_all_participants())}"
+                )
+
+    def persona_of(self, i: int) -> str:
+        """The persona participant ``i`` plays."""
+        return self.personas[i % len(self.personas)]
 
 
 class ResponseRule(enum.StrEnum):
@@ -139,6 +174,8 @@ class StudyCounts:
     non_eligible: int = 0
     error_free: int = 0
     error_free_non_eligible: int = 0
+    #: Trials the participant gave up (impatient; failures).
+    gave_up: int = 0
     rules: Counter[str] = field(default_factory=Counter)
 
     def add(self, other: StudyCounts) -> None:
@@ -323,13 +360,15 @@ def measure_session(
     """The counts of one participant's session (see the module docstring)."""
     logged = {_trial_index(t): t for t in trials}
     c = StudyCounts(participants=1, trials=len(record.targets))
-    for i, target in enumerate(record.targets):
+    c.gave_up = len(set(record.gave_up))
+    for i, told in enumerate(record.targets):
         trial = logged.get(i)
-        if trial is not None and trial.target != target:
+        if trial is not None and trial.target != told:
             raise ValueError(
-                f"trial {trial.id}: target {trial.target!r} in the log, {target!r} in the "
+                f"trial {trial.id}: target {trial.target!r} in the log, {told!r} in the "
                 "participant's record"
             )
+        target = record.final_target(i)
         inputs = [g for g in record.inputs if g.trial == i]
         ctx = {h.move: h for h in record.hel if h.trial == i}
         rules = _judge(task, trial, target, inputs, ctx)
@@ -365,29 +404,36 @@ def _rate(n: int, d: int) -> float | None:
     return n / d if d else None
 
 
+def study_measures(c: StudyCounts) -> dict[str, float | None]:
+    """The study's measures of counts ``c`` (see the module docstring)."""
+    return {
+        "avg_turns": _rate(c.inputs, c.trials),
+        "avg_moves": _rate(c.moves, c.trials),
+        "success_rate": _rate(c.successes, c.trials),
+        "non_eligible": _rate(c.non_eligible, c.inputs),
+        "ssre": _rate(c.ssre, c.inputs),
+        "wrong_da": _rate(c.wrong_da, c.taken_in),
+        "wrong_pointing": _rate(c.wrong_pointing, c.gestures),
+        "policy_accuracy": _rate(c.error_free - c.error_free_non_eligible, c.error_free),
+        "by_policy": _rate(c.error_free_non_eligible, c.non_eligible),
+        "asked_again": _rate(c.asked_again, c.inputs),
+        "gave_up": _rate(c.gave_up, c.trials),
+    }
+
+
 @dataclass
 class UserStudyReport:
-    """The study's table: one row per (policy, channel) configuration."""
+    """The study's table: one row per (policy, channel) configuration, and per persona."""
 
     policy: str
     channel: str
     counts: StudyCounts
     seconds: float = 0.0
+    #: The counts of each persona's participants (``corpus``: the corpus' ELD).
+    by_persona: dict[str, StudyCounts] = field(default_factory=dict)
 
     def measures(self) -> dict[str, float | None]:
-        c = self.counts
-        return {
-            "avg_turns": _rate(c.inputs, c.trials),
-            "avg_moves": _rate(c.moves, c.trials),
-            "success_rate": _rate(c.successes, c.trials),
-            "non_eligible": _rate(c.non_eligible, c.inputs),
-            "ssre": _rate(c.ssre, c.inputs),
-            "wrong_da": _rate(c.wrong_da, c.taken_in),
-            "wrong_pointing": _rate(c.wrong_pointing, c.gestures),
-            "policy_accuracy": _rate(c.error_free - c.error_free_non_eligible, c.error_free),
-            "by_policy": _rate(c.error_free_non_eligible, c.non_eligible),
-            "asked_again": _rate(c.asked_again, c.inputs),
-        }
+        return study_measures(self.counts)
 
     def to_json(self, path: str | Path | None = None) -> dict[str, Any]:
         c = self.counts
@@ -397,6 +443,14 @@ class UserStudyReport:
             "measures": self.measures(),
             "counts": {k: getattr(c, k) for k in c.__dataclass_fields__ if k != "rules"},
             "non_eligible_by_rule": dict(sorted(c.rules.items())),
+            "by_persona": {
+                name: {
+                    "measures": study_measures(pc),
+                    "counts": {k: getattr(pc, k) for k in pc.__dataclass_fields__ if k != "rules"},
+                    "non_eligible_by_rule": dict(sorted(pc.rules.items())),
+                }
+                for name, pc in self.by_persona.items()
+            },
             "seconds": self.seconds,
             "paper": dict(PAPER_USER_STUDY),
         }
@@ -433,7 +487,40 @@ class UserStudyReport:
             "Non-eligible responses by rule: "
             + (", ".join(f"{k} {v}" for k, v in sorted(c.rules.items())) or "none"),
         ]
+        if self.by_persona:
+            lines += ["", *self._persona_table(pct)]
         text = "\n".join(lines) + "\n"
         if path is not None:
             atomic_write_text(path, text)
         return text
+
+    def _persona_table(self, pct: Callable[[float | None], str]) -> list[str]:
+        """One row per persona (in the study's order) and the pooled row."""
+        lines = [
+            "By participant persona (corpus: the corpus' ELD; the others held out):",
+            "",
+            "| persona | participants | trials | Avg. #Turns | Success Rate | Gave up | "
+            "Non-eligible Actions | SSREs | Wrong DAs | Wrong Pointing |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        rows = [*self.by_persona.items(), ("pooled", self.counts)]
+        for name, pc in rows:
+            v = study_measures(pc)
+            turns = "-" if v["avg_turns"] is None else f"{v['avg_turns']:.1f}"
+            cells = [
+                pct(v[k])
+                for k in (
+                    "success_rate",
+                    "gave_up",
+                    "non_eligible",
+                    "ssre",
+                    "wrong_da",
+                    "wrong_pointing",
+                )
+            ]
+            lines.append(
+                f"| {name} | {pc.participants} | {pc.trials} | {turns} | "
+                + " | ".join(cells)
+                + " |"
+            )
+        return lines

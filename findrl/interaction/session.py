@@ -44,6 +44,7 @@ from findrl.task import FindTask, HoAction, Speaker
 log = logging.getLogger(__name__)
 
 __all__ = [
+    "GIVE_UP",
     "Heard",
     "InputProblem",
     "InteractionConfig",
@@ -53,6 +54,13 @@ __all__ = [
     "TrialResult",
     "parse_gestures",
 ]
+
+
+#: The input that gives up the trial (it ends as failed; the session goes on): a person who has
+#: lost patience with the robot.
+GIVE_UP = "give up"
+#: The inputs that end the session.
+_QUIT = ("quit", "exit")
 
 
 @dataclass
@@ -151,7 +159,8 @@ class TrialResult:
     reprompts: int
     #: "success", "wrong_object" (ELD accepted an object that is not the target),
     #: "max_turns", "not_understood" (more than ``max_reprompts`` inputs in a row asked again:
-    #: the trial stops, the session goes on) or "quit" (the session stops).
+    #: the trial stops, the session goes on), "gave_up" (the person typed ``give up``: the trial
+    #: stops as failed, the session goes on) or "quit" (the session stops).
     ended: str
 
 
@@ -277,14 +286,15 @@ class InteractiveSession:
         trial = self.log.start_trial(placement, target)
         self.io.tell(
             f"--- Trial {index + 1} of {self.cfg.trials}: the objects are in place. Tell the "
-            "robot what you are looking for (type 'quit' to stop). ---"
+            f"robot what you are looking for (type '{GIVE_UP}' to give up this trial, 'quit' "
+            "to stop). ---"
         )
         turns = reprompts = 0
         ended = "max_turns"
         while turns < self.cfg.max_turns:
             heard, asked = self._eld_turn(tracker)
             reprompts += asked
-            if isinstance(heard, str):  # the person quit, or the robot gave up understanding
+            if isinstance(heard, str):  # the person quit or gave up, or the robot gave up
                 ended = heard
                 break
             turns += 1
@@ -312,13 +322,16 @@ class InteractiveSession:
 
     # -- ELD ------------------------------------------------------------------------------
     def _eld_turn(self, tracker: TrialTracker) -> tuple[Heard | str, int]:
-        """The person's next usable move, or why the trial ends ("quit", "not_understood"),
-        and how often the robot asked again."""
+        """The person's next usable move, or why the trial ends ("quit", "gave_up",
+        "not_understood"), and how often the robot asked again."""
         asked = 0
         while True:
             line = self.io.ask("ELD> ")
-            if line.strip().lower() in ("quit", "exit"):
+            said = " ".join(line.lower().split())
+            if said in _QUIT:
                 return "quit", asked
+            if said == GIVE_UP:
+                return "gave_up", asked
             heard = self.perceiver.perceive(line, tracker)
             if heard.problem is None:
                 return heard, asked

@@ -33,7 +33,16 @@ text beside it) and answers the file's path, so the robot's speech recognition i
 input (and what the pointing recogniser saw) is added to the record: the measures of
 :mod:`findrl.evaluation.user_study` come from the record and the session log.
 
-Seeded: the same seed, task and room give the same moves, words and WAV files.
+With ``persona=`` (one of :mod:`findrl.participants.personas`) the participant is that
+held-out persona instead of the corpus' ELD: its decisions are
+:class:`~findrl.interaction.persona_eld.PersonaMind`'s and its words, where the persona's point
+is to be unlike the corpus, come from its own phrase lists
+(:mod:`findrl.interaction.persona_words`), not the grammar. The gold of every input is kept as
+for the corpus' ELD. An impatient persona gives up (the line :data:`~findrl.interaction.session.
+GIVE_UP`: the trial ends as failed, the session goes on); a persona that changes its mind
+changes its target (:attr:`ParticipantRecord.final_targets`).
+
+Seeded: the same seed, task, room and persona give the same moves, words and WAV files.
 
 Example::
 
@@ -61,8 +70,11 @@ from findrl.corpus.calibration import ELD_DAS_BY_ACTION
 from findrl.corpus.generator import SyntheticCorpusConfig
 from findrl.corpus.grammar import UtteranceContext, UtteranceGrammar
 from findrl.corpus.schema import Move
-from findrl.interaction.session import Heard, Perceiver
+from findrl.interaction.persona_eld import GESTURE, PersonaMind, Said
+from findrl.interaction.persona_words import PersonaWords
+from findrl.interaction.session import GIVE_UP, Heard, Perceiver
 from findrl.interaction.tracker import TrialTracker
+from findrl.participants.personas import Persona
 from findrl.perception.action_extractor import ActionExtractor
 from findrl.task import CLOSED_KINDS, FindTask, Speaker
 from findrl.utils.atomic import atomic_write_text
@@ -181,11 +193,23 @@ class ParticipantRecord:
     participant: str
     seed: int
     placement: dict[str, str]
+    #: The trials' targets as told to the session at their start.
     targets: list[str] = field(default_factory=list)
     #: Whether each trial's ELD knew where the target was (``eld.knows_location_prob``).
     knows: list[bool] = field(default_factory=list)
     inputs: list[GoldInput] = field(default_factory=list)
     hel: list[HelContext] = field(default_factory=list)
+    #: Who played: "corpus" (the corpus' ELD) or a persona's name.
+    persona: str = "corpus"
+    #: Each trial's target at its end (another than ``targets`` where ELD changed its mind).
+    final_targets: list[str] = field(default_factory=list)
+    #: The trials ELD gave up (impatient).
+    gave_up: list[int] = field(default_factory=list)
+
+    def final_target(self, trial: int) -> str:
+        """The target that counts for success in trial ``trial``."""
+        finals = self.final_targets
+        return finals[trial] if trial < len(finals) else self.targets[trial]
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -206,6 +230,9 @@ class ParticipantRecord:
             knows=list(d.get("knows", [])),
             inputs=[GoldInput(**x) for x in d.get("inputs", [])],
             hel=[HelContext(**x) for x in d.get("hel", [])],
+            persona=str(d.get("persona", "corpus")),
+            final_targets=list(d.get("final_targets", [])),
+            gave_up=[int(x) for x in d.get("gave_up", [])],
         )
 
     def save(self, path: str | Path) -> Path:
@@ -238,6 +265,7 @@ class VirtualParticipant:
         placement: Mapping[str, str] | None = None,
         wav_dir: str | Path | None = None,
         name: str = "p00",
+        persona: Persona | None = None,
     ) -> None:
         self.task, self.cfg = task, cfg or ParticipantConfig()
         self.rng = random.Random(f"findrl-participant-{seed}")
@@ -251,6 +279,12 @@ class VirtualParticipant:
             raise ValueError(f"placement: objects {missing} have no location in task '{task.name}'")
         self.placement = room
         self.record = ParticipantRecord(name, seed, dict(room))
+        self.persona = persona
+        self.mind: PersonaMind | None = None
+        if persona is not None:
+            self.mind = PersonaMind(self, persona)
+            self.words: PersonaWords = self.mind.words
+            self.record.persona = persona.name
         if self.cfg.channel is Channel.wav:
             if wav_dir is None:
                 raise ValueError(
@@ -297,6 +331,8 @@ class VirtualParticipant:
                 HelContext(self._trial, self._moves, self.ot_given, self.l_given, self._in_mind())
             )
             self._see(move)
+            if self.mind is not None:
+                self.mind.see(move)
             self._last_hel = move
         self._moves += 1
 
@@ -311,14 +347,29 @@ class VirtualParticipant:
         self._last_hel: Move | None = None
         self.target = self.rng.choice(self.task.object_names)
         self.target_loc = self.placement[self.target]
-        self.knows = self.rng.random() < self.task.eld_knows_location_prob
+        knows_prob = self.task.eld_knows_location_prob
+        if self.persona is not None and self.persona.knows_location_prob is not None:
+            knows_prob = self.persona.knows_location_prob
+        self.knows = self.rng.random() < knows_prob
         self.eld_loc: str | None = self.target_loc if self.knows else None
         self.eliminated: set[str] = set()
         self.ot_given = self.l_given = self.kind_mentioned = False
         self.record.targets.append(self.target)
         self.record.knows.append(self.knows)
+        if self.mind is not None:
+            self.record.final_targets.append(self.target)
+            self.mind.new_trial()
+
+    def change_target(self, target: str) -> None:
+        """ELD changes its mind: ``target`` is what it wants now (and what success counts)."""
+        self.target, self.target_loc = target, self.placement[target]
+        self.eld_loc = self.target_loc if self.knows else None
+        self.eliminated = set()  # what was ruled out was ruled out for the old target
+        self.record.final_targets[self._trial] = target
 
     def _next_input(self) -> str:
+        if self.mind is not None:
+            return self._persona_input()
         again = self._pending
         if again is not None:  # not taken in: the robot asked again; say it in other words
             again.problem = self._last_told.removeprefix("HEL: ")
@@ -358,6 +409,62 @@ class VirtualParticipant:
         self.record.inputs.append(self._pending)
         self._inputs += 1
         return line
+
+    def _persona_input(self) -> str:
+        assert self.mind is not None
+        again = self._pending
+        if self.mind.gives_up:
+            self._pending = None
+            self.record.gave_up.append(self._trial)
+            return GIVE_UP
+        if again is not None:  # not taken in: say the same move again, in other words
+            again.problem = self._last_told.removeprefix("HEL: ")
+            said = self._again
+        else:
+            said = self.mind.decide(self._last_hel)
+        text = self._persona_words(said)
+        self.kind_mentioned |= said.ot is not None
+        self.ot_given |= said.ot is not None
+        self.l_given |= said.l is not None
+        line = self._words_line(text)
+        if said.pointing is not None:
+            line = f"{line} <point {said.pointing}>".strip()
+        self._pending = GoldInput(
+            self._trial,
+            self._inputs,
+            text,
+            said.da,
+            said.action,
+            said.ot,
+            said.l,
+            said.pointing,
+            line,
+        )
+        self._again = said
+        self.record.inputs.append(self._pending)
+        self._inputs += 1
+        return line
+
+    def _persona_words(self, said: Said) -> str:
+        if said.style == GESTURE:
+            return ""
+        if said.style is None:
+            return self.grammar.realise(
+                "ELD",
+                said.action,
+                said.da,
+                self.rng,
+                ot=said.ot,
+                l=said.l,
+                context=UtteranceContext(
+                    kind_mentioned=self.kind_mentioned,
+                    pointing=said.pointing is not None and not said.say_l,
+                    first_move=self._moves == 0,
+                ),
+            )
+        return self.words.say(
+            said.style, said.action, said.da, self.rng, ot=said.ot, l=said.l, wrong=said.wrong
+        )
 
     def _words_line(self, text: str) -> str:
         if self.cfg.channel is Channel.text or not text:
