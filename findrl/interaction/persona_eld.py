@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import random
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from findrl.corpus.generator import SyntheticCorpusConfig
 from findrl.corpus.schema import Move
@@ -124,17 +124,13 @@ class PersonaMind:
 
     def see(self, hel: Move) -> None:
         """What HEL's move undoes of what ELD said (the tracker forgets it too)."""
-        if hel.action == "request_ot":
+        if hel.action == "request_ot":  # after "a cup": which one?
+            self.asked_which |= self.said_ot is not None and self.vp.task.has("kind", self.said_ot)
             self.said_ot = None
-            self.asked_which |= self.named and self.vp.task.has("kind", self.last_ot or "")
         elif hel.action == "request_l" or (hel.action == "negate" and hel.l is not None):
             self.said_l = None
         if self.said_l is not None and self.said_l in self.vp.eliminated:
             self.said_l = None
-
-    @property
-    def last_ot(self) -> str | None:
-        return self.last.ot if self.last is not None else None
 
     # -- decisions ------------------------------------------------------------------------
     def _decide(self, hel: Move | None) -> Said:
@@ -174,7 +170,7 @@ class PersonaMind:
         if a == "verify_l" and hel.l is not None:
             closed = vp.task.location(hel.l).kind in CLOSED_KINDS
             if hel.l == vp.target_loc or (not closed and hel.l == vp._guess()):
-                return self._affirm()
+                return self._affirm(place=True)
             if self.name == "uncertain" and self._unsure():
                 return self._say("none", "unsure")
             return self._correct_l(hel.l)
@@ -213,32 +209,30 @@ class PersonaMind:
         return self.name == "uncertain" and self.rng.random() < self.p.p_unsure
 
     # -- moves ----------------------------------------------------------------------------
-    def _say(self, action: str, style: str | None, **kw: str | None) -> Said:
-        """A move worded by ``style`` (its DA drawn among those the style has)."""
+    def _say(self, action: str, style: str | None, **gold: Any) -> Said:
+        """A move worded by ``style`` (its DA drawn among those the style has; the corpus'
+        DA distribution where the grammar words it)."""
         da = self.vp._da(action) if style is None else self.words.da(style, action, self.rng)
-        return Said(action, da, style=style, **kw)  # type: ignore[arg-type]
+        return Said(action, da, style=style, **gold)
 
-    def _style(self, own: str | None = None) -> str | None:
-        if self.name == "terse":
-            return "terse"
-        return own if own is not None else self.base
+    def _style(self) -> str | None:
+        """The persona's everyday wording."""
+        return "terse" if self.name == "terse" else self.base
 
     def _give_ot(self) -> Said:
         vp = self.vp
         if self.name == "over_informative" and self.rng.random() < self.p.p_both:
             loc = vp._guess()
             if loc is not None:
-                return self._say("give_ot_l", None, ot=vp.target, l=loc, pointing=loc, say_l=True)  # type: ignore[arg-type]
+                return self._say("give_ot_l", None, ot=vp.target, l=loc, pointing=loc, say_l=True)
         if self.name == "wrong_then_corrects" and not self.named:
             self.named = True
             if self.rng.random() < self.p.p_wrong:
                 self.wrong = self._other_colour()
                 return self._say("give_ot", "plain", ot=self.wrong)
-        if self.name == "vague":
-            if not self.named and self.rng.random() < self.p.p_vague:
-                self.named = True
+        if self.name == "vague":  # the kind alone, until HEL asks which one
+            if not self.asked_which and self.rng.random() < self.p.p_vague:
                 return self._say("give_ot", "vague_ot", ot=vp.task.kind_of(vp.target))
-            self.named = True
             return self._say(
                 "give_ot", "vague_specific" if self.asked_which else "plain", ot=vp.target
             )
@@ -251,7 +245,7 @@ class PersonaMind:
         if loc is None:
             return self._say("acknowledge", self._style())
         if self.name == "over_informative" and self.rng.random() < self.p.p_both:
-            return self._say("give_ot_l", None, ot=vp.target, l=loc, pointing=loc, say_l=True)  # type: ignore[arg-type]
+            return self._say("give_ot_l", None, ot=vp.target, l=loc, pointing=loc, say_l=True)
         if self.name == "gestures_only":
             if self.rng.random() < self.p.p_silent:
                 return Said("give_l", "none", l=loc, pointing=loc, style=GESTURE)
@@ -279,8 +273,12 @@ class PersonaMind:
     def _point(self, loc: str | None) -> str | None:
         return loc if loc is not None and self.rng.random() < _P_POINT else None
 
-    def _affirm(self) -> Said:
-        return self._say("affirm", self._style())
+    def _affirm(self, *, place: bool = False) -> Said:
+        """Yes; to a place (verify L) a plain yes, not "that's mine" (an object's)."""
+        style = self._style()
+        if place and style is not None and "reply_y" in self.words.das(style, "affirm"):
+            return Said("affirm", "reply_y", style=style)
+        return self._say("affirm", style)
 
     def _correct_ot(self) -> Said:
         """A negation naming the target again (HEL held up / showed another type)."""
@@ -302,7 +300,7 @@ class PersonaMind:
         if loc == searched:
             loc = None
         if loc is None:
-            return self._say("negate", self._style(), ot=None)
+            return self._say("negate", self._style())
         if self.name == "gestures_only" and self.rng.random() < self.p.p_silent:
             return Said("give_l", "none", l=loc, pointing=loc, style=GESTURE)
         if self.name == "vague" and self.rng.random() < self.p.p_vague:

@@ -413,15 +413,14 @@ class VirtualParticipant:
     def _persona_input(self) -> str:
         assert self.mind is not None
         again = self._pending
+        if again is not None:  # not taken in: the robot asked again
+            again.problem = self._last_told.removeprefix("HEL: ")
         if self.mind.gives_up:
             self._pending = None
             self.record.gave_up.append(self._trial)
             return GIVE_UP
-        if again is not None:  # not taken in: say the same move again, in other words
-            again.problem = self._last_told.removeprefix("HEL: ")
-            said = self._again
-        else:
-            said = self.mind.decide(self._last_hel)
+        # asked again: the same move, in other words
+        said = self._again if again is not None else self.mind.decide(self._last_hel)
         text = self._persona_words(said)
         self.kind_mentioned |= said.ot is not None
         self.ot_given |= said.ot is not None
