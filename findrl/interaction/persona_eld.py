@@ -32,7 +32,8 @@ verifies; ``changes_mind`` switches its target at a turn in [``min_turn``, ``max
 (``p_unsure``) and guesses wrong (``p_wrong_guess``); ``impatient`` repeats its request when HEL
 makes no progress and gives up after ``patience`` inputs; ``literal`` meets a yes/no that
 answers nothing with confusion (``p_confused``) or a repeat of what it said, never a new
-location, and a verification of what it has not said with "I haven't told you yet".
+location, and a verification of what it has not said with "I haven't told you yet" (it opens
+with a bare "hello" with ``p_open_silent``: a session has no silent move).
 """
 
 from __future__ import annotations
@@ -148,6 +149,8 @@ class PersonaMind:
         ):
             return self._self_correct()
         if hel is None:
+            if self.name == "literal" and self.rng.random() < self.p.p_open_silent:
+                return self._say("acknowledge", "greeting")  # says hello, not what for
             return self._give_ot()
         a = hel.action
         if self.name == "literal" and a in ("verify_ot", "verify_l", "verify_o"):

@@ -227,6 +227,8 @@ PHRASES: Mapping[str, Mapping[str, Mapping[str, _Templates]]] = {
         "give_l": {"instruct": ("I said {in_l}.", "{in_l}, like I said.")},
         "give_ot_l": {"instruct": ("I said the {ot}, {in_l}.",)},
     },
+    # Coming up to the robot without saying what for.
+    "greeting": {"acknowledge": {"acknowledge": ("hello.", "hi.", "hello there.", "hi, hello.")}},
     # A verification of something not said yet.
     "not_told": {
         "give_ot": {
