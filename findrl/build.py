@@ -19,6 +19,7 @@ from findrl.config import (
     CorpusConfig,
     CorpusSource,
     ErrorConfig,
+    ErrorKind,
     PreconditionConfig,
     PreconditionMode,
     SimulatorConfig,
@@ -27,6 +28,7 @@ from findrl.corpus.generator import SyntheticCorpusConfig, generate_corpus
 from findrl.corpus.io import load_trials
 from findrl.corpus.schema import Trial
 from findrl.envs.find_env import EldOpening, FindEnv, FindEnvConfig
+from findrl.envs.perception_errors import PerceptionErrors, resolve_profile
 from findrl.envs.rewards import RewardConfig
 from findrl.envs.transforms import ErrorInjection, FindTransformedEnv, PreconditionPenalty
 from findrl.modules.user_simulator import UserSimulator
@@ -111,11 +113,15 @@ def build_env(
     reward: RewardConfig | None = None,
     seed: int = 0,
 ) -> TransformedEnv:
-    """FindEnv with its transforms: error injection, then the preconditions' penalty or mask."""
+    """FindEnv with its transforms: error injection (or the perception errors of
+    ``error.profile``), then the preconditions' penalty or mask."""
     error = error or ErrorConfig()
     preconditions = preconditions or PreconditionConfig()
     base = FindEnv(env_cfg, simulator, task, opening, reward=reward, seed=seed)
-    transforms = [ErrorInjection(p_ot=error.p_ot, p_l=error.p_l)]
+    if error.kind is ErrorKind.perception:
+        transforms = [PerceptionErrors(resolve_profile(error.profile, task))]
+    else:
+        transforms = [ErrorInjection(p_ot=error.p_ot, p_l=error.p_l)]
     if preconditions.mode is PreconditionMode.penalty:
         transforms.append(PreconditionPenalty(preconditions.z))
     elif preconditions.mode is PreconditionMode.mask:

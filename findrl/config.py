@@ -11,7 +11,7 @@ task           (validated by :func:`task_from_dict`)  the room, inventories, tag
 corpus         :class:`CorpusConfig`                  synthetic generator or a JSONL file
 simulator      :class:`SimulatorConfig`               network sizes, training, a checkpoint
 env            :class:`~findrl.envs.FindEnvConfig`    batch, M turns, observation, ELD sampling
-error          :class:`ErrorConfig`                   error injection per slot
+error          :class:`ErrorConfig`                   error injection per slot, or perception's
 preconditions  :class:`PreconditionConfig`            penalty (paper), mask, or none
 reward         :class:`~findrl.envs.RewardConfig`     the reward function
 agent          :class:`AgentConfig`                   DQN (warm or cold), DAgger, a baseline
@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from hydra import compose as hydra_compose
@@ -84,18 +85,42 @@ class SimulatorConfig:
     checkpoint: str | None = None
 
 
+class ErrorKind(enum.StrEnum):
+    flip = "flip"  # the paper: a slot's first utterance misheard with probability p
+    perception = "perception"  # the robot's measured perception errors (a profile)
+
+
 @dataclass
 class ErrorConfig:
-    """Error injection (paper: 0.25 on O_T and L; 0 turns it off)."""
+    """Error injection (paper: 0.25 on O_T and L; 0 turns it off), or, with ``kind:
+    perception``, the errors of the robot's perception measured in a profile
+    (:mod:`findrl.envs.perception_errors`)."""
 
     p_ot: float = 0.25
     p_l: float = 0.25
+    kind: ErrorKind = ErrorKind.flip
+    #: ``kind: perception``: ``text`` / ``wav`` (the profiles shipped in the package) or the
+    #: path of a profile file (``python -m findrl.calibrate_errors out=PATH``).
+    profile: str = "text"
 
     def __post_init__(self) -> None:
         for name in ("p_ot", "p_l"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"error.{name} = {v!r}: expected a probability in [0, 1]")
+        try:
+            self.kind = ErrorKind(self.kind)
+        except ValueError:
+            allowed = ", ".join(k.value for k in ErrorKind)
+            raise ValueError(f"error.kind = {self.kind!r}: allowed: {allowed}") from None
+        if self.kind is ErrorKind.perception:
+            from findrl.envs.perception_errors import BUILTIN_CHANNELS
+
+            if self.profile not in BUILTIN_CHANNELS and not Path(self.profile).is_file():
+                raise ValueError(
+                    f"error.profile = {self.profile!r}: expected {' or '.join(BUILTIN_CHANNELS)} "
+                    "(the shipped profiles) or the path of an existing profile file"
+                )
 
 
 class PreconditionMode(enum.StrEnum):

@@ -37,7 +37,7 @@ import enum
 import itertools
 import math
 from collections import Counter
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import torch
@@ -95,6 +95,9 @@ STATE_DTYPE = torch.int16
 #: The input entry by which :class:`~findrl.envs.transforms.ErrorInjection` asks a step or a
 #: reset to let HEL mishear what ELD says: ``(p_ot, p_l)`` in each row.
 MISHEAR = "_mishear"
+#: The input entry by which :class:`~findrl.envs.perception_errors.PerceptionErrors` asks a
+#: step or a reset to let HEL perceive ELD's move through :attr:`FindEnv.hearing` (a flag).
+PERCEIVE = "_perceive"
 
 # The simulator's feature blocks that are columns of the state, and those columns.
 _STATE_BLOCKS = ("belief_ot", "belief_l", "belief_o", "eld_prev_action", "eld_prev_da")
@@ -231,6 +234,11 @@ class FindEnv(EnvBase):
         self._build_step_tables(B)
         self._cache_token: tuple | None = None  # see _cache_valid
         self._cache_clear()
+        #: How HEL perceives ELD's moves where a step's input asks for it (:data:`PERCEIVE`):
+        #: ``hearing(action, da, u)`` -> heard action, heard DA, and the outcome of O_T and of
+        #: L (0 as said, 1 substituted, 2 deleted); set by ``PerceptionErrors``.
+        self.hearing: Callable[..., tuple[torch.Tensor, ...]] | None = None
+        self._opening_heard: torch.Tensor | None = None  # the last _new_episodes' heard moves
         self.observation_spec = Composite(
             observation=Unbounded((B, self.obs_dim), dtype=torch.float32),
             hel_state=Bounded(0, 2, (B, 3), dtype=torch.int64),
@@ -421,18 +429,22 @@ class FindEnv(EnvBase):
             )
         return s
 
-    def observe(self, state: torch.Tensor) -> dict[str, torch.Tensor]:
-        """The observation entries of a state (transforms that change the state call this)."""
+    def observe(
+        self, state: torch.Tensor, heard: torch.Tensor | None = None
+    ) -> dict[str, torch.Tensor]:
+        """The observation entries of a state (transforms that change the state call this);
+        ``heard`` (B, 2): ELD's move as HEL perceived it, observed instead of the one made."""
         c = state[:, :N_COLS]
         ot, l, o = self._hel_state(state)
         n_act, n_da = len(EldAction), self.n_da
+        eld = c[:, Col.ELD_ACTION : Col.ELD_DA + 1] if heard is None else heard
         key = torch.add(o, l, alpha=3).add_(ot, alpha=9).mul_(n_act * n_da)
-        key.add_(c[:, Col.ELD_ACTION], alpha=n_da).add_(c[:, Col.ELD_DA])
+        key.add_(eld[:, 0], alpha=n_da).add_(eld[:, 1])
         given = torch.add(c[:, Col.L_GIVEN], c[:, Col.OT_GIVEN], alpha=2).int()
         return {
             "observation": self._obs_table.index_select(0, key),
             "hel_state": torch.stack([ot, l, o], -1),
-            "eld_move": c[:, Col.ELD_ACTION : Col.ELD_DA + 1].long(),
+            "eld_move": eld.long(),
             "action_mask": self._mask_table.index_select(0, given),
         }
 
@@ -442,8 +454,9 @@ class FindEnv(EnvBase):
         reward: torch.Tensor | None = None,
         success: torch.Tensor | None = None,
         trunc: torch.Tensor | None = None,
+        heard: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
-        d = dict(self.observe(state), state=state)
+        d = dict(self.observe(state, heard), state=state)
         if reward is None:
             zero = torch.zeros(state.shape[0], 1, dtype=torch.bool)
             d.update(done=zero, terminated=zero.clone(), truncated=zero.clone())
@@ -461,11 +474,13 @@ class FindEnv(EnvBase):
         B = self.cfg.batch_size
         reset = None if tensordict is None else tensordict.get("_reset", None)
         if reset is None or bool(reset.all()):
-            return TensorDict(self._out(self._new_episodes(B, tensordict)), batch_size=[B])
+            state = self._new_episodes(B, tensordict)
+            return TensorDict(self._out(state, heard=self._opening_heard), batch_size=[B])
         # Only the reset rows are computed: TorchRL takes the others from the input
         # (EnvBase.reset -> _update_during_reset), so they are left unset here (done: False).
         rows = reset.reshape(B).nonzero().squeeze(-1)
-        part = self._out(self._new_episodes(rows.numel(), tensordict))
+        state = self._new_episodes(rows.numel(), tensordict)
+        part = self._out(state, heard=self._opening_heard)
         full = {}
         for k, v in part.items():
             blank = v.new_zeros if k in self.done_keys else v.new_empty
@@ -500,7 +515,9 @@ class FindEnv(EnvBase):
         else:  # a reset of no row
             pick = torch.zeros(0, dtype=torch.long)
         opening = self._open_keys[pick]
-        self._ground_eld(state, opening[:, 0], opening[:, 1], opening[:, 2:5].T, None, request)
+        self._opening_heard = self._ground_eld(
+            state, opening[:, 0], opening[:, 1], opening[:, 2:5].T, None, request
+        )
         return state
 
     # -- step -----------------------------------------------------------------------------
@@ -514,7 +531,7 @@ class FindEnv(EnvBase):
         c = state[:, :N_COLS]
         shown_target = (act == HelAction.verify_o) & (c[:, Col.HEL_SHOWN] == c[:, Col.TARGET])
         success = shown_target & (eld_action == EldAction.affirm)
-        self._ground_eld(state, eld_action, eld_da, beliefs, act, tensordict)
+        heard = self._ground_eld(state, eld_action, eld_da, beliefs, act, tensordict)
         turn = c[:, Col.TURN] + 1
         c[:, Col.TURN] = turn
         trunc = (turn >= self.cfg.max_turns) & ~success
@@ -522,7 +539,7 @@ class FindEnv(EnvBase):
         reward = torch.where(
             success, float(r.success), torch.where(trunc, float(r.failure), float(r.step))
         )
-        return TensorDict(self._out(state, reward, success, trunc), batch_size=[B])
+        return TensorDict(self._out(state, reward, success, trunc, heard), batch_size=[B])
 
     @torch.no_grad()
     def _simulate(self, facts: list[torch.Tensor]) -> tuple[torch.Tensor, ...]:
@@ -846,14 +863,23 @@ class FindEnv(EnvBase):
         beliefs: list[torch.Tensor],
         hel_act: torch.Tensor | None = None,
         request: TensorDictBase | None = None,
-    ) -> None:
+    ) -> torch.Tensor | None:
         """Apply ELD's move to the world: what ELD names, rejects and accepts, and what HEL
         hears (a mishearing where the step's or reset's input ``request`` asks for it, see
-        :data:`MISHEAR`)."""
+        :data:`MISHEAR`; the robot's perception, see :data:`PERCEIVE`). Returns ELD's move as
+        HEL perceived it (n, 2), or None where HEL hears what ELD said."""
         c = state[:, :N_COLS]
         gives_ot = self._gives_ot.index_select(0, action)
         gives_l = self._gives_l.index_select(0, action)
         gives = gives_ot | gives_l
+        perceived = None
+        if (
+            self.hearing is not None
+            and request is not None
+            and request.get(PERCEIVE, None) is not None
+        ):
+            u = self._rand(action.shape[0], 5)
+            perceived = self.hearing(action, da, u[:, :3])
         # the location ELD names: the one in mind, else a guess among the unsearched
         intended = c[:, Col.INTENDED]
         stale = (intended < 0) | (self._cells(state, self._elim_at, intended.clamp_min(0)) != 0)
@@ -878,6 +904,8 @@ class FindEnv(EnvBase):
             not_there = neg & (is_vl | is_vo) & (last_loc >= 0) & (last_loc != c[:, Col.TARGET_LOC])
             self._mark(state, self._elim_at, last_loc.clamp_min(0), not_there)
             intended = torch.where(not_there & (intended == last_loc), -1, intended)
+            if perceived is not None:  # HEL knows of a mismatch from a "No" it heard as one
+                neg = perceived[0] == EldAction.negate
             rev_l = rev_l | (neg & is_vl)
             wrong_ot = hel_ot != c[:, Col.TARGET]
             rev_ot = rev_ot | (neg & ((hel_act == HelAction.verify_ot) | (is_vo & wrong_ot)))
@@ -886,10 +914,17 @@ class FindEnv(EnvBase):
         p = None if request is None else request.get(MISHEAR, None)
         if p is not None:
             hel_ot, hel_loc = self._mishear(*heard, hel_ot, hel_loc, c[:, Col.TARGET], intended, p)
+        if perceived is not None:
+            hel_ot, hel_loc = self._misperceive(
+                gives_ot, gives_l, perceived[2:], u[:, 3:], c, hel_ot, hel_loc, intended
+            )
         hel_shown = torch.where(gives, -1, c[:, Col.HEL_SHOWN])
         given = [given_ot | gives_ot, given_l | gives_l]
         _put(state, _ELD_COLS, intended, hel_ot, hel_loc, hel_shown, *given, *beliefs, action, da)
         _put(state, _NEWS_COLS, rev_ot, rev_l, rev_o, *heard)
+        if perceived is None:
+            return None
+        return torch.stack(perceived[:2], -1).to(c.dtype)
 
     def _mishear(
         self,
@@ -920,6 +955,31 @@ class FindEnv(EnvBase):
             value = torch.where(flip, wrong % self.n_loc, hel_loc.index_select(0, rows))
             hel_loc = hel_loc.index_copy(0, rows, value.to(hel_loc.dtype))
         return hel_ot, hel_loc
+
+    def _misperceive(
+        self,
+        gives_ot: torch.Tensor,
+        gives_l: torch.Tensor,
+        outcome: Sequence[torch.Tensor],
+        u: torch.Tensor,
+        c: torch.Tensor,
+        hel_ot: torch.Tensor,
+        hel_loc: torch.Tensor,
+        intended: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The O_T and L that ELD gives, as HEL perceives them (:attr:`hearing`'s ``outcome``
+        per slot): a substituted value is a wrong one, drawn uniformly (``u``) as in
+        :meth:`_mishear`; a deleted one leaves HEL's value as it was (``c``, before ELD's
+        move). Returns HEL's O_T and L."""
+        out = []
+        for gives, said, old, n, true, o, uu in (
+            (gives_ot, hel_ot, c[:, Col.HEL_OT], self.n_obj, c[:, Col.TARGET], outcome[0], u[:, 0]),
+            (gives_l, hel_loc, c[:, Col.HEL_LOC], self.n_loc, intended, outcome[1], u[:, 1]),
+        ):
+            wrong = ((true + 1 + (uu * (n - 1)).long()) % n).to(said.dtype)
+            value = torch.where(o == 1, wrong, said) if n > 1 else said
+            out.append(torch.where(gives & (o == 2), old, torch.where(gives, value, said)))
+        return out[0], out[1]
 
     # -- helpers for users ----------------------------------------------------------------
     def pair_index(self, action: str, da: str | None = None) -> int:
