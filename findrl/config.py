@@ -39,6 +39,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 from findrl.envs.find_env import FindEnvConfig
+from findrl.envs.perception_errors import BUILTIN_CHANNELS
 from findrl.envs.rewards import RewardConfig
 from findrl.evaluation.user_study import StudyConfig
 from findrl.execution.robot import RobotConfig
@@ -113,14 +114,12 @@ class ErrorConfig:
         except ValueError:
             allowed = ", ".join(k.value for k in ErrorKind)
             raise ValueError(f"error.kind = {self.kind!r}: allowed: {allowed}") from None
-        if self.kind is ErrorKind.perception:
-            from findrl.envs.perception_errors import BUILTIN_CHANNELS
-
-            if self.profile not in BUILTIN_CHANNELS and not Path(self.profile).is_file():
-                raise ValueError(
-                    f"error.profile = {self.profile!r}: expected {' or '.join(BUILTIN_CHANNELS)} "
-                    "(the shipped profiles) or the path of an existing profile file"
-                )
+        builtin = self.profile in BUILTIN_CHANNELS
+        if self.kind is ErrorKind.perception and not builtin and not Path(self.profile).is_file():
+            raise ValueError(
+                f"error.profile = {self.profile!r}: expected {' or '.join(BUILTIN_CHANNELS)} "
+                "(the shipped profiles) or the path of an existing profile file"
+            )
 
 
 class PreconditionMode(enum.StrEnum):

@@ -31,7 +31,7 @@ from findrl.envs.perception_errors import (
 )
 from findrl.interaction.session import Heard
 from findrl.policies import RandomPolicy
-from findrl.task import EldAction, HelAction
+from findrl.task import EldAction, HelAction, load_task
 
 from .conftest import make_env
 
@@ -132,9 +132,12 @@ def test_profile_round_trips_through_a_file(study_task, tmp_path):
     assert q.slots["ot"].given_carried() == pytest.approx((0.2, 0.1))
 
 
+@pytest.mark.parametrize("task_name", ["find_study", "kitchen"])
 @pytest.mark.parametrize("channel", ["text", "wav"])
-def test_shipped_profiles_load_and_were_measured(study_task, channel):
-    p = builtin_profile(channel, study_task)
+def test_shipped_profiles_load_and_were_measured(task_name, channel):
+    task = load_task(task_name)
+    p = builtin_profile(channel, task)
+    assert p.task == task_name
     assert p.channel == channel
     assert p.command.startswith("python -m findrl.calibrate_errors")
     assert p.sources["generator"].kind is SourceKind.generated
@@ -462,3 +465,8 @@ def test_calibrate_errors_refuses_the_training_seed_for_held_out_inputs(tmp_path
         calibrate_errors.run([f"out={tmp_path / 'p.json'}", "held_out_seed=0"])
     with pytest.raises(SystemExit, match="out=PATH is required"):
         calibrate_errors.run([])
+
+
+def test_a_task_without_a_shipped_profile_is_told_how_to_measure_one(study_task):
+    with pytest.raises(ProfileError, match=r"ships no text profile for task 'nowhere'.*calibrate"):
+        builtin_profile("text", "nowhere")

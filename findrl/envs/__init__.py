@@ -1,6 +1,7 @@
 """The Find task as a batched TorchRL environment, its transforms and reward functions."""
 
 from findrl.envs.find_env import Col, EldOpening, FindEnv, FindEnvConfig
+from findrl.envs.perception_errors import PerceptionErrorProfile, PerceptionErrors
 from findrl.envs.rewards import RewardConfig
 from findrl.envs.transforms import ErrorInjection, PreconditionPenalty
 
@@ -10,6 +11,8 @@ __all__ = [
     "ErrorInjection",
     "FindEnv",
     "FindEnvConfig",
+    "PerceptionErrorProfile",
+    "PerceptionErrors",
     "PreconditionPenalty",
     "RewardConfig",
 ]

@@ -90,7 +90,8 @@ __all__ = [
 
 PROFILE_FORMAT = "findrl.perception_error_profile"
 PROFILE_VERSION = 1
-#: The channels with a profile shipped in the package (``findrl/data/perception_profile_*.json``).
+#: The channels of the profiles shipped in the package
+#: (``findrl/data/perception_profile_{task}_{channel}.json``, measured for each task).
 BUILTIN_CHANNELS = ("text", "wav")
 _SLOTS = ("ot", "l")
 _GIVES_SLOT = {
@@ -298,19 +299,27 @@ def load_profile(path: str | Path, task: FindTask | None = None) -> PerceptionEr
     return PerceptionErrorProfile.from_dict(raw, str(path), task)
 
 
-def builtin_profile(channel: str, task: FindTask | None = None) -> PerceptionErrorProfile:
-    """The profile shipped in the package for ``channel`` (``text`` or ``wav``)."""
+def builtin_profile(channel: str, task: FindTask | str = "find_study") -> PerceptionErrorProfile:
+    """The profile shipped in the package for ``task`` and ``channel`` (``text`` or ``wav``):
+    ``findrl/data/perception_profile_{task}_{channel}.json``."""
     if channel not in BUILTIN_CHANNELS:
         raise ProfileError(
             f"error.profile = {channel!r}: allowed {', '.join(BUILTIN_CHANNELS)} or a file path"
         )
-    ref = resources.files("findrl") / "data" / f"perception_profile_{channel}.json"
+    name = task if isinstance(task, str) else task.name
+    ref = resources.files("findrl") / "data" / f"perception_profile_{name}_{channel}.json"
+    if not ref.is_file():
+        raise ProfileError(
+            f"error.profile = {channel!r}: findrl ships no {channel} profile for task '{name}'; "
+            f"measure one (python -m findrl.calibrate_errors task={name} perception={channel} "
+            "out=PATH) and pass error.profile=PATH"
+        )
     with resources.as_file(ref) as path:
-        return load_profile(path, task)
+        return load_profile(path, None if isinstance(task, str) else task)
 
 
-def resolve_profile(spec: str, task: FindTask | None = None) -> PerceptionErrorProfile:
-    """``text`` / ``wav`` (the shipped profiles) or the path of a profile file."""
+def resolve_profile(spec: str, task: FindTask) -> PerceptionErrorProfile:
+    """``text`` / ``wav`` (the task's shipped profiles) or the path of a profile file."""
     return builtin_profile(spec, task) if spec in BUILTIN_CHANNELS else load_profile(spec, task)
 
 
