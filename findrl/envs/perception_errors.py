@@ -57,6 +57,7 @@ from __future__ import annotations
 import enum
 import json
 import logging
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
@@ -256,7 +257,10 @@ class PerceptionErrorProfile:
         }
 
     def save(self, path: str | Path) -> Path:
-        return atomic_write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
+        text = json.dumps(self.to_dict(), indent=1)
+        # a list of scalars (a matrix row, a move, the tags) on one line
+        text = re.sub(r"\[[^\[\]{}]*\]", lambda m: json.dumps(json.loads(m[0])), text)
+        return atomic_write_text(path, text + "\n")
 
     @classmethod
     def from_dict(
