@@ -109,7 +109,8 @@ HEL_ACTIONS_BY_CONTEXT: Mapping[tuple[int, int, int, str], Mapping[str, int]] = 
     },
 }
 
-#: ELD action -> the dialogue acts it was uttered with (counts; "none": no utterance).
+#: ELD action -> the dialogue acts it was uttered with in the real corpus (counts; "none": no
+#: utterance). Kept as the record; the generator speaks with :data:`ELD_DA_SHARES`.
 ELD_DAS_BY_ACTION: Mapping[str, Mapping[str, int]] = {
     "none": {"none": 777, "reply_w": 5},
     "give_ot": {"instruct": 123, "query_yn": 23, "check": 4},
@@ -118,4 +119,49 @@ ELD_DAS_BY_ACTION: Mapping[str, Mapping[str, int]] = {
     "acknowledge": {"acknowledge": 12},
     "affirm": {"reply_y": 138, "state_y": 25, "instruct": 5},
     "negate": {"state_n": 24, "reply_n": 19, "instruct": 3},
+}
+
+
+#: ELD action -> the shares (percent) of the dialogue acts the synthetic ELD speaks with. The
+#: real counts above lack DAs the task allows ELD (no align, no clarify, no explain of a type,
+#: 12 acknowledgements in all): a classifier trained on them cannot tell an "okay" from a
+#: "yes", and people meeting the robot say both. So every DA the task allows an action gets a
+#: share, the real corpus' order kept (instruct first, reply-y before state-y). ``none`` is
+#: decided by the situation (silence, or "I don't know" when asked where: ``p_unsure``).
+#:
+#: ============  ============================================================================
+#: give_ot       instruct 70, query_yn 12, explain 10, check 8
+#: give_l        instruct 58, query_yn 20, explain 8, check 7, none 7 (a pointing gesture alone)
+#: give_ot_l     instruct 72, explain 14, query_yn 14
+#: acknowledge   acknowledge 75, align 25
+#: affirm        reply_y 75, state_y 17, instruct 8
+#: negate        reply_n 40, state_n 32, clarify 16, instruct 12
+#: ============  ============================================================================
+#:
+#: The shares stay close to the real ones where the real corpus has the DA (a user simulator
+#: trained on the corpus predicts ELD's DA from them: the more even, the less predictable).
+ELD_DA_SHARES: Mapping[str, Mapping[str, float]] = {
+    "give_ot": {"instruct": 70, "query_yn": 12, "explain": 10, "check": 8},
+    "give_l": {"instruct": 58, "query_yn": 20, "explain": 8, "check": 7, "none": 7},
+    "give_ot_l": {"instruct": 72, "explain": 14, "query_yn": 14},
+    "acknowledge": {"acknowledge": 75, "align": 25},
+    "affirm": {"reply_y": 75, "state_y": 17, "instruct": 8},
+    "negate": {"reply_n": 40, "state_n": 32, "clarify": 16, "instruct": 12},
+}
+
+#: (HEL's previous action, ELD action) -> DA shares (percent) that replace
+#: :data:`ELD_DA_SHARES` in that context: the answer to "where is it?" is mostly a wh-reply
+#: ("in the drawer, I think"), which the task allows give L only there.
+#:
+#: ========================  ==============================================================
+#: request_l -> give_l       reply_w 50, instruct 30, query_yn 8, explain 7, check 5
+#: ========================  ==============================================================
+ELD_DA_SHARES_AFTER: Mapping[tuple[str, str], Mapping[str, float]] = {
+    ("request_l", "give_l"): {
+        "reply_w": 50,
+        "instruct": 30,
+        "query_yn": 8,
+        "explain": 7,
+        "check": 5,
+    },
 }

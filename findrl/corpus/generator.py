@@ -5,11 +5,18 @@ Both roles are stochastic humans acting in a simulated room:
 * **ELD** wants a target object; knows where it is with the task's ``knows_location_prob``,
   otherwise guesses among the locations not yet searched. ELD usually opens with the target
   type, sometimes only with a location ("can you look in the cupboard?"), describes it vaguely
-  at times ("my cup"), points while naming locations, affirms, negates and corrects.
+  at times ("my cup"), points while naming locations, affirms, negates and corrects, and
+  acknowledges what HEL says and does ("okay", "go on", "you see?": ``p_acknowledge``).
+  ELD speaks every dialogue act the task allows its action, in the shares of
+  :data:`~findrl.corpus.calibration.ELD_DA_SHARES` (and
+  :data:`~findrl.corpus.calibration.ELD_DA_SHARES_AFTER` where HEL's previous move decides:
+  "in the drawer" answers "where is it?"), not in the real corpus' counts, which lack several
+  (no align, clarify or explained type; a robot meeting people must understand them all).
 * **HEL** (the human helper) picks its next action from the real corpus' per-state figures
   (:mod:`findrl.corpus.calibration`), among the actions that make sense right now (it cannot
-  verify a type it has not heard, negate with nothing to deny, ...), and acts in the world:
-  it opens locations, takes objects out and shows them.
+  verify a type it has not heard, negate with nothing to deny, acknowledge silence or an
+  acknowledgement, ...), and acts in the world: it opens locations, takes objects out and
+  shows them.
 
 The annotation of every move, ELD's belief of HEL's knowledge of (O_T, L, O), follows from what
 happened: 1 when HEL has ELD's value, 2 once ELD has seen that HEL's value is wrong (HEL
@@ -24,7 +31,8 @@ Example::
 
     >>> from findrl.corpus.generator import SyntheticCorpusConfig, generate_corpus
     >>> from findrl.task import load_task
-    >>> trials = generate_corpus(load_task("find_study"), SyntheticCorpusConfig(n_trials=3, seed=0))
+    >>> cfg = SyntheticCorpusConfig(n_trials=3, seed=0, augment_ratio=0.0)
+    >>> trials = generate_corpus(load_task("find_study"), cfg)
     >>> [t.success for t in trials]
     [True, True, True]
 """
@@ -39,7 +47,8 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from findrl.corpus.calibration import (
-    ELD_DAS_BY_ACTION,
+    ELD_DA_SHARES,
+    ELD_DA_SHARES_AFTER,
     HEL_ACTIONS_BY_CONTEXT,
     HEL_ACTIONS_BY_STATE,
     State,
@@ -86,6 +95,9 @@ class SyntheticCorpusConfig:
     p_correct: float = 0.6  # a negation carries a correction
     p_silent: float = 0.3  # stays silent while HEL searches on its own
     p_unsure: float = 0.25  # "I don't know" when asked for a location ELD does not know
+    #: acknowledges HEL's acknowledgement, its "not here" or its affirmation ("okay", "you
+    #: see?") instead of staying silent
+    p_acknowledge: float = 1.0
     # -- HEL, the human helper --
     p_mishear: float = 0.08  # a human helper mishears the type (the corpus' few state-2 cases)
     p_second_da: float = 0.25  # uses its action's second dialogue act instead of the typical one
@@ -98,8 +110,13 @@ class SyntheticCorpusConfig:
     hel_actions_by_state: Mapping[State, Mapping[str, int]] = field(
         default_factory=lambda: dict(HEL_ACTIONS_BY_STATE)
     )
-    eld_das_by_action: Mapping[str, Mapping[str, int]] = field(
-        default_factory=lambda: dict(ELD_DAS_BY_ACTION)
+    #: ELD action -> DA shares (any positive weights; DAs the task does not allow are dropped).
+    eld_das_by_action: Mapping[str, Mapping[str, float]] = field(
+        default_factory=lambda: dict(ELD_DA_SHARES)
+    )
+    #: (HEL's previous action, ELD action) -> DA shares, used instead where given.
+    eld_das_after: Mapping[tuple[str, str], Mapping[str, float]] = field(
+        default_factory=lambda: dict(ELD_DA_SHARES_AFTER)
     )
 
     def __post_init__(self) -> None:
@@ -118,6 +135,7 @@ class SyntheticCorpusConfig:
             "p_correct",
             "p_silent",
             "p_unsure",
+            "p_acknowledge",
             "p_mishear",
             "p_second_da",
         ):
@@ -231,10 +249,19 @@ class _TrialSimulation:
 
     def _eld_da(self, action: str) -> str:
         allowed = self.task.eld_action(action).das
-        counts = {
-            d: c for d, c in self.cfg.eld_das_by_action.get(action, {}).items() if d in allowed
-        }
+        after = self.moves[-1].action if self.moves else None
+        shares = self.cfg.eld_das_after.get((after, action)) if after is not None else None
+        if shares is None:
+            shares = self.cfg.eld_das_by_action.get(action, {})
+        counts = {d: c for d, c in shares.items() if d in allowed and c > 0}
         return _weighted(self.rng, counts) if counts else allowed[0]
+
+    def eld_acknowledge_or_wait(self) -> None:
+        """ELD acknowledges what HEL just said or did, or stays silent."""
+        if self.task.has("eld", "acknowledge") and self.rng.random() < self.cfg.p_acknowledge:
+            self.eld_simple("acknowledge")
+        else:
+            self.eld_none()
 
     def _hel_da(self, action: str) -> str:
         das = self.task.hel_action(action).das
@@ -369,18 +396,21 @@ class _TrialSimulation:
                     correct_ot=not self._matches_target(self.hel_ot) or self.hel_ot != self.target
                 )
         elif hel_action == "negate":
-            # HEL reported the object is not where it looked: ELD offers another place.
+            # HEL reported the object is not where it looked: ELD offers another place, or
+            # takes it in ("oh, okay") and lets HEL go on.
             if rng.random() < cfg.p_silent:
-                self.eld_none()
+                self.eld_acknowledge_or_wait()
             else:
                 self.eld_give_l()
         elif hel_action == "acknowledge":
             if not self.l_given and self._eld_guess() is not None and rng.random() < 0.5:
                 self.eld_give_l()
             else:
-                self.eld_none()
-        else:  # affirm, none
-            self.eld_simple("acknowledge") if rng.random() < 0.3 else self.eld_none()
+                self.eld_acknowledge_or_wait()
+        elif hel_action == "affirm":
+            self.eld_acknowledge_or_wait()
+        else:  # HEL waits: so does ELD
+            self.eld_none()
 
     def _eld_after_location(self) -> None:
         """ELD reacts to HEL pointing at / opening ``hel_l``."""
@@ -447,7 +477,8 @@ class _TrialSimulation:
         if action == "verify_o":
             return self.hel_ot is not None and self._verify_o_location(pick=False) is not None
         if action == "acknowledge":
-            return last.action != "none"
+            # something to acknowledge; never an acknowledgement ("okay" - "okay" - ...)
+            return last.action not in ("none", "acknowledge")
         if action == "affirm":
             return last.da in ("query_yn", "check")
         if action == "negate":
