@@ -27,7 +27,7 @@ from findrl.execution.text_generator import TextGenerator
 from findrl.interaction.execute import ExecutionConfig, MoveExecutor
 from findrl.interaction.perceive import Perception, PerceptionConfig, default_calibration
 from findrl.perception.action_extractor import ActionExtractor
-from findrl.perception.da_classifier import DaClassifier, DaClassifierConfig
+from findrl.perception.da_classifier import CACHE_VERSION, DaClassifier, DaClassifierConfig
 from findrl.perception.phonetic import PhoneticLexicon, corpus_vocabulary
 from findrl.perception.pointing import CameraCalibration, PointingRecognizer
 from findrl.policies.load import load_policy
@@ -62,11 +62,17 @@ def cached_da_classifier(
     the cache when it was trained before; its report lies beside it (``.md``, ``.json``)."""
     from findrl.trainers.da_trainer import train_da_classifier  # transformers: on first use
 
+    # The trials themselves (a changed generator makes another corpus from the same config)
+    # and the training code's version are part of the key; min_confidence is not (perception
+    # applies it, training does not use it).
+    trained_by = {k: v for k, v in cfg.to_dict().items() if k != "min_confidence"}
     key = json.dumps(
         {
             "task": repr(dataclasses.replace(task, source="")),
             "corpus": dataclasses.asdict(corpus),
-            "da": cfg.to_dict(),
+            "da": trained_by,
+            "trials": _digest(json.dumps([t.to_dict() for t in trials], sort_keys=True)),
+            "version": CACHE_VERSION,
         },
         sort_keys=True,
         default=str,

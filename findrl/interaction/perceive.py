@@ -20,7 +20,19 @@ give O_T and L; the ALBERT DA classifier gives the dialogue act. How the two com
 * otherwise the move is one of ELD's slot-less actions (acknowledge, affirm, negate, none): the
   most probable DA among theirs decides, and a DA shared by several (``instruct`` is both an
   affirmation and a negation in the corpus) goes to negate when the words say no;
+* an acceptance needs something to accept: only right after HEL's verification (verify_ot,
+  verify_l, verify_o) can a move be affirm. Elsewhere "okay", "sure", "yes" are no more than
+  an acknowledgement, whatever DA the classifier gives them (affirm and its DAs are left out
+  of the choice, and ``instruct`` counts only as a negation);
 * pointing alone is give L with no DA.
+
+The classifier reads HEL's previous action too when it was trained with
+``perception.da.context = previous_hel`` (a classifier without a ``context`` attribute reads
+the sentence alone). Where the DA decides the move (the slot-less actions), the DA's
+probability among the DAs it was chosen from is the move's confidence
+(:attr:`~findrl.interaction.session.Heard.confidence`); below ``perception.da.min_confidence``
+the robot asks again instead of guessing (:attr:`InputProblem.unsure`). A give action is not
+asked again: the action extractor found its slot, and the DA does not change what HEL does.
 
 Input the robot cannot act on is not a move; :attr:`Heard.problem` says what the robot answers
 (it asks again): nothing heard, only unknown words, a colour with no kind to attach it to, or
@@ -40,7 +52,7 @@ import numpy as np
 from findrl.interaction.session import Heard, InputProblem, parse_gestures
 from findrl.interaction.tracker import TrialTracker
 from findrl.perception.action_extractor import ActionExtractor
-from findrl.perception.da_classifier import DaClassifierConfig
+from findrl.perception.da_classifier import DaClassifierConfig, DaContext
 from findrl.perception.phonetic import PhoneticConfig, tokenize
 from findrl.perception.pointing import (
     CameraCalibration,
@@ -53,10 +65,13 @@ from findrl.task import FindTask
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Perception", "PerceptionConfig", "default_calibration"]
+__all__ = ["VERIFICATIONS", "Perception", "PerceptionConfig", "default_calibration"]
 
 _GIVES = ("give_ot", "give_l", "give_ot_l")
 _NEGATIVE = frozenset({"no", "not", "nope", "nah", "wrong", "isn't", "isnt", "don't", "never"})
+_SLOTLESS = ("acknowledge", "affirm", "negate", "none")
+#: HEL's moves that ask ELD to accept or reject something: only after them can ELD affirm.
+VERIFICATIONS = frozenset({"verify_ot", "verify_l", "verify_o"})
 
 
 @dataclass
@@ -107,7 +122,10 @@ def default_calibration() -> CameraCalibration:
 
 
 class Classifier(Protocol):
-    def predict_proba(self, text: str) -> dict[str, float]: ...
+    def predict_proba(self, text: str) -> dict[str, float]:
+        """Each DA's probability; a classifier with ``context = previous_hel`` also takes
+        ``previous_hel=`` (HEL's previous action, None before HEL's first move)."""
+        ...
 
 
 class Recognizer(Protocol):
@@ -195,11 +213,26 @@ class Perception:
             )
         if not text.strip():  # a gesture alone
             return Heard("", "none", "give_l", l=ex.l, pointing=pointing, gold_text=gold)
-        proba = self.classifier.predict_proba(text)
+        previous_hel = None if tracker.last_hel is None else tracker.last_hel.action
+        if getattr(self.classifier, "context", DaContext.none) is DaContext.none:
+            proba = self.classifier.predict_proba(text)
+        else:
+            proba = self.classifier.predict_proba(text, previous_hel=previous_hel)  # type: ignore[call-arg]
+        confidence = None
         if action in _GIVES:
             da = _best(proba, [d for d in self.task.eld_action(action).das if d != "none"])
         else:
-            action, da = self._slotless(proba, tokens)
+            action, da, confidence = self._slotless(proba, tokens, previous_hel)
+            if confidence < self.cfg.da.min_confidence:
+                log.info("unsure of %r (%s, %.2f): asking again", text, da, confidence)
+                return Heard(
+                    text,
+                    "none",
+                    "none",
+                    problem="Sorry, I'm not sure what you mean. Could you say it another way?",
+                    problem_kind=InputProblem.unsure,
+                    confidence=confidence,
+                )
         return Heard(
             text,
             da,
@@ -209,6 +242,7 @@ class Perception:
             pointing=pointing,
             gold_text=gold,
             corrections=corrections,
+            confidence=confidence,
         )
 
     def _words(self, words: str) -> tuple[str, str | None]:
@@ -266,19 +300,31 @@ class Perception:
             found = seen if seen is not None else found
         return found
 
-    def _slotless(self, proba: dict[str, float], tokens: Sequence[str]) -> tuple[str, str]:
-        names = [
-            a
-            for a in ("acknowledge", "affirm", "negate", "none")
-            if a in self.task.eld_action_names
-        ]
-        das = {d for a in names for d in self.task.eld_action(a).das if d != "none"}
-        da = _best(proba, sorted(das))
-        owners = [a for a in names if da in self.task.eld_action(a).das]
-        if len(owners) > 1 and "negate" in owners:
-            negative = any(t in _NEGATIVE for t in tokens)
-            owners = ["negate"] if negative else [a for a in owners if a != "negate"]
-        return owners[0], da
+    def _slotless(
+        self, proba: dict[str, float], tokens: Sequence[str], previous_hel: str | None
+    ) -> tuple[str, str, float]:
+        """The slot-less action, its DA and the DA's probability among the candidates."""
+        names = [a for a in _SLOTLESS if a in self.task.eld_action_names]
+        negative = any(t in _NEGATIVE for t in tokens)
+        affirm_das = set(self.task.eld_action("affirm").das) if "affirm" in names else set()
+        owners = {
+            d: [a for a in names if d in self.task.eld_action(a).das]
+            for a in names
+            for d in self.task.eld_action(a).das
+            if d != "none"
+        }
+        if previous_hel not in VERIFICATIONS:  # nothing to accept
+            owners = {d: [a for a in own if a != "affirm"] for d, own in owners.items()}
+        for d, own in owners.items():
+            if "negate" in own and (len(own) > 1 or d in affirm_das):
+                # a DA that is an affirmation as much as a negation: the words decide
+                owners[d] = ["negate"] if negative else [a for a in own if a != "negate"]
+        owners = {d: own for d, own in owners.items() if own}
+        das = sorted(owners)
+        da = _best(proba, das)
+        mass = sum(proba.get(d, 0.0) for d in das)
+        confidence = proba.get(da, 0.0) / mass if mass > 0 else 0.0
+        return owners[da][0], da, confidence
 
 
 def _best(proba: dict[str, float], allowed: Sequence[str]) -> str:

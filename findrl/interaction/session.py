@@ -107,6 +107,7 @@ class InputProblem(enum.StrEnum):
     missed_gesture = "missed_gesture"  # only a gesture, and the camera did not see where
     unknown_words = "unknown_words"  # no word the robot knows
     unresolved_object = "unresolved_object"  # a colour without a kind ("the green one")
+    unsure = "unsure"  # the DA classifier is below perception.da.min_confidence
 
 
 @dataclass(frozen=True)
@@ -127,6 +128,9 @@ class Heard:
     problem_kind: InputProblem | None = None
     #: Words the phonetic dictionary corrected (heard -> task word).
     corrections: Mapping[str, str] = field(default_factory=dict)
+    #: How sure perception is of the DA it chose (its probability among the DAs it chose
+    #: from), where the DA decided the move; None otherwise.
+    confidence: float | None = None
 
 
 class Perceiver(Protocol):

@@ -13,6 +13,19 @@ fits the task it was trained for). Two ways to get one, chosen by
   ALBERT and its tokenizer: both are loaded with ``local_files_only=True`` and fine-tuned;
   a classification head of another size is replaced by a new one.
 
+Two options a researcher chooses in config (both recorded in the saved classifier):
+
+* :attr:`DaClassifierConfig.context`: ``none`` classifies the sentence alone (the paper's);
+  ``previous_hel`` gives the model HEL's previous action as well, as a special token before
+  the sentence (``[after_verify_o] yes``; ``[after_none]`` when HEL has not moved yet), one
+  token per HEL action of the task, added to the tokenizer so it is never split or
+  lower-cased. The action is the context the annotated test files carry (their ``after``
+  column); HEL's DA adds nothing the action does not say about ELD's reply.
+* :attr:`DaClassifierConfig.calibrate`: the probabilities are ``softmax(logits / T)`` with a
+  temperature ``T`` fitted on the validation split after training (temperature scaling,
+  Guo et al. 2017): the argmax is unchanged, but a probability can be read as a confidence,
+  which :attr:`DaClassifierConfig.min_confidence` thresholds (perception asks again below it).
+
 Training is :func:`findrl.trainers.da_trainer.train_da_classifier`. A move without speech
 has the DA ``none`` in the corpus, so :meth:`DaClassifier.predict` of an empty or
 whitespace-only text returns ``"none"`` without running the model (a pointing-only move is
@@ -32,8 +45,10 @@ Example::
 from __future__ import annotations
 
 import contextlib
+import enum
 import json
 import logging
+import math
 import os
 import shutil
 import tempfile
@@ -57,18 +72,27 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 __all__ = [
+    "CACHE_VERSION",
     "META_FILE",
     "NO_SPEECH_DA",
     "SPECIAL_TOKENS",
     "DaClassifier",
     "DaClassifierConfig",
     "DaClassifierLoadError",
+    "DaContext",
+    "context_token",
     "train_tokenizer",
 ]
 
 #: The file beside the model and tokenizer that records the labels and the config.
 META_FILE = "da_classifier.json"
-FORMAT_VERSION = 1
+#: 2 adds ``temperature`` and ``context_actions``; a format-1 folder loads with T = 1 and no
+#: context.
+FORMAT_VERSION = 2
+_READABLE_FORMATS = (1, 2)
+#: Part of the key of a cached classifier (:func:`findrl.interaction.build.cached_da_classifier`):
+#: raise it when training changes what a config trains, so old cached classifiers are retrained.
+CACHE_VERSION = 2
 #: The DA of a move without speech (every task's first tag).
 NO_SPEECH_DA = "none"
 #: Files every saved classifier holds (the tokenizer's own files are listed in META_FILE).
@@ -80,6 +104,20 @@ SPECIAL_TOKENS = {
     "sep_token": "[SEP]",
     "mask_token": "[MASK]",
 }
+
+
+class DaContext(enum.StrEnum):
+    """What the classifier sees besides the sentence."""
+
+    #: The sentence alone (the paper's).
+    none = "none"
+    #: HEL's previous action as a special token before the sentence.
+    previous_hel = "previous_hel"
+
+
+def context_token(hel_action: str) -> str:
+    """The special token that stands for HEL's previous action ``hel_action``."""
+    return f"[after_{hel_action}]"
 
 
 @dataclass
@@ -103,6 +141,17 @@ class DaClassifierConfig:
     classifier_dropout: float = 0.1
     #: Tokens per sentence, [CLS] and [SEP] included; longer sentences are truncated.
     max_length: int = 48
+    #: The sentence alone (``none``, the paper's) or with HEL's previous action
+    #: (``previous_hel``).
+    context: DaContext = DaContext.none
+    #: Fit a temperature on the validation split after training (temperature scaling), so the
+    #: probabilities are calibrated confidences; false: T = 1.
+    calibrate: bool = True
+    #: Perception asks again instead of guessing when the chosen DA's probability (among the
+    #: DAs perception chooses from) is below this; 0 never asks. Not part of training: a saved
+    #: or cached classifier serves any value. The default was chosen on the dev set
+    #: (``findrl/data/eld_utterances_dev.tsv``, ``bench/da_classifier.py --dev``).
+    min_confidence: float = 0.0
     # -- training --
     epochs: int = 15
     batch_size: int = 32
@@ -138,6 +187,21 @@ class DaClassifierConfig:
 
     def __post_init__(self) -> None:
         p = "perception.da"
+        try:
+            self.context = DaContext(self.context)
+        except ValueError:
+            allowed = ", ".join(c.value for c in DaContext)
+            raise ValueError(f"{p}.context = {self.context!r}: allowed: {allowed}") from None
+        if not isinstance(self.calibrate, bool):
+            raise ValueError(f"{p}.calibrate = {self.calibrate!r}: expected true or false")
+        if (
+            isinstance(self.min_confidence, bool)
+            or not isinstance(self.min_confidence, int | float)
+            or not 0.0 <= self.min_confidence < 1.0
+        ):
+            raise ValueError(
+                f"{p}.min_confidence = {self.min_confidence!r}: expected a probability in [0, 1)"
+            )
         try:
             self.synonyms = SynonymChoice(self.synonyms)
         except ValueError:
@@ -215,6 +279,7 @@ class DaClassifierConfig:
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["synonyms"] = self.synonyms.value
+        d["context"] = self.context.value
         d["speakers"] = [s.value for s in self.speakers]
         return d
 
@@ -256,10 +321,14 @@ def _quiet_transformers() -> Iterator[None]:
             hf_logging.enable_progress_bar()
 
 
-def train_tokenizer(texts: Sequence[str], vocab_size: int, max_length: int) -> Any:
+def train_tokenizer(
+    texts: Sequence[str], vocab_size: int, max_length: int, extra_tokens: Sequence[str] = ()
+) -> Any:
     """A lower-casing BPE sub-word tokenizer trained on ``texts`` (a ``PreTrainedTokenizerFast``).
 
-    Special tokens [PAD] [UNK] [CLS] [SEP] [MASK] have ids 0-4; every encoding is
+    Special tokens [PAD] [UNK] [CLS] [SEP] [MASK] have ids 0-4, then ``extra_tokens`` (the
+    context tokens: whole, never lower-cased or split, wherever they occur in a text); every
+    encoding is
     ``[CLS] ... [SEP]``; words are split at spaces and punctuation first (BERT's
     pre-tokenizer), so "?" is a token of its own. Same texts -> same vocabulary: BPE without a
     continuing-subword prefix, because the ``tokenizers`` WordPiece trainer is not
@@ -275,8 +344,11 @@ def train_tokenizer(texts: Sequence[str], vocab_size: int, max_length: int) -> A
     tok = Tokenizer(models.BPE(unk_token=SPECIAL_TOKENS["unk_token"]))
     tok.normalizer = normalizers.BertNormalizer(lowercase=True)
     tok.pre_tokenizer = pre_tokenizers.BertPreTokenizer()
+    extra = list(dict.fromkeys(extra_tokens))
     trainer = BpeTrainer(
-        vocab_size=vocab_size, special_tokens=list(SPECIAL_TOKENS.values()), show_progress=False
+        vocab_size=vocab_size + len(extra),
+        special_tokens=[*SPECIAL_TOKENS.values(), *extra],
+        show_progress=False,
     )
     tok.train_from_iterator(list(texts), trainer)
     cls, sep = SPECIAL_TOKENS["cls_token"], SPECIAL_TOKENS["sep_token"]
@@ -284,6 +356,13 @@ def train_tokenizer(texts: Sequence[str], vocab_size: int, max_length: int) -> A
         single=f"{cls} $A {sep}",
         special_tokens=[(cls, tok.token_to_id(cls)), (sep, tok.token_to_id(sep))],
     )
+    if extra:
+        return PreTrainedTokenizerFast(
+            tokenizer_object=tok,
+            model_max_length=max_length,
+            additional_special_tokens=extra,
+            **SPECIAL_TOKENS,
+        )
     return PreTrainedTokenizerFast(
         tokenizer_object=tok, model_max_length=max_length, **SPECIAL_TOKENS
     )
@@ -315,6 +394,9 @@ class DaClassifier:
         labels: Sequence[str],
         config: DaClassifierConfig,
         task_name: str | None = None,
+        *,
+        context_actions: Sequence[str] = (),
+        temperature: float = 1.0,
     ) -> None:
         self.labels = _check_labels(labels)
         if model.config.num_labels != len(self.labels):
@@ -328,6 +410,42 @@ class DaClassifier:
         self.config = config
         self.task_name = task_name
         self._index = {d: i for i, d in enumerate(self.labels)}
+        #: HEL's actions the context tokens stand for (empty with ``context = none``).
+        self.context_actions = tuple(context_actions)
+        if config.context is DaContext.previous_hel:
+            if "none" not in self.context_actions:
+                raise ValueError(
+                    f"context_actions = {list(self.context_actions)!r}: with perception.da."
+                    "context = previous_hel expected HEL's actions, 'none' among them"
+                )
+            unk = tokenizer.unk_token_id
+            lost = [
+                a
+                for a in self.context_actions
+                if tokenizer.convert_tokens_to_ids(context_token(a)) in (None, unk)
+            ]
+            if lost:
+                raise ValueError(
+                    f"the tokenizer lacks the context tokens of {lost}: build the classifier "
+                    "with DaClassifier.create"
+                )
+        self.temperature = temperature
+
+    @property
+    def context(self) -> DaContext:
+        """What the classifier sees besides the sentence (``config.context``)."""
+        return self.config.context
+
+    @property
+    def temperature(self) -> float:
+        """The softmax temperature of :meth:`predict_proba` (1: uncalibrated)."""
+        return self._temperature
+
+    @temperature.setter
+    def temperature(self, value: float) -> None:
+        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            raise ValueError(f"temperature = {value!r}: expected a finite number > 0")
+        self._temperature = float(value)
 
     # -- building ---------------------------------------------------------------------------
     @classmethod
@@ -337,10 +455,13 @@ class DaClassifier:
         labels: Sequence[str],
         texts: Sequence[str] = (),
         task_name: str | None = None,
+        context_actions: Sequence[str] = (),
     ) -> DaClassifier:
         """An untrained classifier: from scratch (tokenizer trained on ``texts``) or from the
         pretrained folder ``config.model_name_or_path``. Weights are drawn from torch's global
-        random state: seed it first.
+        random state: seed it first. With ``config.context = previous_hel``,
+        ``context_actions`` are HEL's action names (``task.hel_action_names``): each gets its
+        special token (:func:`context_token`).
 
         Raises:
             FileNotFoundError: the pretrained model or tokenizer is not available locally.
@@ -350,8 +471,11 @@ class DaClassifier:
         labels = _check_labels(labels)
         id2label = dict(enumerate(labels))
         label2id = {d: i for i, d in id2label.items()}
+        if config.context is DaContext.none:
+            context_actions = ()
+        tokens = [context_token(a) for a in context_actions]
         if config.model_name_or_path is None:
-            tokenizer = train_tokenizer(texts, config.vocab_size, config.max_length)
+            tokenizer = train_tokenizer(texts, config.vocab_size, config.max_length, tokens)
             albert = AlbertConfig(
                 vocab_size=len(tokenizer),
                 embedding_size=config.embedding_size,
@@ -394,9 +518,40 @@ class DaClassifier:
                     f"perception.da.model_name_or_path = {path!r}: its tokenizer has no "
                     "padding token (pad_token)"
                 )
-        return cls(model, tokenizer, labels, config, task_name)
+            if tokens:
+                tokenizer.add_special_tokens({"additional_special_tokens": tokens})
+                model.resize_token_embeddings(len(tokenizer))
+        return cls(model, tokenizer, labels, config, task_name, context_actions=context_actions)
 
     # -- prediction -------------------------------------------------------------------------
+    def model_input(self, text: str, previous_hel: str | None = None) -> str:
+        """The text the model reads for ``text`` said after HEL's action ``previous_hel``
+        (``None``: HEL has not moved yet): the sentence alone with ``context = none``, else the
+        context token before it.
+
+        Raises:
+            ValueError: ``previous_hel`` is not one of the classifier's HEL actions.
+        """
+        if self.config.context is DaContext.none:
+            return text
+        action = "none" if previous_hel is None else previous_hel
+        if action not in self.context_actions:
+            raise ValueError(
+                f"previous_hel = {previous_hel!r}: not a HEL action of the classifier; allowed: "
+                f"{', '.join(self.context_actions)} (or None)"
+            )
+        return f"{context_token(action)} {text}"
+
+    def _inputs(self, texts: Sequence[str], previous_hel: Sequence[str | None] | None) -> list[str]:
+        if previous_hel is None:
+            previous_hel = [None] * len(texts)
+        if len(previous_hel) != len(texts):
+            raise ValueError(
+                f"previous_hel has {len(previous_hel)} entries for {len(texts)} texts: expected "
+                "one per text"
+            )
+        return [self.model_input(t, p) for t, p in zip(texts, previous_hel, strict=True)]
+
     def _encode(self, texts: Sequence[str]) -> Mapping[str, torch.Tensor]:
         enc = self.tokenizer(
             list(texts),
@@ -407,8 +562,11 @@ class DaClassifier:
         )
         return {"input_ids": enc["input_ids"], "attention_mask": enc["attention_mask"]}
 
-    def logits(self, texts: Sequence[str]) -> torch.Tensor:
-        """The model's class scores, ``[len(texts), len(labels)]`` (float32, CPU).
+    def logits(
+        self, texts: Sequence[str], previous_hel: Sequence[str | None] | None = None
+    ) -> torch.Tensor:
+        """The model's class scores, ``[len(texts), len(labels)]`` (float32, CPU), before the
+        temperature; ``previous_hel``: HEL's previous action of each text (the context).
 
         Raises:
             ValueError: a text is empty or whitespace only (it has no model output).
@@ -423,6 +581,7 @@ class DaClassifier:
                     f"texts[{i}] = {t!r}: empty text has no logits (predict() answers "
                     f"{NO_SPEECH_DA!r} for it)"
                 )
+        texts = self._inputs(texts, previous_hel)
         self.model.eval()
         device = next(self.model.parameters()).device
         out = []
@@ -435,29 +594,40 @@ class DaClassifier:
             return torch.zeros(0, len(self.labels))
         return torch.cat(out)
 
-    def _proba(self, texts: Sequence[str]) -> torch.Tensor:
+    def proba(
+        self, texts: Sequence[str], previous_hel: Sequence[str | None] | None = None
+    ) -> torch.Tensor:
+        """Each text's DA probabilities ``softmax(logits / temperature)``,
+        ``[len(texts), len(labels)]``; one-hot on ``"none"`` for an empty text."""
         texts = list(texts)
         for i, t in enumerate(texts):
             if not isinstance(t, str):
                 raise TypeError(f"texts[{i}] = {t!r}: expected a string")
+        self._inputs(texts, previous_hel)  # every context is checked, silent texts' too
+        prev = list(previous_hel) if previous_hel is not None else [None] * len(texts)
         spoken = [i for i, t in enumerate(texts) if t.strip()]
         probs = torch.zeros(len(texts), len(self.labels))
         probs[:, self._index[NO_SPEECH_DA]] = 1.0  # silent moves: DA none for sure
         if spoken:
-            probs[spoken] = torch.softmax(self.logits([texts[i] for i in spoken]), dim=-1)
+            logits = self.logits([texts[i] for i in spoken], [prev[i] for i in spoken])
+            probs[spoken] = torch.softmax(logits / self.temperature, dim=-1)
         return probs
 
-    def predict(self, text: str) -> str:
+    def predict(self, text: str, previous_hel: str | None = None) -> str:
         """The DA tag of one sentence; ``"none"`` for an empty or whitespace-only one."""
-        return self.predict_batch([text])[0]
+        return self.predict_batch([text], [previous_hel])[0]
 
-    def predict_proba(self, text: str) -> dict[str, float]:
-        """Each DA tag's probability for one sentence (one-hot on ``"none"`` when empty)."""
-        return dict(zip(self.labels, self._proba([text])[0].tolist(), strict=True))
+    def predict_proba(self, text: str, previous_hel: str | None = None) -> dict[str, float]:
+        """Each DA tag's probability for one sentence said after HEL's action
+        ``previous_hel`` (used with ``context = previous_hel``); one-hot on ``"none"`` when
+        empty."""
+        return dict(zip(self.labels, self.proba([text], [previous_hel])[0].tolist(), strict=True))
 
-    def predict_batch(self, texts: Sequence[str]) -> list[str]:
+    def predict_batch(
+        self, texts: Sequence[str], previous_hel: Sequence[str | None] | None = None
+    ) -> list[str]:
         """The DA tag of each sentence (batched through the model)."""
-        return [self.labels[i] for i in self._proba(texts).argmax(-1).tolist()]
+        return [self.labels[i] for i in self.proba(texts, previous_hel).argmax(-1).tolist()]
 
     # -- saving and loading -----------------------------------------------------------------
     def save(self, folder: str | Path) -> Path:
@@ -479,6 +649,8 @@ class DaClassifier:
                 "task": self.task_name,
                 "files": [*files, META_FILE],
                 "config": self.config.to_dict(),
+                "temperature": self.temperature,
+                "context_actions": list(self.context_actions),
             }
             atomic_write_text(tmp / META_FILE, json.dumps(meta, indent=2) + "\n")
 
@@ -536,7 +708,20 @@ class DaClassifier:
                 model_labels,
                 f"the model's classes differ from the labels of {META_FILE}: {labels}",
             )
-        return cls(model, tokenizer, labels, config, meta.get("task"))
+        try:
+            return cls(
+                model,
+                tokenizer,
+                labels,
+                config,
+                meta.get("task"),
+                context_actions=meta.get("context_actions", []),
+                temperature=meta.get("temperature", 1.0),
+            )
+        except ValueError as e:
+            raise DaClassifierLoadError(
+                meta_path, "temperature/context_actions", None, str(e)
+            ) from e
 
 
 def _read_meta(path: Path) -> dict[str, Any]:
@@ -546,10 +731,18 @@ def _read_meta(path: Path) -> dict[str, Any]:
         raise DaClassifierLoadError(path, "<json>", None, f"not valid JSON: {e}") from e
     if not isinstance(meta, dict):
         raise DaClassifierLoadError(path, "<json>", meta, "expected a JSON object")
-    if meta.get("format") != FORMAT_VERSION:
+    if meta.get("format") not in _READABLE_FORMATS:
         raise DaClassifierLoadError(
-            path, "format", meta.get("format"), f"allowed: {FORMAT_VERSION}"
+            path, "format", meta.get("format"), f"allowed: {', '.join(map(str, _READABLE_FORMATS))}"
         )
+    temperature = meta.get("temperature", 1.0)
+    if isinstance(temperature, bool) or not (
+        isinstance(temperature, int | float) and math.isfinite(temperature) and temperature > 0
+    ):
+        raise DaClassifierLoadError(path, "temperature", temperature, "expected a number > 0")
+    actions = meta.get("context_actions", [])
+    if not (isinstance(actions, list) and all(isinstance(a, str) for a in actions)):
+        raise DaClassifierLoadError(path, "context_actions", actions, "expected a list of names")
     labels = meta.get("labels")
     if not (isinstance(labels, list) and labels and all(isinstance(x, str) for x in labels)):
         raise DaClassifierLoadError(path, "labels", labels, "expected a list of DA tags")

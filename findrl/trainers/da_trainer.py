@@ -2,16 +2,22 @@
 
 The sentences are the moves with speech of the chosen speakers (ELD by default: the robot
 classifies the person's utterances), labelled with their gold DA; a sentence is classified
-alone, without the dialogue history. Trials are split *by source trial* into train,
-validation and test (as for the user simulator: :func:`split_trials`), so a held-out sentence
-is never seen through an augmented copy of its trial. Only the training sentences are
+alone (``context = none``, the paper's) or after HEL's previous action (``previous_hel``: the
+last HEL move before it in its trial, ``none`` at the trial's start). Trials are split *by
+source trial* into train, validation and test (as for the user simulator:
+:func:`split_trials`), so a held-out sentence is never seen through an augmented copy of its
+trial. Only the training sentences are
 augmented (EDA, :func:`findrl.perception.augment.augment`, ``n_aug`` new sentences per distinct
 training sentence). The loss is the cross-entropy; the optimiser is AdamW, i.e. Adam with
 the weight decay decoupled from the gradient as ALBERT and BERT are fine-tuned (with
 ``weight_decay=0`` it is Adam exactly), with a linear warm-up and decay of the learning rate.
 Every epoch logs the loss, the validation accuracy and the rate; the weights of the epoch with
-the best validation accuracy are kept. A seed fixes everything: the split, the augmentation,
-the tokenizer, the initial weights, the dropout and the order of the batches.
+the best validation accuracy are kept. Then, with ``calibrate``, a temperature is fitted on the
+validation split (:func:`fit_temperature`: the one that minimises its negative log-likelihood)
+and the report gives the NLL and the expected calibration error (:func:`calibration_error`)
+before and after, on the validation and on the held-out test split. A seed fixes everything:
+the split, the augmentation, the tokenizer, the initial weights, the dropout and the order of
+the batches.
 
 Example::
 
@@ -42,18 +48,21 @@ import torch.nn.functional as F
 
 from findrl.corpus.schema import Trial
 from findrl.perception.augment import augment
-from findrl.perception.da_classifier import DaClassifier, DaClassifierConfig
+from findrl.perception.da_classifier import DaClassifier, DaClassifierConfig, DaContext
 from findrl.perception.synonyms import make_synonym_source
-from findrl.task import FindTask
+from findrl.task import FindTask, Speaker
 from findrl.trainers.simulator_trainer import split_trials
 from findrl.utils.atomic import atomic_write_text
 
 log = logging.getLogger(__name__)
 
 __all__ = [
+    "Calibration",
     "DaReport",
     "DaScore",
     "Sentence",
+    "calibration_error",
+    "fit_temperature",
     "score_predictions",
     "sentences_from_trials",
     "train_da_classifier",
@@ -68,6 +77,8 @@ class Sentence:
     da: str
     trial: int
     move: int
+    #: HEL's last action before this move in its trial (``"none"``: HEL has not moved yet).
+    previous_hel: str = "none"
 
 
 def sentences_from_trials(
@@ -88,7 +99,12 @@ def sentences_from_trials(
         trial = trials[ti]
         if trial.augmented and not cfg.use_augmented_trials:
             continue
+        previous_hel = "none"
         for mi, m in enumerate(trial.moves):
+            before, previous_hel = (
+                previous_hel,
+                m.action if m.speaker is Speaker.HEL else previous_hel,
+            )
             if m.speaker not in cfg.speakers or not m.text.strip():
                 continue
             if trial.augmented and not m.augmented:
@@ -98,7 +114,7 @@ def sentences_from_trials(
                     f"trial {trial.id!r}: field 'moves[{mi}].da' = {m.da!r}: not a dialogue act "
                     f"of task '{task.name}'; allowed: {', '.join(task.dialogue_acts)}"
                 )
-            out.append(Sentence(m.text, m.da, ti, mi))
+            out.append(Sentence(m.text, m.da, ti, mi, before))
     return out
 
 
@@ -114,6 +130,23 @@ class DaScore:
     recall: float | None
     f1: float | None
     support: int
+
+
+@dataclass
+class Calibration:
+    """The fitted temperature and what it did: negative log-likelihood (nats per sentence) and
+    expected calibration error (15 equal-width confidence bins) before (T = 1) and after, on
+    the validation split it was fitted on and on the held-out test split."""
+
+    temperature: float
+    val_nll_before: float
+    val_nll_after: float
+    val_ece_before: float
+    val_ece_after: float
+    test_nll_before: float
+    test_nll_after: float
+    test_ece_before: float
+    test_ece_after: float
 
 
 @dataclass
@@ -137,6 +170,8 @@ class DaReport:
     train_seconds: float
     history: list[dict[str, float | None]] = field(default_factory=list)
     config: dict[str, Any] = field(default_factory=dict)
+    #: The temperature scaling (``None``: ``calibrate`` off or no validation split).
+    calibration: Calibration | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -145,6 +180,8 @@ class DaReport:
     def from_dict(cls, raw: dict[str, Any]) -> DaReport:
         d = dict(raw)
         d["per_da"] = {k: DaScore(**v) for k, v in d["per_da"].items()}
+        if d.get("calibration") is not None:
+            d["calibration"] = Calibration(**d["calibration"])
         return cls(**d)
 
     def to_json(self, path: str | Path | None = None) -> str:
@@ -178,6 +215,18 @@ class DaReport:
             f"{s['trials_val']} trials); {s['parameters']} parameters, vocabulary "
             f"{s['vocab_size']}; {self.train_seconds:.1f} s.",
             "",
+        ]
+        c = self.calibration
+        if c is not None:
+            lines += [
+                f"Temperature scaling: T = {c.temperature:.3f} (fitted on the validation split). "
+                f"NLL {c.val_nll_before:.3f} -> {c.val_nll_after:.3f} (validation), "
+                f"{c.test_nll_before:.3f} -> {c.test_nll_after:.3f} (test); ECE "
+                f"{pct(c.val_ece_before)}% -> {pct(c.val_ece_after)}% (validation), "
+                f"{pct(c.test_ece_before)}% -> {pct(c.test_ece_after)}% (test).",
+                "",
+            ]
+        lines += [
             "| DA | precision | recall | F1 | support |",
             "|---|---:|---:|---:|---:|",
         ]
@@ -235,16 +284,99 @@ def score_predictions(
 
 
 # ------------------------------------------------------------------------------------------
+# Calibration
+# ------------------------------------------------------------------------------------------
+#: The temperatures :func:`fit_temperature` tries: log-spaced from 0.05 to 20.
+_TEMPERATURES = torch.logspace(math.log10(0.05), math.log10(20.0), 601, dtype=torch.float64)
+
+
+def fit_temperature(logits: torch.Tensor, targets: torch.Tensor) -> float:
+    """The temperature ``T`` of ``softmax(logits / T)`` with the least mean negative
+    log-likelihood of ``targets`` (temperature scaling, Guo et al. 2017), searched on a grid of
+    601 log-spaced values in [0.05, 20] (a grid: deterministic, and a 1-D convex problem).
+
+    Raises:
+        ValueError: no logits, or logits and targets of different lengths.
+    """
+    if logits.ndim != 2 or len(logits) == 0 or len(logits) != len(targets):
+        raise ValueError(
+            f"logits {tuple(logits.shape)} and targets {tuple(targets.shape)}: expected "
+            "[n, classes] and [n] with n > 0"
+        )
+    z = logits.double().unsqueeze(0) / _TEMPERATURES.view(-1, 1, 1)
+    nll = -z.log_softmax(-1).gather(-1, targets.view(1, -1, 1).expand(len(z), -1, 1)).mean((1, 2))
+    return float(_TEMPERATURES[int(nll.argmin())])
+
+
+def negative_log_likelihood(probs: torch.Tensor, targets: torch.Tensor) -> float:
+    """Mean ``-log p(target)`` in nats (probabilities floored at 1e-12)."""
+    return float(-probs.double().gather(1, targets.view(-1, 1)).clamp_min(1e-12).log().mean())
+
+
+def calibration_error(probs: torch.Tensor, targets: torch.Tensor, bins: int = 15) -> float:
+    """The expected calibration error: over ``bins`` equal-width bins of the top
+    probability, the share-weighted gap between the mean top probability and the accuracy."""
+    conf, pred = probs.double().max(1)
+    right = (pred == targets).double()
+    index = (conf * bins).long().clamp(max=bins - 1)
+    ece = 0.0
+    for b in range(bins):
+        inside = index == b
+        if inside.any():
+            ece += float(
+                inside.double().mean() * (conf[inside].mean() - right[inside].mean()).abs()
+            )
+    return ece
+
+
+def _calibrate(
+    clf: DaClassifier, task: FindTask, val_s: Sequence[Sentence], test_s: Sequence[Sentence]
+) -> Calibration:
+    """Fit ``clf.temperature`` on ``val_s`` and measure it there and on ``test_s``."""
+
+    def logits_targets(part: Sequence[Sentence]) -> tuple[torch.Tensor, torch.Tensor]:
+        logits = clf.logits([s.text for s in part], [s.previous_hel for s in part])
+        return logits, torch.tensor([task.da_index(s.da) for s in part])
+
+    val_z, val_y = logits_targets(val_s)
+    test_z, test_y = logits_targets(test_s)
+    t = fit_temperature(val_z, val_y)
+    clf.temperature = t
+
+    def scores(z: torch.Tensor, y: torch.Tensor, temp: float) -> tuple[float, float]:
+        p = torch.softmax(z.double() / temp, -1)
+        return negative_log_likelihood(p, y), calibration_error(p, y)
+
+    (vn0, ve0), (vn1, ve1) = scores(val_z, val_y, 1.0), scores(val_z, val_y, t)
+    (tn0, te0), (tn1, te1) = scores(test_z, test_y, 1.0), scores(test_z, test_y, t)
+    cal = Calibration(t, vn0, vn1, ve0, ve1, tn0, tn1, te0, te1)
+    log.info(
+        "DA classifier: temperature %.3f; test NLL %.3f -> %.3f, ECE %.3f -> %.3f",
+        t, tn0, tn1, te0, te1,
+        extra={"metrics": {"da/temperature": t, "da/test_ece": te1, "da/test_nll": tn1}},
+    )  # fmt: skip
+    return cal
+
+
+# ------------------------------------------------------------------------------------------
 # Training
 # ------------------------------------------------------------------------------------------
-def _augmented(sentences: Sequence[Sentence], task: FindTask, cfg: DaClassifierConfig):
-    """EDA sentences (text, DA) for each distinct (text, DA) pair of the training set."""
+def _augmented(
+    sentences: Sequence[Sentence], task: FindTask, cfg: DaClassifierConfig
+) -> list[tuple[str, str, str | None]]:
+    """EDA sentences (text, DA, previous HEL action) for each distinct training sentence (its
+    text and DA, and its context when the classifier reads one): the words are augmented, the
+    context is kept."""
     if cfg.n_aug == 0:
         return []
     source = make_synonym_source(cfg.synonyms, task, cfg.wordnet_root)
     rng = random.Random(cfg.seed)
+    with_context = cfg.context is not DaContext.none
     out = []
-    for text, da in dict.fromkeys((s.text, s.da) for s in sentences):
+    distinct = dict.fromkeys(
+        (s.text, s.da, s.previous_hel if with_context else None) for s in sentences
+    )
+    for text, da, previous_hel in distinct:
         for new in augment(
             text,
             rng,
@@ -255,14 +387,14 @@ def _augmented(sentences: Sequence[Sentence], task: FindTask, cfg: DaClassifierC
             p_rd=cfg.p_rd,
             synonyms=source,
         ):
-            out.append((new, da))
+            out.append((new, da, previous_hel))
     return out
 
 
 def _accuracy(clf: DaClassifier, sentences: Sequence[Sentence]) -> float | None:
     if not sentences:
         return None
-    pred = clf.predict_batch([s.text for s in sentences])
+    pred = clf.predict_batch([s.text for s in sentences], [s.previous_hel for s in sentences])
     return sum(p == s.da for p, s in zip(pred, sentences, strict=True)) / len(sentences)
 
 
@@ -289,9 +421,10 @@ def train_da_classifier(
                 "need more trials"
             )
     extra = _augmented(train_s, task, cfg)
-    texts = [s.text for s in train_s] + [t for t, _ in extra]
+    texts = [s.text for s in train_s] + [t for t, _, _ in extra]
+    contexts = [s.previous_hel for s in train_s] + [p for _, _, p in extra]
     targets = torch.tensor(
-        [task.da_index(s.da) for s in train_s] + [task.da_index(d) for _, d in extra]
+        [task.da_index(s.da) for s in train_s] + [task.da_index(d) for _, d, _ in extra]
     )
     log.info(
         "DA classifier: %d train sentences + %d augmented, %d val, %d test (%s; %d/%d/%d trials)",
@@ -301,10 +434,19 @@ def train_da_classifier(
 
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(cfg.seed)
-        clf = DaClassifier.create(cfg, task.dialogue_acts, texts, task_name=task.name)
-        history, best_epoch, best_val = _fit(clf, texts, targets, val_s, cfg)
+        clf = DaClassifier.create(
+            cfg, task.dialogue_acts, texts, task_name=task.name,
+            context_actions=task.hel_action_names,
+        )  # fmt: skip
+        inputs = [clf.model_input(t, p) for t, p in zip(texts, contexts, strict=True)]
+        history, best_epoch, best_val = _fit(clf, inputs, targets, val_s, cfg)
 
-    test_pred = clf.predict_batch([s.text for s in test_s])
+    calibration = None
+    if cfg.calibrate and val_s:
+        calibration = _calibrate(clf, task, val_s, test_s)
+    elif cfg.calibrate:
+        log.warning("DA classifier: no validation sentences to calibrate on: temperature 1")
+    test_pred = clf.predict_batch([s.text for s in test_s], [s.previous_hel for s in test_s])
     gold = [s.da for s in test_s]
     accuracy, per_da, confusion, used = score_predictions(task.dialogue_acts, gold, test_pred)
     majority = Counter(s.da for s in train_s).most_common(1)[0][0]
@@ -332,6 +474,7 @@ def train_da_classifier(
         train_seconds=time.perf_counter() - start,
         history=history,
         config=cfg.to_dict(),
+        calibration=calibration,
     )
     log.info(
         "DA classifier: test accuracy %.3f (majority %s %.3f), best epoch %d, %.1f s",
@@ -343,7 +486,7 @@ def train_da_classifier(
 
 def _fit(
     clf: DaClassifier,
-    texts: list[str],
+    texts: list[str],  # the model's inputs (context tokens included)
     targets: torch.Tensor,
     val_s: Sequence[Sentence],
     cfg: DaClassifierConfig,
