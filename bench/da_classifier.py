@@ -1,28 +1,47 @@
-"""DA classifier: held-out accuracy and training time, with and without EDA augmentation.
+"""DA classifier: held-out accuracy on the generator's corpus, and perception on annotated files.
 
-For each synthetic corpus size (seed 0; 100 trials is the default corpus) and each setting
-(the default ``DaClassifierConfig``, and the same with ``n_aug=0``), trains once per seed (a
-seed fixes the train/validation/test split by trial, the augmentation and the initial
-weights: the 10% test split holds only ~70 sentences at 100 trials, so the spread over splits
-matters) and prints a Markdown table of the medians (and ranges) of the test accuracy on the
-held-out 10% of the trials, the majority baseline, the training time and the training rate.
+Two measurements.
+
+**Corpus** (the default): for each synthetic corpus size (seed 0; 100 trials is the default
+corpus) and each setting (the default ``DaClassifierConfig``, and the same with ``n_aug=0``),
+trains once per seed (a seed fixes the train/validation/test split by trial, the augmentation
+and the initial weights: the 10% test split holds only ~70 sentences at 100 trials, so the
+spread over splits matters) and prints a Markdown table of the medians (and ranges) of the test
+accuracy on the held-out 10% of the trials, the majority baseline, the training time and the
+training rate. These sentences come from the same grammar as the training ones.
 
     python bench/da_classifier.py [--trials 100 500] [--seeds 0 1 2] [--threads 1] [--out DIR]
+
+**Files** (``--tsv FILE ...``): the whole text perception path (DA classifier, action
+extractor, the combination rules of :mod:`findrl.interaction.perceive`) on annotated ELD
+utterances (``text da action object location after``, the format of
+``findrl/data/eld_utterances_*.tsv``), with the classifier the session would use (trained on
+the configured corpus, cached under ``FINDRL_CACHE``), for each ``--context`` and each
+``--min-confidence``: DA accuracy and full-intent accuracy (DA, action, object, location) over
+all lines (an input the robot asks again counts as wrong) and over the answered ones, the
+re-prompt rate, and per-DA accuracy. Each line is perceived after HEL's move in its ``after``
+column (none: HEL has not moved).
+
+    python bench/da_classifier.py --tsv findrl/data/eld_utterances_dev.tsv \\
+        --context none previous_hel --min-confidence 0 0.5 0.7 [--override KEY=VALUE ...]
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import logging
 import statistics
 import time
+from collections import Counter, defaultdict
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import torch
 
 from findrl.corpus.generator import SyntheticCorpusConfig, generate_corpus
 from findrl.perception.da_classifier import DaClassifierConfig
-from findrl.task import load_task
+from findrl.task import FindTask, load_task
 from findrl.trainers.da_trainer import DaReport, train_da_classifier
 
 
@@ -33,15 +52,7 @@ def _range(xs: list[float], scale: float = 100.0, digits: int = 1) -> str:
     return f"{med:.{digits}f} ({min(xs) * scale:.{digits}f}–{max(xs) * scale:.{digits}f})"
 
 
-def main() -> None:
-    p = argparse.ArgumentParser()
-    p.add_argument("--trials", type=int, nargs="+", default=[100, 500])
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--out", type=Path, default=None, help="write each run's report here")
-    args = p.parse_args()
-    torch.set_num_threads(args.threads)
-    logging.basicConfig(level=logging.WARNING)
+def corpus_table(args: argparse.Namespace) -> None:
     task = load_task("find_study")
     default = DaClassifierConfig()
     print(
@@ -89,6 +100,170 @@ def main() -> None:
                 f"| {statistics.median(rates):.0f} |",
                 flush=True,
             )
+
+
+# ------------------------------------------------------------------------------------------
+# Annotated files through the perception path
+# ------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Line:
+    text: str
+    das: tuple[str, ...]
+    action: str
+    object: str
+    location: str
+    after: str
+
+
+def read_tsv(path: Path) -> list[Line]:
+    with path.open(encoding="utf-8", newline="") as f:
+        rows = list(csv.DictReader(f, delimiter="\t"))
+    return [
+        Line(
+            r["text"],
+            tuple(r["da"].split("|")),
+            r["action"],
+            (r.get("object") or "").strip(),
+            (r.get("location") or "").strip(),
+            (r.get("after") or "").strip(),
+        )
+        for r in rows
+    ]
+
+
+def _object_right(task: FindTask, gold: str, heard: str | None) -> bool:
+    if not gold:
+        return heard is None
+    if heard is None:
+        return False
+    name = gold.replace(" ", "_")
+    if heard == name:
+        return True
+    return gold in task.colours and task.has("object", heard) and task.object(heard).colour == gold
+
+
+@dataclass
+class Outcome:
+    da_right: bool
+    intent_right: bool
+    asked_again: bool
+    confidence: float | None
+    gold_da: str
+
+
+def perceive_lines(perception, task: FindTask, lines: list[Line]) -> list[Outcome]:
+    """Each line perceived after HEL's ``after`` move on a fresh trial."""
+    from findrl.interaction.tracker import HelMoveResult, TrialTracker
+
+    placement = {
+        o: task.location_names[i % len(task.location_names)]
+        for i, o in enumerate(task.object_names)
+    }
+    out = []
+    for line in lines:
+        tracker = TrialTracker(task, placement, seed=0)
+        if line.after:
+            tracker.last_hel = HelMoveResult(
+                line.after, task.hel_action(line.after).das[0], None, None, None
+            )
+        heard = perception.perceive(line.text, tracker)
+        asked = heard.problem is not None
+        da_right = not asked and heard.da in line.das
+        intent = (
+            da_right
+            and heard.action == line.action
+            and _object_right(task, line.object, heard.ot)
+            and (heard.l or "") == line.location
+        )
+        out.append(Outcome(da_right, intent, asked, heard.confidence, line.das[0]))
+    return out
+
+
+def files_table(args: argparse.Namespace) -> None:
+    from omegaconf import OmegaConf
+
+    from findrl.build import build_corpus
+    from findrl.config import compose, group
+    from findrl.interaction.build import build_perception
+    from findrl.task import task_from_dict
+
+    print(
+        f"torch {torch.__version__}, {torch.get_num_threads()} thread(s); the text perception "
+        "path; 'asked again' counts as wrong in the all-lines columns"
+    )
+    for context in args.context:
+        cfg = compose([*args.override, f"perception.da.context={context}"])
+        task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), source="task")
+        corpus_cfg = group(cfg, "corpus")
+        trials = build_corpus(task, corpus_cfg)
+        pcfg = group(cfg, "perception")
+        perception = build_perception(task, trials, corpus_cfg, pcfg)
+        for path in args.tsv:
+            lines = read_tsv(path)
+            print()
+            print(f"## {path} ({len(lines)} lines), context={context}")
+            print()
+            print(
+                "| min_confidence | DA acc % | intent acc % | asked again % | DA acc answered % "
+                "| intent acc answered % |"
+            )
+            print("|---:|---:|---:|---:|---:|---:|")
+            per_da_rows = {}
+            for threshold in args.min_confidence:
+                perception.cfg = replace(pcfg, da=replace(pcfg.da, min_confidence=threshold))
+                res = perceive_lines(perception, task, lines)
+                n = len(res)
+                answered = [r for r in res if not r.asked_again]
+                na = max(1, len(answered))
+                print(
+                    f"| {threshold:g} | {100 * sum(r.da_right for r in res) / n:.1f} "
+                    f"| {100 * sum(r.intent_right for r in res) / n:.1f} "
+                    f"| {100 * sum(r.asked_again for r in res) / n:.1f} "
+                    f"| {100 * sum(r.da_right for r in answered) / na:.1f} "
+                    f"| {100 * sum(r.intent_right for r in answered) / na:.1f} |",
+                    flush=True,
+                )
+                per_da_rows[threshold] = res
+            print()
+            print("Per gold DA (first tag), DA right / lines, at each min_confidence:")
+            print()
+            print("| DA | " + " | ".join(f"{t:g}" for t in args.min_confidence) + " |")
+            print("|---|" + "---:|" * len(args.min_confidence))
+            tags = Counter(r.gold_da for r in per_da_rows[args.min_confidence[0]])
+            for tag in sorted(tags, key=task.dialogue_acts.index):
+                cells = []
+                for t in args.min_confidence:
+                    rs = [r for r in per_da_rows[t] if r.gold_da == tag]
+                    cells.append(f"{sum(r.da_right for r in rs)}/{len(rs)}")
+                print(f"| {tag} | " + " | ".join(cells) + " |")
+            if args.show_errors:
+                res = per_da_rows[args.min_confidence[0]]
+                wrong = defaultdict(list)
+                for line, r in zip(lines, res, strict=True):
+                    if not r.intent_right:
+                        wrong[r.gold_da].append(line.text)
+                for tag, texts in wrong.items():
+                    print(f"- {tag}: {texts}")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("--trials", type=int, nargs="+", default=[100, 500])
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--out", type=Path, default=None, help="write each run's report here")
+    p.add_argument("--tsv", type=Path, nargs="+", default=None, help="annotated ELD files")
+    p.add_argument("--context", nargs="+", default=["none", "previous_hel"])
+    p.add_argument("--min-confidence", type=float, nargs="+", default=[0.0])
+    p.add_argument("--override", nargs="*", default=[], help="Hydra overrides, e.g. seed=1")
+    p.add_argument("--show-errors", action="store_true", help="list the wrong lines")
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    logging.basicConfig(level=logging.WARNING)
+    if args.tsv:
+        files_table(args)
+    else:
+        corpus_table(args)
 
 
 if __name__ == "__main__":

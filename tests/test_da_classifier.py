@@ -28,6 +28,8 @@ from findrl.perception.da_classifier import (
     DaClassifier,
     DaClassifierConfig,
     DaClassifierLoadError,
+    DaContext,
+    context_token,
     train_tokenizer,
 )
 from findrl.perception.synonyms import (
@@ -41,6 +43,9 @@ from findrl.perception.synonyms import (
 from findrl.task import Speaker, load_task, task_from_dict
 from findrl.trainers.da_trainer import (
     DaReport,
+    calibration_error,
+    fit_temperature,
+    negative_log_likelihood,
     score_predictions,
     sentences_from_trials,
     train_da_classifier,
@@ -226,6 +231,9 @@ def test_missing_wordnet_and_bad_choices_fail_clearly(tmp_path, task):
         ({"epochs": 0}, r"epochs = 0.*>= 1"),
         ({"p_rd": 2.0}, r"p_rd = 2\.0.*\[0, 1\]"),
         ({"model_name_or_path": " "}, "model_name_or_path"),
+        ({"context": "history"}, r"context = 'history': allowed: none, previous_hel"),
+        ({"min_confidence": 1.0}, r"min_confidence = 1\.0: expected a probability in \[0, 1\)"),
+        ({"calibrate": "yes"}, r"calibrate = 'yes': expected true or false"),
     ],
 )
 def test_config_rejects_bad_values(kwargs, pattern):
@@ -374,9 +382,10 @@ def test_load_fails_clearly(saved, task, tmp_path):
         DaClassifier.load(tmp_path / "relabel")
 
 
-def test_seeded_training_repeats_exactly(task):
+@pytest.mark.parametrize("context", ["none", "previous_hel"])
+def test_seeded_training_repeats_exactly(task, context):
     trials = generate_corpus(task, SyntheticCorpusConfig(n_trials=20, seed=3))
-    cfg = dict(FAST, epochs=1, n_aug=1, num_hidden_layers=1)
+    cfg = dict(FAST, epochs=1, n_aug=1, num_hidden_layers=1, context=context)
 
     def train(seed: int) -> DaClassifier:
         return train_da_classifier(task, trials, DaClassifierConfig(**cfg, seed=seed))[0]
@@ -387,6 +396,97 @@ def test_seeded_training_repeats_exactly(task):
     assert wa.keys() == wb.keys()
     assert all(torch.equal(wa[k], wb[k]) for k in wa)
     assert not all(torch.equal(wa[k], wc[k]) for k in wa if wa[k].shape == wc[k].shape)
+    assert a.temperature == b.temperature
+
+
+# ------------------------------------------------------------------------------------------
+# Context and calibration
+# ------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def with_context(task, corpus):
+    torch.set_num_threads(1)
+    cfg = dict(FAST, n_aug=0, num_hidden_layers=1, context="previous_hel")
+    return train_da_classifier(task, corpus, DaClassifierConfig(**cfg))
+
+
+def test_sentences_carry_hels_previous_action(task, corpus):
+    sentences = sentences_from_trials(task, corpus, DaClassifierConfig())
+    for s in sentences[:200]:
+        before = [m for m in corpus[s.trial].moves[: s.move] if m.speaker is Speaker.HEL]
+        assert s.previous_hel == (before[-1].action if before else "none")
+    after = Counter(s.previous_hel for s in sentences)
+    assert after["none"] and after["verify_o"] and after["request_l"]
+
+
+def test_the_context_option_changes_the_input_and_round_trips(
+    trained, with_context, task, corpus, tmp_path
+):
+    plain, _ = trained
+    clf, report = with_context
+    assert clf.context is DaContext.previous_hel and plain.context is DaContext.none
+    assert clf.context_actions == task.hel_action_names
+    # the sentence alone for the paper's classifier; the context token before it otherwise
+    assert plain.model_input("yes", "verify_o") == "yes"
+    assert clf.model_input("yes", "verify_o") == "[after_verify_o] yes"
+    assert clf.model_input("yes", None) == f"{context_token('none')} yes"
+    ids = clf.tokenizer(clf.model_input("Yes", "verify_o"))["input_ids"]
+    token_id = clf.tokenizer.convert_tokens_to_ids("[after_verify_o]")
+    assert ids[1] == token_id and token_id != clf.tokenizer.unk_token_id
+    assert all(context_token(a) not in plain.tokenizer.get_vocab() for a in task.hel_action_names)
+    # the same words after different HEL moves are different inputs
+    z = clf.logits(["yes", "yes", "the red cup"], ["verify_o", "request_ot", "request_ot"])
+    assert not torch.equal(z[0], z[1])
+    with pytest.raises(ValueError, match=r"previous_hel = 'dance'.*allowed: none, request_ot"):
+        clf.predict("yes", "dance")
+    with pytest.raises(ValueError, match="one per text"):
+        clf.predict_batch(["yes", "no"], ["verify_o"])
+    # the held-out report reads each sentence with its context
+    assert report.test_accuracy >= report.majority_accuracy + 0.25
+    back = DaClassifier.load(clf.save(tmp_path / "ctx"), task)
+    assert back.config.context is DaContext.previous_hel
+    assert back.context_actions == clf.context_actions and back.temperature == clf.temperature
+    sents = sentences_from_trials(task, corpus, clf.config)[:40]
+    texts, prev = [s.text for s in sents], [s.previous_hel for s in sents]
+    assert torch.equal(back.logits(texts, prev), clf.logits(texts, prev))
+    assert back.predict_batch(texts, prev) == clf.predict_batch(texts, prev)
+
+
+def test_temperature_scaling_fits_an_overconfident_model():
+    """Logits 4 times too sharp: the fitted T is about 4, and on a fresh sample of the same
+    model the NLL and the ECE fall."""
+    g = torch.Generator().manual_seed(0)
+
+    def sample(n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        true = torch.randn(n, 5, generator=g) * 1.5
+        y = torch.multinomial(torch.softmax(true, -1), 1, generator=g).squeeze(1)
+        return true * 4.0, y
+
+    fit_z, fit_y = sample(3000)
+    t = fit_temperature(fit_z, fit_y)
+    assert 3.5 < t < 4.5
+    z, y = sample(3000)
+    before, after = torch.softmax(z, -1), torch.softmax(z / t, -1)
+    assert negative_log_likelihood(after, y) < negative_log_likelihood(before, y) - 0.1
+    assert calibration_error(after, y) < 0.03 < 0.1 < calibration_error(before, y)
+    with pytest.raises(ValueError, match=r"logits \(3, 5\) and targets \(2,\)"):
+        fit_temperature(z[:3], y[:2])
+
+
+def test_training_calibrates_on_the_validation_split(trained, task, corpus):
+    clf, report = trained
+    c = report.calibration
+    assert c is not None and c.temperature == clf.temperature != 1.0
+    # fitted there: never worse on the validation split; better on the held-out test split
+    assert c.val_nll_after <= c.val_nll_before
+    assert c.test_nll_after < c.test_nll_before and c.test_ece_after < c.test_ece_before
+    t = "Is it in the drawer?"
+    expected = torch.softmax(clf.logits([t])[0] / clf.temperature, -1)
+    assert torch.allclose(torch.tensor(list(clf.predict_proba(t).values())), expected)
+    assert "Temperature scaling: T = " in report.to_markdown()
+    uncalibrated = train_da_classifier(
+        task, corpus, DaClassifierConfig(**dict(FAST, epochs=1), calibrate=False)
+    )
+    assert uncalibrated[0].temperature == 1.0 and uncalibrated[1].calibration is None
 
 
 def test_fine_tunes_a_local_pretrained_albert(task, corpus, tmp_path):
