@@ -29,19 +29,18 @@ column (none: HEL has not moved).
 from __future__ import annotations
 
 import argparse
-import csv
 import logging
 import statistics
 import time
-from collections import Counter, defaultdict
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import torch
 
 from findrl.corpus.generator import SyntheticCorpusConfig, generate_corpus
+from findrl.interaction.perceive import VERIFICATIONS
 from findrl.perception.da_classifier import DaClassifierConfig
-from findrl.task import FindTask, load_task
+from findrl.task import load_task
 from findrl.trainers.da_trainer import DaReport, train_da_classifier
 
 
@@ -105,91 +104,21 @@ def corpus_table(args: argparse.Namespace) -> None:
 # ------------------------------------------------------------------------------------------
 # Annotated files through the perception path
 # ------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Line:
-    text: str
-    das: tuple[str, ...]
-    action: str
-    object: str
-    location: str
-    after: str
-
-
-def read_tsv(path: Path) -> list[Line]:
-    with path.open(encoding="utf-8", newline="") as f:
-        rows = list(csv.DictReader(f, delimiter="\t"))
-    return [
-        Line(
-            r["text"],
-            tuple(r["da"].split("|")),
-            r["action"],
-            (r.get("object") or "").strip(),
-            (r.get("location") or "").strip(),
-            (r.get("after") or "").strip(),
-        )
-        for r in rows
-    ]
-
-
-def _object_right(task: FindTask, gold: str, heard: str | None) -> bool:
-    if not gold:
-        return heard is None
-    if heard is None:
-        return False
-    name = gold.replace(" ", "_")
-    if heard == name:
-        return True
-    return gold in task.colours and task.has("object", heard) and task.object(heard).colour == gold
-
-
-@dataclass
-class Outcome:
-    da_right: bool
-    intent_right: bool
-    asked_again: bool
-    confidence: float | None
-    gold_da: str
-
-
-def perceive_lines(perception, task: FindTask, lines: list[Line]) -> list[Outcome]:
-    """Each line perceived after HEL's ``after`` move on a fresh trial."""
-    from findrl.interaction.tracker import HelMoveResult, TrialTracker
-
-    placement = {
-        o: task.location_names[i % len(task.location_names)]
-        for i, o in enumerate(task.object_names)
-    }
-    out = []
-    for line in lines:
-        tracker = TrialTracker(task, placement, seed=0)
-        if line.after:
-            tracker.last_hel = HelMoveResult(
-                line.after, task.hel_action(line.after).das[0], None, None, None
-            )
-        heard = perception.perceive(line.text, tracker)
-        asked = heard.problem is not None
-        da_right = not asked and heard.da in line.das
-        intent = (
-            da_right
-            and heard.action == line.action
-            and _object_right(task, line.object, heard.ot)
-            and (heard.l or "") == line.location
-        )
-        out.append(Outcome(da_right, intent, asked, heard.confidence, line.das[0]))
-    return out
-
-
 def files_table(args: argparse.Namespace) -> None:
+    """Each file scored by :func:`findrl.evaluate_perception.evaluate_lines` for each context
+    and threshold (one classifier per context)."""
     from omegaconf import OmegaConf
 
     from findrl.build import build_corpus
     from findrl.config import compose, group
+    from findrl.evaluate_perception import evaluate_lines, read_annotations
     from findrl.interaction.build import build_perception
     from findrl.task import task_from_dict
 
     print(
         f"torch {torch.__version__}, {torch.get_num_threads()} thread(s); the text perception "
-        "path; 'asked again' counts as wrong in the all-lines columns"
+        "path (findrl.evaluate_perception's scores); a re-prompt counts as wrong in the "
+        "all-lines columns"
     )
     for context in args.context:
         cfg = compose([*args.override, f"perception.da.context={context}"])
@@ -199,51 +128,56 @@ def files_table(args: argparse.Namespace) -> None:
         pcfg = group(cfg, "perception")
         perception = build_perception(task, trials, corpus_cfg, pcfg)
         for path in args.tsv:
-            lines = read_tsv(path)
+            items = read_annotations(path, task)
             print()
-            print(f"## {path} ({len(lines)} lines), context={context}")
+            print(f"## {path} ({len(items)} lines), perception.da.context={context}")
             print()
             print(
-                "| min_confidence | DA acc % | intent acc % | asked again % | DA acc answered % "
-                "| intent acc answered % |"
+                "| min_confidence | DA acc % | intent acc % | re-prompt % | DA acc answered % "
+                "| intent acc answered % | ack as affirm outside a verification |"
             )
-            print("|---:|---:|---:|---:|---:|---:|")
-            per_da_rows = {}
+            print("|---:|---:|---:|---:|---:|---:|---:|")
+            reports = {}
             for threshold in args.min_confidence:
                 perception.cfg = replace(pcfg, da=replace(pcfg.da, min_confidence=threshold))
-                res = perceive_lines(perception, task, lines)
-                n = len(res)
-                answered = [r for r in res if not r.asked_again]
+                rep = evaluate_lines(task, perception, items, file=str(path))
+                reports[threshold] = rep
+                answered = [x for x in rep.lines if not x["reprompt"]]
                 na = max(1, len(answered))
+                ack_affirm = sum(
+                    x["action"] == "affirm"
+                    and x["gold_da"][0] in ("acknowledge", "align")
+                    and x["after"] not in VERIFICATIONS
+                    for x in rep.lines
+                )
                 print(
-                    f"| {threshold:g} | {100 * sum(r.da_right for r in res) / n:.1f} "
-                    f"| {100 * sum(r.intent_right for r in res) / n:.1f} "
-                    f"| {100 * sum(r.asked_again for r in res) / n:.1f} "
-                    f"| {100 * sum(r.da_right for r in answered) / na:.1f} "
-                    f"| {100 * sum(r.intent_right for r in answered) / na:.1f} |",
+                    f"| {threshold:g} | {100 * rep.da_accuracy:.1f} "
+                    f"| {100 * rep.intent_accuracy:.1f} | {100 * rep.reprompt_rate:.1f} "
+                    f"| {100 * sum(x['da_ok'] for x in answered) / na:.1f} "
+                    f"| {100 * sum(x['intent_ok'] for x in answered) / na:.1f} | {ack_affirm} |",
                     flush=True,
                 )
-                per_da_rows[threshold] = res
             print()
-            print("Per gold DA (first tag), DA right / lines, at each min_confidence:")
+            print("Per main DA tag: DA right / lines at each min_confidence")
             print()
             print("| DA | " + " | ".join(f"{t:g}" for t in args.min_confidence) + " |")
             print("|---|" + "---:|" * len(args.min_confidence))
-            tags = Counter(r.gold_da for r in per_da_rows[args.min_confidence[0]])
-            for tag in sorted(tags, key=task.dialogue_acts.index):
-                cells = []
-                for t in args.min_confidence:
-                    rs = [r for r in per_da_rows[t] if r.gold_da == tag]
-                    cells.append(f"{sum(r.da_right for r in rs)}/{len(rs)}")
+            first = reports[args.min_confidence[0]]
+            for tag, sc in first.per_da.items():
+                cells = [
+                    f"{round(r.per_da[tag]['accuracy'] * sc['n'])}/{int(sc['n'])}"
+                    for r in reports.values()
+                ]
                 print(f"| {tag} | " + " | ".join(cells) + " |")
             if args.show_errors:
-                res = per_da_rows[args.min_confidence[0]]
-                wrong = defaultdict(list)
-                for line, r in zip(lines, res, strict=True):
-                    if not r.intent_right:
-                        wrong[r.gold_da].append(line.text)
-                for tag, texts in wrong.items():
-                    print(f"- {tag}: {texts}")
+                print()
+                for x in first.lines:
+                    if not x["intent_ok"]:
+                        print(
+                            f"- {x['text']!r} after {x['after']}: gold {x['gold_da']} "
+                            f"{x['gold_action']}, got {x['da']} {x['action']} ot={x['ot']} "
+                            f"l={x['l']} {x['problem'] or ''}"
+                        )
 
 
 def main() -> None:

@@ -1,4 +1,5 @@
-"""The interactive session's parts: HEL's tracked state, the session log, the survey."""
+"""The interactive session's parts: HEL's tracked state, the session log, the survey, and
+perception's rules (acknowledgements, context, confidence)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,8 @@ import pytest
 from findrl.corpus.io import load_trials
 from findrl.corpus.schema import Move
 from findrl.interaction.log import SessionLog
+from findrl.interaction.perceive import Perception, PerceptionConfig, default_calibration
+from findrl.interaction.session import InputProblem
 from findrl.interaction.survey import (
     GROUPS,
     QUESTIONS,
@@ -16,6 +19,8 @@ from findrl.interaction.survey import (
     survey_table,
 )
 from findrl.interaction.tracker import TrialTracker
+from findrl.perception import ActionExtractor, PointingRecognizer
+from findrl.perception.da_classifier import DaClassifierConfig, DaContext
 from findrl.task import Speaker
 
 from .conftest import STUDY_PLACEMENT as PLACEMENT
@@ -153,3 +158,114 @@ def test_survey_answers_validate_and_round_trip(tmp_path):
         SurveyAnswers({"Q1": 3})
     with pytest.raises(ValueError, match="no valid answer"):
         ask_survey(lambda _q: "x", max_tries=2)
+
+
+# -- perception: acknowledgements, context, confidence ---------------------------------------
+ACKS = ("okay", "alright", "i see", "sure", "mm-hmm")
+
+
+class FixedProba:
+    """Fixed DA probabilities; with ``context`` it records the HEL action it was given."""
+
+    def __init__(self, proba, context=DaContext.none):
+        self.proba, self.context, self.seen = proba, context, []
+
+    def predict_proba(self, text, previous_hel=None):
+        self.seen.append(previous_hel)
+        return dict(self.proba)
+
+
+def _perception(task, classifier, min_confidence=0.0):
+    cfg = PerceptionConfig(da=DaClassifierConfig(min_confidence=min_confidence))
+    words = {w for a in ACKS for w in a.replace("-", " ").split()} | {"mm-hmm", "yes", "yep"}
+    return Perception(
+        task,
+        classifier,
+        ActionExtractor(task, None),
+        PointingRecognizer(task, default_calibration()),
+        cfg,
+        vocabulary=frozenset(words | {"that's", "it", "no", "not", "the", "red", "cup"}),
+    )
+
+
+def _after(task, hel_action):
+    t = TrialTracker(task, PLACEMENT)
+    if hel_action is not None:
+        t.eld_move("give_ot_l", "instruct", ot="red_cup", l="drawer")
+        t.hel_move(hel_action, task.hel_action(hel_action).das[0])
+    return t
+
+
+@pytest.mark.parametrize("after", [None, "request_ot", "request_l", "acknowledge", "negate"])
+@pytest.mark.parametrize(
+    "proba",
+    [
+        {"instruct": 0.9, "acknowledge": 0.05, "reply_y": 0.05},  # the issue's confusion
+        {"reply_y": 0.7, "state_y": 0.2, "acknowledge": 0.1},
+        {"acknowledge": 0.8, "instruct": 0.2},
+    ],
+)
+def test_an_acknowledgement_is_never_an_acceptance_outside_a_verification(study_task, after, proba):
+    p = _perception(study_task, FixedProba(proba))
+    for text in ACKS:
+        heard = p.perceive(text, _after(study_task, after))
+        assert heard.problem is None, text
+        assert heard.action != "affirm", (text, after, heard)
+        assert heard.da not in study_task.eld_action("affirm").das, (text, after, heard)
+        assert (heard.action, heard.da) == ("acknowledge", "acknowledge")
+
+
+@pytest.mark.parametrize("after", ["verify_o", "verify_l", "verify_ot"])
+def test_yes_after_a_verification_is_an_acceptance(study_task, after):
+    p = _perception(study_task, FixedProba({"reply_y": 0.6, "state_y": 0.3, "acknowledge": 0.1}))
+    for text in ("yes", "yep that's it"):
+        heard = p.perceive(text, _after(study_task, after))
+        assert (heard.action, heard.da) == ("affirm", "reply_y")
+    # an instruction that says no still rejects; an acknowledgement stays one
+    p = _perception(study_task, FixedProba({"instruct": 0.9, "reply_y": 0.1}))
+    assert p.perceive("no not that", _after(study_task, after)).action == "negate"
+    p = _perception(study_task, FixedProba({"acknowledge": 0.9, "reply_y": 0.1}))
+    assert p.perceive("okay", _after(study_task, after)).action == "acknowledge"
+
+
+def test_the_trained_classifier_keeps_the_rule(study_task, study_da_folder):
+    from findrl.perception.da_classifier import DaClassifier
+
+    clf = DaClassifier.load(study_da_folder, study_task)
+    p = _perception(study_task, clf)
+    for after in (None, "request_ot"):
+        for text in ACKS:
+            assert p.perceive(text, _after(study_task, after)).action != "affirm", (text, after)
+    for text in ("yes", "yep that's it"):
+        assert p.perceive(text, _after(study_task, "verify_o")).action == "affirm", text
+
+
+def test_below_min_confidence_the_robot_asks_again(study_task):
+    proba = {"reply_y": 0.45, "reply_n": 0.35, "state_y": 0.2}
+    t = _after(study_task, "verify_o")
+    heard = _perception(study_task, FixedProba(proba), min_confidence=0.5).perceive("yes", t)
+    assert heard.problem_kind is InputProblem.unsure and "not sure" in heard.problem
+    assert (heard.action, heard.da) == ("none", "none")
+    assert heard.confidence == pytest.approx(0.45)
+    heard = _perception(study_task, FixedProba(proba), min_confidence=0.4).perceive("yes", t)
+    assert heard.problem is None and heard.action == "affirm"
+    assert heard.confidence == pytest.approx(0.45)
+    # the confidence is the DA's share among the DAs chosen from: outside a verification the
+    # affirmations are out of the choice
+    heard = _perception(study_task, FixedProba(proba)).perceive("yes", _after(study_task, None))
+    assert heard.da == "reply_n" and heard.confidence == pytest.approx(1.0)
+    # a give action is not asked again: its slot was found
+    unsure = _perception(study_task, FixedProba(proba), min_confidence=0.9)
+    heard = unsure.perceive("the red cup", _after(study_task, None))
+    assert heard.problem is None and heard.action == "give_ot" and heard.confidence is None
+
+
+def test_perception_gives_a_context_classifier_hels_previous_action(study_task):
+    fixed = FixedProba({"acknowledge": 1.0}, context=DaContext.previous_hel)
+    p = _perception(study_task, fixed)
+    p.perceive("okay", _after(study_task, None))
+    p.perceive("okay", _after(study_task, "verify_l"))
+    assert fixed.seen == [None, "verify_l"]
+    plain = FixedProba({"acknowledge": 1.0})
+    _perception(study_task, plain).perceive("okay", _after(study_task, "verify_l"))
+    assert plain.seen == [None]  # the sentence alone

@@ -311,7 +311,6 @@ class Perception:
             d: [a for a in names if d in self.task.eld_action(a).das]
             for a in names
             for d in self.task.eld_action(a).das
-            if d != "none"
         }
         if previous_hel not in VERIFICATIONS:  # nothing to accept
             owners = {d: [a for a in own if a != "affirm"] for d, own in owners.items()}
