@@ -182,7 +182,11 @@ def test_perception_combines_extraction_and_dialogue_act(study_task, rules):
     # a DA shared by affirm and negate goes to negate when the words say no
     p = rules({"instruct": 0.9, "reply_y": 0.1})
     assert p.perceive("no not that one", t).action == "negate"
-    assert p.perceive("that one", t).action == "affirm"
+    assert p.perceive("that one", t).action != "affirm"  # nothing shown yet to accept
+    shown = TrialTracker(study_task, PLACEMENT)
+    shown.eld_move("give_ot", "instruct", ot="red_cup")
+    shown.hel_move("verify_ot", "check")
+    assert p.perceive("that one", shown).action == "affirm"
     # pointing alone: give L without a DA
     heard = p.perceive("<point cabinet>", t)
     assert (heard.action, heard.da, heard.l, heard.text) == ("give_l", "none", "cabinet", "")

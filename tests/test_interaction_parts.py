@@ -184,7 +184,9 @@ def _perception(task, classifier, min_confidence=0.0):
         ActionExtractor(task, None),
         PointingRecognizer(task, default_calibration()),
         cfg,
-        vocabulary=frozenset(words | {"that's", "it", "no", "not", "the", "red", "cup"}),
+        vocabulary=frozenset(
+            words | {"that's", "it", "no", "not", "the", "put", "back", "try", "another", "bring"}
+        ),
     )
 
 
@@ -224,6 +226,9 @@ def test_yes_after_a_verification_is_an_acceptance(study_task, after):
     # an instruction that says no still rejects; an acknowledgement stays one
     p = _perception(study_task, FixedProba({"instruct": 0.9, "reply_y": 0.1}))
     assert p.perceive("no not that", _after(study_task, after)).action == "negate"
+    assert p.perceive("put it back", _after(study_task, after)).action == "negate"
+    assert p.perceive("try another", _after(study_task, after)).action == "negate"
+    assert p.perceive("bring it here", _after(study_task, after)).action == "affirm"
     p = _perception(study_task, FixedProba({"acknowledge": 0.9, "reply_y": 0.1}))
     assert p.perceive("okay", _after(study_task, after)).action == "acknowledge"
 

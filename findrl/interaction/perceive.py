@@ -19,7 +19,8 @@ give O_T and L; the ALBERT DA classifier gives the dialogue act. How the two com
   DAs the task allows for it;
 * otherwise the move is one of ELD's slot-less actions (acknowledge, affirm, negate, none): the
   most probable DA among theirs decides, and a DA shared by several (``instruct`` is both an
-  affirmation and a negation in the corpus) goes to negate when the words say no;
+  affirmation and a negation in the corpus) goes to negate when the words say no ("no",
+  "not", ...) or send HEL on ("put it back", "somewhere else", "another one");
 * an acceptance needs something to accept: only right after HEL's verification (verify_ot,
   verify_l, verify_o) can a move be affirm. Elsewhere "okay", "sure", "yes" are no more than
   an acknowledgement, whatever DA the classifier gives them (affirm and its DAs are left out
@@ -69,6 +70,9 @@ __all__ = ["VERIFICATIONS", "Perception", "PerceptionConfig", "default_calibrati
 
 _GIVES = ("give_ot", "give_l", "give_ot_l")
 _NEGATIVE = frozenset({"no", "not", "nope", "nah", "wrong", "isn't", "isnt", "don't", "never"})
+#: Words that make an instruction a rejection of what HEL shows ("put it back", "try somewhere
+#: else", "another place") rather than an acceptance ("bring it here").
+_REJECTING = _NEGATIVE | frozenset({"back", "else", "elsewhere", "another", "other", "different"})
 _SLOTLESS = ("acknowledge", "affirm", "negate", "none")
 #: HEL's moves that ask ELD to accept or reject something: only after them can ELD affirm.
 VERIFICATIONS = frozenset({"verify_ot", "verify_l", "verify_o"})
@@ -305,7 +309,7 @@ class Perception:
     ) -> tuple[str, str, float]:
         """The slot-less action, its DA and the DA's probability among the candidates."""
         names = [a for a in _SLOTLESS if a in self.task.eld_action_names]
-        negative = any(t in _NEGATIVE for t in tokens)
+        negative = any(t in _REJECTING for t in tokens)
         affirm_das = set(self.task.eld_action("affirm").das) if "affirm" in names else set()
         owners = {
             d: [a for a in names if d in self.task.eld_action(a).das]

@@ -144,6 +144,10 @@ class DaClassifierConfig:
     #: The sentence alone (``none``, the paper's) or with HEL's previous action
     #: (``previous_hel``).
     context: DaContext = DaContext.none
+    #: With ``previous_hel``: the share of the training sentences whose context token is
+    #: replaced by ``[after_none]`` (drawn with the seed), so that a missing context (an
+    #: annotated line without ``after``) reads as "no context" rather than "the trial's start".
+    context_dropout: float = 0.25
     #: Fit a temperature on the validation split after training (temperature scaling), so the
     #: probabilities are calibrated confidences; false: T = 1.
     calibrate: bool = True
@@ -254,6 +258,7 @@ class DaClassifierConfig:
             raise ValueError(f"{p}.patience = {self.patience!r}: expected an integer >= 1 or null")
         for name in (
             "classifier_dropout",
+            "context_dropout",
             "warmup_fraction",
             "alpha_sr",
             "alpha_ri",

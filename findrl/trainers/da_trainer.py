@@ -423,6 +423,10 @@ def train_da_classifier(
     extra = _augmented(train_s, task, cfg)
     texts = [s.text for s in train_s] + [t for t, _, _ in extra]
     contexts = [s.previous_hel for s in train_s] + [p for _, _, p in extra]
+    if cfg.context is DaContext.previous_hel and cfg.context_dropout > 0:
+        # its own stream: the split, augmentation and weights stay those of context = none
+        drop = random.Random(f"context-dropout-{cfg.seed}")
+        contexts = ["none" if drop.random() < cfg.context_dropout else c for c in contexts]
     targets = torch.tensor(
         [task.da_index(s.da) for s in train_s] + [task.da_index(d) for _, d, _ in extra]
     )
