@@ -65,15 +65,18 @@ def corpus_table(args: argparse.Namespace) -> None:
     print()
     print(
         "| trials | augmentation | train sentences | test sentences | test accuracy % "
-        "| majority % | best epoch | train time s | sentences/s |"
+        "| majority % | best epoch | train time s | sentences/s | T | test NLL before → after "
+        "| test ECE % before → after |"
     )
-    print("|---:|---|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for n_trials in args.trials:
         trials = generate_corpus(task, SyntheticCorpusConfig(n_trials=n_trials, seed=0))
         for aug in (True, False):
             reports: list[DaReport] = []
             for seed in args.seeds:
-                cfg = DaClassifierConfig(seed=seed, n_aug=default.n_aug if aug else 0)
+                cfg = DaClassifierConfig(
+                    seed=seed, n_aug=default.n_aug if aug else 0, context=args.corpus_context
+                )
                 t0 = time.perf_counter()
                 _, report = train_da_classifier(task, trials, cfg)
                 report.train_seconds = time.perf_counter() - t0
@@ -96,7 +99,12 @@ def corpus_table(args: argparse.Namespace) -> None:
                 f"| {_range([r.majority_accuracy for r in reports])} "
                 f"| {statistics.median(r.best_epoch for r in reports):.0f} "
                 f"| {_range([r.train_seconds for r in reports], 1.0)} "
-                f"| {statistics.median(rates):.0f} |",
+                f"| {statistics.median(rates):.0f} "
+                f"| {_range([r.calibration.temperature for r in reports], 1.0, 2)} "
+                f"| {_range([r.calibration.test_nll_before for r in reports], 1.0, 3)} → "
+                f"{_range([r.calibration.test_nll_after for r in reports], 1.0, 3)} "
+                f"| {_range([r.calibration.test_ece_before for r in reports])} → "
+                f"{_range([r.calibration.test_ece_after for r in reports])} |",
                 flush=True,
             )
 
@@ -190,6 +198,9 @@ def main() -> None:
     p.add_argument("--context", nargs="+", default=["none", "previous_hel"])
     p.add_argument("--min-confidence", type=float, nargs="+", default=[0.0])
     p.add_argument("--override", nargs="*", default=[], help="Hydra overrides, e.g. seed=1")
+    p.add_argument(
+        "--corpus-context", default="none", help="perception.da.context of the corpus table"
+    )
     p.add_argument("--show-errors", action="store_true", help="list the wrong lines")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
