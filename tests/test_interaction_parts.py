@@ -220,7 +220,7 @@ def test_an_acknowledgement_is_never_an_acceptance_outside_a_verification(study_
 @pytest.mark.parametrize("after", ["verify_o", "verify_l", "verify_ot"])
 def test_yes_after_a_verification_is_an_acceptance(study_task, after):
     p = _perception(study_task, FixedProba({"reply_y": 0.6, "state_y": 0.3, "acknowledge": 0.1}))
-    for text in ("yes", "yep that's it"):
+    for text in ("yes", "yep that's it", "yup"):
         heard = p.perceive(text, _after(study_task, after))
         assert (heard.action, heard.da) == ("affirm", "reply_y")
     # an instruction that says no still rejects; an acknowledgement stays one
@@ -229,8 +229,11 @@ def test_yes_after_a_verification_is_an_acceptance(study_task, after):
     assert p.perceive("put it back", _after(study_task, after)).action == "negate"
     assert p.perceive("try another", _after(study_task, after)).action == "negate"
     assert p.perceive("bring it here", _after(study_task, after)).action == "affirm"
-    p = _perception(study_task, FixedProba({"acknowledge": 0.9, "reply_y": 0.1}))
-    assert p.perceive("okay", _after(study_task, after)).action == "acknowledge"
+    # ELD answers the verification: "okay" to "is this it?" is a yes
+    p = _perception(study_task, FixedProba({"acknowledge": 0.5, "reply_n": 0.3, "reply_y": 0.2}))
+    heard = p.perceive("okay", _after(study_task, after))
+    assert (heard.action, heard.da) == ("affirm", "reply_y")
+    assert heard.confidence == pytest.approx(0.7)
 
 
 def test_the_trained_classifier_keeps_the_rule(study_task, study_da_folder):

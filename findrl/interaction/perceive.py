@@ -24,7 +24,9 @@ give O_T and L; the ALBERT DA classifier gives the dialogue act. How the two com
 * an acceptance needs something to accept: only right after HEL's verification (verify_ot,
   verify_l, verify_o) can a move be affirm. Elsewhere "okay", "sure", "yes" are no more than
   an acknowledgement, whatever DA the classifier gives them (affirm and its DAs are left out
-  of the choice, and ``instruct`` counts only as a negation);
+  of the choice, and ``instruct`` counts only as a negation). Right after a verification ELD
+  answers it: an acknowledgement ("okay", "right") is a yes (its probability counts for
+  affirm's first DA, ``reply_y``);
 * pointing alone is give L with no DA.
 
 The classifier reads HEL's previous action too when it was trained with
@@ -74,6 +76,10 @@ _NEGATIVE = frozenset({"no", "not", "nope", "nah", "wrong", "isn't", "isnt", "do
 #: else", "another place") rather than an acceptance ("bring it here").
 _REJECTING = _NEGATIVE | frozenset({"back", "else", "elsewhere", "another", "other", "different"})
 _SLOTLESS = ("acknowledge", "affirm", "negate", "none")
+#: Yes/no/okay words a person says whether or not the corpus has them: never "unknown words".
+_SHORT_ANSWERS = frozenset(
+    {"yes", "yeah", "yep", "yup", "ya", "ok", "okay", "no", "nope", "nah", "mhm", "mm-hmm"}
+)
 #: HEL's moves that ask ELD to accept or reject something: only after them can ELD affirm.
 VERIFICATIONS = frozenset({"verify_ot", "verify_l", "verify_o"})
 
@@ -159,10 +165,14 @@ class Perception:
         self.task, self.classifier, self.extractor = task, classifier, extractor
         self.pointing, self.cfg, self.recognizer = pointing, cfg, recognizer
         self.calibration = pointing.calibration
-        self.known = vocabulary | frozenset(
-            w
-            for term in (*task.object_names, *task.location_names, *task.colours)
-            for w in term.split("_")
+        self.known = (
+            vocabulary
+            | _SHORT_ANSWERS
+            | frozenset(
+                w
+                for term in (*task.object_names, *task.location_names, *task.colours)
+                for w in term.split("_")
+            )
         )
         self._rng = np.random.default_rng(cfg.seed)
         #: Gestures seen and recognised (to report the pointing error rate of a session).
@@ -316,8 +326,17 @@ class Perception:
             for a in names
             for d in self.task.eld_action(a).das
         }
+        proba = dict(proba)
         if previous_hel not in VERIFICATIONS:  # nothing to accept
             owners = {d: [a for a in own if a != "affirm"] for d, own in owners.items()}
+        elif "affirm" in names:
+            # ELD answers HEL's question: "okay" / "right" to "is this it?" is a yes (the
+            # acknowledgement's probability goes to affirm's first DA)
+            yes = self.task.eld_action("affirm").das[0]
+            for d, own in list(owners.items()):
+                if own == ["acknowledge"]:
+                    proba[yes] = proba.get(yes, 0.0) + proba.pop(d, 0.0)
+                    del owners[d]
         for d, own in owners.items():
             if "negate" in own and (len(own) > 1 or d in affirm_das):
                 # a DA that is an affirmation as much as a negation: the words decide
