@@ -14,15 +14,15 @@ training rate. These sentences come from the same grammar as the training ones.
 
 **Files** (``--tsv FILE ...``): the whole text perception path (DA classifier, action
 extractor, the combination rules of :mod:`findrl.interaction.perceive`) on annotated ELD
-utterances (``text da action object location after``, the format of
-``findrl/data/eld_utterances_*.tsv``), with the classifier the session would use (trained on
-the configured corpus, cached under ``FINDRL_CACHE``), for each ``--context`` and each
-``--min-confidence``: DA accuracy and full-intent accuracy (DA, action, object, location) over
-all lines (an input the robot asks again counts as wrong) and over the answered ones, the
-re-prompt rate, and per-DA accuracy. Each line is perceived after HEL's move in its ``after``
-column (none: HEL has not moved).
+utterances (the format of ``python -m findrl.evaluate_perception``, whose scoring this uses),
+with the classifier the session would use (trained on the configured corpus, cached under
+``FINDRL_CACHE``), for each ``--context`` and each ``--min-confidence``: DA accuracy and
+full-intent accuracy (DA, action, object, location) over all lines (an input the robot asks
+again counts as perceived (none, none)) and over the answered ones, the re-prompt rate, the
+acknowledgements perceived as affirm outside a verification, and per-DA accuracy. Run it from
+the repository root with ``PYTHONPATH=.`` (so this checkout's findrl is imported).
 
-    python bench/da_classifier.py --tsv findrl/data/eld_utterances_dev.tsv \\
+    PYTHONPATH=. python bench/da_classifier.py --tsv findrl/data/eld_utterances_dev.tsv \\
         --context none previous_hel --min-confidence 0 0.5 0.7 [--override KEY=VALUE ...]
 """
 
