@@ -234,6 +234,8 @@ def test_missing_wordnet_and_bad_choices_fail_clearly(tmp_path, task):
         ({"context": "history"}, r"context = 'history': allowed: none, previous_hel"),
         ({"min_confidence": 1.0}, r"min_confidence = 1\.0: expected a probability in \[0, 1\)"),
         ({"calibrate": "yes"}, r"calibrate = 'yes': expected true or false"),
+        ({"class_balance": -0.5}, r"class_balance = -0\.5: expected a rate in \[0, 1\]"),
+        ({"context_dropout": 1.5}, r"context_dropout = 1\.5: expected a rate in \[0, 1\]"),
     ],
 )
 def test_config_rejects_bad_values(kwargs, pattern):

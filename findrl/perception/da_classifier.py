@@ -152,10 +152,13 @@ class DaClassifierConfig:
     #: probabilities are calibrated confidences; false: T = 1.
     calibrate: bool = True
     #: Perception asks again instead of guessing when the chosen DA's probability (among the
-    #: DAs perception chooses from) is below this; 0 never asks. Not part of training: a saved
-    #: or cached classifier serves any value. The default was chosen on the dev set
-    #: (``findrl/data/eld_utterances_dev.tsv``, ``bench/da_classifier.py --dev``).
-    min_confidence: float = 0.0
+    #: DAs perception chooses from) is below this, where the DA decides the move (affirm,
+    #: negate, acknowledge, none); 0 never asks. Not part of training: a saved or cached
+    #: classifier serves any value. The default was chosen on the dev set
+    #: (``findrl/data/eld_utterances_dev.tsv``; ``bench/da_classifier.py --tsv``): of 0, 0.4,
+    #: 0.5, 0.6, 0.7, 0.8 it had the least wrong moves + 0.5 x re-prompts (a re-prompt costs
+    #: half a wrong guess; with calibrated probabilities Chow's rule would put it at 0.5).
+    min_confidence: float = 0.7
     # -- training --
     epochs: int = 15
     batch_size: int = 32
@@ -164,6 +167,10 @@ class DaClassifierConfig:
     #: Share of the optimisation steps with a linear warm-up of the learning rate (then a
     #: linear decay to 0 at the last epoch), as ALBERT is trained.
     warmup_fraction: float = 0.1
+    #: Weighting of the loss by DA: each sentence weighs ``count(its DA) ** -class_balance``
+    #: (0: plain cross-entropy; 1: every DA weighs the same in all), so DAs the corpus says
+    #: rarely (explain, check, clarify) are still learned.
+    class_balance: float = 0.0
     #: Gradient-norm clipping (``None``: off).
     grad_clip: float | None = 1.0
     #: Stop after this many epochs without a better validation accuracy (``None``: never).
@@ -258,6 +265,7 @@ class DaClassifierConfig:
             raise ValueError(f"{p}.patience = {self.patience!r}: expected an integer >= 1 or null")
         for name in (
             "classifier_dropout",
+            "class_balance",
             "context_dropout",
             "warmup_fraction",
             "alpha_sr",

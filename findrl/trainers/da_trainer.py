@@ -522,6 +522,12 @@ def _fit(
         return max(0.0, (total - step) / max(1, total - warmup))
 
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_factor)
+    weight = None
+    if cfg.class_balance > 0:
+        # rare DAs weigh more: count ** -class_balance, scaled to a mean of 1 per sentence
+        counts = torch.bincount(targets, minlength=len(clf.labels)).double()
+        w = torch.where(counts > 0, counts.clamp_min(1) ** -cfg.class_balance, 0.0)
+        weight = (w * n / (w * counts).sum()).float()
     shuffle = torch.Generator().manual_seed(cfg.seed)
     history: list[dict[str, float | None]] = []
     best_state: dict[str, torch.Tensor] | None = None
@@ -534,7 +540,7 @@ def _fit(
         for b in torch.randperm(n, generator=shuffle).split(cfg.batch_size):
             width = int(mask[b].sum(1).max())  # the batch's longest sentence
             logits = model(input_ids=ids[b, :width], attention_mask=mask[b, :width]).logits
-            loss = F.cross_entropy(logits, targets[b])
+            loss = F.cross_entropy(logits, targets[b], weight=weight)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             if cfg.grad_clip is not None:
