@@ -5,7 +5,7 @@
 #   context: none          # the sentence alone (the paper's) | previous_hel (HEL's previous
 #                          # action as a token before the sentence; retrains and re-caches)
 #   calibrate: true        # temperature scaling on the validation split
-#   min_confidence: 0.7    # below it the robot asks again instead of guessing (0: never);
+#   min_confidence: 0.4    # below it the robot asks again instead of guessing (0: never);
 #                          # not part of training: changing it keeps the cached classifier
 defaults:
   - schema_perception

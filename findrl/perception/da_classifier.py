@@ -156,9 +156,10 @@ class DaClassifierConfig:
     #: negate, acknowledge, none); 0 never asks. Not part of training: a saved or cached
     #: classifier serves any value. The default was chosen on the dev set
     #: (``findrl/data/eld_utterances_dev.tsv``; ``bench/da_classifier.py --tsv``): of 0, 0.4,
-    #: 0.5, 0.6, 0.7, 0.8 it had the least wrong moves + 0.5 x re-prompts (a re-prompt costs
-    #: half a wrong guess; with calibrated probabilities Chow's rule would put it at 0.5).
-    min_confidence: float = 0.7
+    #: 0.5, 0.6, 0.7, 0.8 the highest that does not lower the intent accuracy over all lines
+    #: (a re-prompt counted wrong). Where a re-prompt costs half a wrong guess, 0.7 had the
+    #: least wrong moves + 0.5 x re-prompts there (it asks again about 1 utterance in 9).
+    min_confidence: float = 0.4
     # -- training --
     epochs: int = 15
     batch_size: int = 32
