@@ -513,7 +513,7 @@ def test_fine_tunes_a_local_pretrained_albert(task, corpus, tmp_path):
     base.save_pretrained(folder)
     tokenizer.save_pretrained(folder)
 
-    cfg = DaClassifierConfig(**dict(FAST, epochs=3), model_name_or_path=str(folder))
+    cfg = DaClassifierConfig(**dict(FAST, epochs=6), model_name_or_path=str(folder))
     fresh = DaClassifier.create(cfg, task.dialogue_acts)
     assert fresh.model.config.num_labels == len(task.dialogue_acts)
     assert torch.equal(  # the pretrained weights were loaded, not drawn anew
