@@ -2,9 +2,11 @@ from __future__ import annotations
 
 import pytest
 import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
 
 from findrl.corpus.expert_table import ExpertTable
-from findrl.evaluation import evaluate_policy
+from findrl.evaluation import EvalResult, evaluate_policy
 from findrl.modules.qnet import (
     HelQNetwork,
     HelQNetworkConfig,
@@ -12,15 +14,49 @@ from findrl.modules.qnet import (
     logits_as_q_values,
     save_qnet,
 )
-from findrl.policies import CorpusExpertPolicy
+from findrl.policies import CorpusExpertPolicy, HbatnPolicy, RandomPolicy
 from findrl.trainers.dagger import DaggerConfig, DaggerTrainer, corpus_examples
 from findrl.trainers.dqn import BufferConfig, DqnConfig, DqnTrainer, make_actor
 
 from .conftest import make_env
 
-#: A short seeded DQN run (cold start, 1,200 episodes, fixtures' simulator, error 0.25)
-#: measured 0.93 greedy success within 20 turns; random is about 0.5.
-DQN_SUCCESS_BOUND = 0.85
+#: The learning criterion (issue 9): success alone cannot tell a policy that learned from one
+#: that spams a move, so it asks for a mean return and few senseless moves. Measured on the
+#: fixtures' env (error 0.25, penalty Z = 50, 500 episodes, seed 12): HBATN return -2.4 with no
+#: violation and no non-eligible move; always verify_o 0.90 success but return -85.4 (26.6%
+#: violations); always request_ot -21.0 (82% non-eligible); random -39.6 (3.1% violations,
+#: 38% non-eligible); the expert -27.5. The short DQN run below (cold, 1,200 episodes) gave
+#: return -4.5, -3.6, -4.7 (seeds 0, 1, 2), no violation, 0.2-3.6% non-eligible.
+LEARNED_RETURN_BOUND = -8.0
+MAX_VIOLATIONS = 0.02
+MAX_NON_ELIGIBLE = 0.10
+
+
+def learning_failures(res: EvalResult) -> list[str]:
+    """Why ``res`` fails the learning criterion (empty: it passes); used by every test of it."""
+    failures = []
+    if not res.avg_return > LEARNED_RETURN_BOUND:
+        failures.append(f"mean return {res.avg_return:.2f} <= {LEARNED_RETURN_BOUND}")
+    if not res.precondition_violations < MAX_VIOLATIONS:
+        failures.append(f"precondition violations {res.precondition_violations:.3f}")
+    if not res.non_eligible < MAX_NON_ELIGIBLE:
+        failures.append(f"non-eligible moves {res.non_eligible:.3f}")
+    return failures
+
+
+class ConstantPolicy(TensorDictModuleBase):
+    """Always the same (action, DA) pair."""
+
+    in_keys = ["action_mask"]  # noqa: RUF012 - TensorDictModuleBase reads class attributes
+    out_keys = ["action"]  # noqa: RUF012
+
+    def __init__(self, pair: int) -> None:
+        super().__init__()
+        self.pair = pair
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        tensordict.set("action", torch.full(tensordict.batch_size, self.pair, dtype=torch.long))
+        return tensordict
 
 
 @pytest.fixture
@@ -140,17 +176,55 @@ def test_dqn_learns_past_a_threshold(tmp_path, env_factory, pairs, study_task):
     eval_env = env_factory(500, seed=11)
 
     def evaluate(net):
-        res = evaluate_policy(eval_env, make_actor(net.eval(), len(pairs), False), 500, 20, seed=11)
-        return {"eval/success_rate": res.success_rate, "eval/avg_turns": res.avg_turns}
+        actor = make_actor(net.eval(), len(pairs), False)
+        return evaluate_policy(eval_env, actor, 500, 20, seed=11, n_resamples=0).to_dict()
 
     trainer = _dqn(tmp_path, env_factory, pairs, study_task, 1200, evaluate)
     best = trainer.run()
     net, _ = load_qnet(best, pairs, study_task.name, 30)
     res = evaluate_policy(eval_env, make_actor(net.eval(), len(pairs), False), 500, 20, seed=12)
-    assert res.success_rate >= DQN_SUCCESS_BOUND, res
-    assert res.avg_turns < 12
+    assert learning_failures(res) == [], res
     for name in ("dqn.csv", "dqn.png", "final.pt", "dqn_state.pt"):
         assert (tmp_path / name).exists(), name
+
+
+def test_constant_and_random_policies_fail_the_learning_criterion(env_factory, pairs, study_task):
+    """The criterion the DQN must meet is one that spamming a move cannot: always verify_o
+    (0.90 success), always request_ot and random fail it; HBATN meets it."""
+    env = env_factory(500, seed=11)
+
+    def first(action: str) -> int:
+        return next(i for i, (a, _) in enumerate(pairs) if a == action)
+
+    def measure(policy) -> EvalResult:
+        return evaluate_policy(env, policy, 500, 20, seed=12, n_resamples=0)
+
+    verify_o = measure(ConstantPolicy(first("verify_o")))
+    assert verify_o.success_rate > 0.85  # success alone would pass it
+    assert learning_failures(verify_o), verify_o
+    assert learning_failures(measure(ConstantPolicy(first("request_ot"))))
+    assert learning_failures(measure(RandomPolicy(len(pairs), seed=0)))
+    assert learning_failures(measure(HbatnPolicy(study_task, pairs))) == []
+
+
+def test_best_checkpoint_is_chosen_by_the_selection_score(tmp_path, env_factory, pairs, study_task):
+    """Evaluations with more success but a worse score do not replace best.pt (evaluated at
+    episodes 300 and 600 and at the end)."""
+    evals = iter(
+        [
+            {"eval/success_rate": 0.80, "eval/avg_turns": 6.0, "eval/avg_return": -3.0},
+            {"eval/success_rate": 0.95, "eval/avg_turns": 5.0, "eval/avg_return": -60.0},
+            {"eval/success_rate": 1.00, "eval/avg_turns": 4.0, "eval/avg_return": -10.0},
+        ]
+    )
+
+    def evaluate(net):
+        return {**next(evals), "eval/non_eligible": 0.0}
+
+    trainer = _dqn(tmp_path, env_factory, pairs, study_task, 600, evaluate)
+    trainer.run()
+    meta = torch.load(tmp_path / "best.pt", weights_only=True)
+    assert meta["eval_avg_return"] == -3.0 and trainer.best == -3.0
 
 
 def test_resumed_run_ends_with_the_same_policy(tmp_path, env_factory, pairs, study_task):

@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import pytest
 import torch
@@ -14,6 +15,9 @@ from findrl.evaluation import (
     comparison_table,
     evaluate_policy,
     non_eligible_rule,
+    participant_table,
+    pool,
+    selection_score,
 )
 from findrl.policies import CorpusExpertPolicy, HbatnPolicy, RandomPolicy
 from findrl.task import EldAction, HelAction
@@ -112,7 +116,12 @@ def test_cutting_at_max_turns_matches_the_env_limit(
     long = _env(study_task, study_simulator, study_opening, max_turns=20)
     a = evaluate_policy(short, expert, 256, 5, seed=2)
     b = evaluate_policy(long, expert, 256, 5, seed=2)
-    assert dataclasses.replace(a, avg_return=0.0) == dataclasses.replace(b, avg_return=0.0)
+
+    def but_return(r: EvalResult) -> EvalResult:
+        ci = {k: v for k, v in r.intervals.items() if k != "return"}
+        return dataclasses.replace(r, avg_return=0.0, intervals=ci)
+
+    assert but_return(a) == but_return(b)
     assert a.avg_turns <= 5 and a.success_rate < 1.0
 
 
@@ -149,3 +158,92 @@ def test_non_eligible_rules(study_task, env):
         1 + R.index(NonEligibleRule.ignored_move),
     ]
     assert rule.tolist() == expected
+
+
+def test_intervals_hold_the_mean_and_match_the_normal_approximation(results):
+    for r in results.values():
+        d = r.to_dict()
+        for key, mean in [
+            ("success", r.success_rate),
+            ("turns", r.avg_turns),
+            ("return", r.avg_return),
+            ("non_eligible", r.non_eligible),
+            ("precondition_violations", r.precondition_violations),
+            *((f"non_eligible/{k}", v) for k, v in r.non_eligible_by_rule.items()),
+        ]:
+            low, high = r.intervals[key]
+            assert low <= mean <= high, (key, low, mean, high)
+            assert (d[f"eval/{key}_ci_low"], d[f"eval/{key}_ci_high"]) == (low, high)
+    # success is a mean of 0/1 over 300 episodes: the percentile bootstrap is close to
+    # p ± 1.96·sqrt(p(1-p)/n) there
+    r = results["random"]
+    p, n = r.success_rate, r.n_episodes
+    half = 1.96 * math.sqrt(p * (1 - p) / n)
+    low, high = r.intervals["success"]
+    assert low == pytest.approx(p - half, abs=0.015) and high == pytest.approx(p + half, abs=0.015)
+    # a per-move rate is a ratio: its interval is the resampled moves over resampled HEL moves
+    assert r.intervals["non_eligible"][1] - r.intervals["non_eligible"][0] > 0.01
+
+
+def test_per_episode_measures_give_the_means(results):
+    for r in results.values():
+        ep = r.episodes
+        assert ep is not None and len(ep) == r.n_episodes == 300
+        assert float(ep.success.double().mean()) == r.success_rate
+        assert float(ep.returns.mean()) == pytest.approx(r.avg_return)
+        moves = float(ep.turns.sum())
+        assert float(ep.violations.sum()) / moves == pytest.approx(r.precondition_violations)
+        by_rule = ep.non_eligible.sum(0).double() / moves
+        assert by_rule.tolist() == pytest.approx(list(r.non_eligible_by_rule.values()))
+        rebuilt = EvalResult.from_episodes(ep, r.max_turns, r.seed)
+        assert rebuilt == r
+
+
+def test_pooling_is_the_stratified_concatenation(results, study_task, env):
+    a = results["HBATN"]
+    b = evaluate_policy(
+        env,
+        HbatnPolicy(study_task, env.base_env.pairs),
+        300,
+        20,
+        seed=5,
+        reference_policies=dict.fromkeys(a.agreement, HbatnPolicy(study_task, env.base_env.pairs)),
+    )
+    both = pool([a, b])
+    assert both.n_episodes == 600 and both.episodes.strata == (300, 300)
+    assert both.success_rate == pytest.approx((a.success_rate + b.success_rate) / 2)
+    assert both.avg_return == pytest.approx((a.avg_return + b.avg_return) / 2)
+    # twice the episodes: a narrower interval than either part's
+    width = {
+        k: r.intervals["return"][1] - r.intervals["return"][0]
+        for k, r in [("a", a), ("both", both)]
+    }
+    assert width["both"] < width["a"]
+    assert pool([a, b]) == both  # seeded
+    with pytest.raises(ValueError, match="different reference policies"):
+        pool(
+            [
+                a,
+                results["random"],
+                evaluate_policy(env, HbatnPolicy(study_task, env.base_env.pairs), 10, 20, seed=1),
+            ]
+        )
+    with pytest.raises(ValueError, match="no results"):
+        pool([])
+
+
+def test_tables_show_intervals_and_rank_by_the_selection_score(results):
+    table = comparison_table(results)
+    row = table.splitlines()[2]
+    r = results["HBATN"]
+    lo, hi = r.intervals["success"]
+    assert f"{100 * r.success_rate:.1f}% [{100 * lo:.1f}%, {100 * hi:.1f}%]" in row
+    lines = participant_table(results).splitlines()
+    assert "Rank" in lines[0] and "NE: precondition" in lines[0]
+    n_cols = lines[0].count("|")
+    assert all(line.count("|") == n_cols for line in lines)
+    ranks = {line.split("|")[1].strip(): int(line.split("|")[2]) for line in lines[2:]}
+    assert ranks["HBATN"] == 1 and ranks["random"] == 3
+    assert r.score == selection_score(r.to_dict()) > results["random"].score
+    with pytest.raises(KeyError, match="eval/avg_return"):
+        selection_score({"eval/success_rate": 1.0})

@@ -1,13 +1,28 @@
 """Evaluation: the paper's measures of a HEL policy in simulation, and its comparison tables."""
 
 from findrl.evaluation.eligibility import NonEligibleRule, non_eligible_rule
-from findrl.evaluation.evaluate import EvalResult, Policy, comparison_table, evaluate_policy
+from findrl.evaluation.evaluate import (
+    SELECTION_CRITERION,
+    Episodes,
+    EvalResult,
+    Policy,
+    comparison_table,
+    evaluate_policy,
+    participant_table,
+    pool,
+    selection_score,
+)
 
 __all__ = [
+    "SELECTION_CRITERION",
+    "Episodes",
     "EvalResult",
     "NonEligibleRule",
     "Policy",
     "comparison_table",
     "evaluate_policy",
     "non_eligible_rule",
+    "participant_table",
+    "pool",
+    "selection_score",
 ]

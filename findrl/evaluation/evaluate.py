@@ -2,7 +2,9 @@
 
 :func:`evaluate_policy` runs whole episodes in all of the env's batch rows at once (a Python
 loop over steps only) and returns an :class:`EvalResult`; :func:`comparison_table` lays several
-results out as the paper's Tables 2 and 3 do, with the columns a simulation can fill.
+results out as the paper's Tables 2 and 3 do, with the columns a simulation can fill, and
+:func:`participant_table` is the cross-evaluation table of one participant (or of several
+pooled by :func:`pool`).
 
 Counting conventions (the paper's §5.3):
 
@@ -21,13 +23,25 @@ Counting conventions (the paper's §5.3):
 Which episodes count: with batch ``B`` every row runs ``ceil(n / B)`` episodes and the first
 ``n`` by (episode number, row) are kept. The choice does not depend on how the episodes go, so
 short episodes are not over-represented (taking the first ``n`` episodes to *finish* would).
+
+Intervals: every measure has a 95% percentile bootstrap interval over episodes (1,000
+resamples, seeded by the evaluation's seed, so a repeated evaluation gives the same interval).
+A per-move rate is resampled as a ratio (the resample's moves of that kind over its HEL moves),
+so long episodes weigh as much as they do in the rate itself. A pooled result resamples each
+participant's episodes separately (a stratified bootstrap: every resample keeps each
+participant's share).
+
+Ranking: :func:`selection_score` is the one criterion checkpoints are selected and policies
+ranked by: mean return minus :data:`NON_ELIGIBLE_COST` per non-eligible move per episode.
+Success alone cannot rank policies: a policy that always plays ``verify_o`` reaches 0.90
+success with 27% precondition violations.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -46,10 +60,160 @@ Policy = Callable[[TensorDictBase], TensorDictBase]
 
 _RULES = tuple(NonEligibleRule)
 
+#: Bootstrap resamples and interval level of every :class:`EvalResult`.
+N_BOOTSTRAP = 1000
+CI_LEVEL = 0.95
+
+#: What one non-eligible HEL move costs in :func:`selection_score`, in reward units: one more
+#: wasted turn under the paper's reward (−1 a move). Precondition violations are non-eligible
+#: moves too, so they pay this on top of the env's precondition penalty (−Z).
+NON_ELIGIBLE_COST = 1.0
+
+#: The selection criterion in words (the DQN docstring and every results.md header say it).
+SELECTION_CRITERION = (
+    f"mean return − {NON_ELIGIBLE_COST:g} × non-eligible moves per episode "
+    "(precondition violations included); never success alone"
+)
+
+
+def selection_score(metrics: Mapping[str, float]) -> float:
+    """The criterion checkpoints are selected and policies ranked by (higher is better).
+
+    ``metrics`` is an :meth:`EvalResult.to_dict` (``eval/avg_return``, ``eval/non_eligible``
+    per HEL move, ``eval/avg_turns``): mean return − :data:`NON_ELIGIBLE_COST` × non-eligible
+    moves per episode. The return already pays the precondition penalty (with
+    ``preconditions=penalty``) and every wasted turn; the extra cost keeps a policy that makes
+    senseless moves from being chosen where the reward does not charge them (``mask``,
+    ``none``, a sparse reward).
+    """
+    try:
+        ret, ne, turns = (metrics[f"eval/{k}"] for k in ("avg_return", "non_eligible", "avg_turns"))
+    except KeyError as e:
+        raise KeyError(f"selection_score needs {e.args[0]!r} (an EvalResult.to_dict())") from e
+    return float(ret) - NON_ELIGIBLE_COST * float(ne) * float(turns)
+
+
+@dataclass(frozen=True)
+class Episodes:
+    """Per-episode measures of an evaluation, one row per episode (in the kept order).
+
+    ``non_eligible`` has one column per :class:`NonEligibleRule` (in its order), ``agreement``
+    one per reference policy (``references``); ``strata`` are the sizes of the consecutive
+    groups a pooled result was made of (one group for a single evaluation).
+    """
+
+    success: torch.Tensor  # (n,) bool
+    turns: torch.Tensor  # (n,) long: HEL moves
+    returns: torch.Tensor  # (n,) float64
+    violations: torch.Tensor  # (n,) long: HEL moves that broke a precondition
+    non_eligible: torch.Tensor  # (n, rules) long
+    misheard: torch.Tensor  # (n,) long: misheard ELD moves
+    agreement: torch.Tensor  # (n, refs) long
+    references: tuple[str, ...] = ()
+    strata: tuple[int, ...] = ()
+
+    def __len__(self) -> int:
+        return int(self.success.shape[0])
+
+    @staticmethod
+    def cat(parts: Sequence[Episodes]) -> Episodes:
+        """The episodes of ``parts`` one after the other, each part its own stratum."""
+        if not parts:
+            raise ValueError("Episodes.cat: nothing to pool")
+        refs = parts[0].references
+        if any(p.references != refs for p in parts):
+            raise ValueError(
+                f"cannot pool evaluations with different reference policies: "
+                f"{[p.references for p in parts]}"
+            )
+
+        def cat(name: str) -> torch.Tensor:
+            return torch.cat([getattr(p, name) for p in parts])
+
+        return Episodes(
+            success=cat("success"),
+            turns=cat("turns"),
+            returns=cat("returns"),
+            violations=cat("violations"),
+            non_eligible=cat("non_eligible"),
+            misheard=cat("misheard"),
+            agreement=cat("agreement"),
+            references=refs,
+            strata=tuple(s for p in parts for s in (p.strata or (len(p),))),
+        )
+
+
+def _bootstrap_weights(
+    strata: Sequence[int], n_resamples: int, generator: torch.Generator
+) -> torch.Tensor:
+    """(resamples, n) counts: how often each episode is drawn, within its stratum."""
+    n = sum(strata)
+    w = torch.zeros(n_resamples, n, dtype=torch.float64)
+    start = 0
+    for size in strata:
+        idx = torch.randint(size, (n_resamples, size), generator=generator) + start
+        w.scatter_add_(1, idx, torch.ones(n_resamples, size, dtype=torch.float64))
+        start += size
+    return w
+
+
+def _measures(ep: Episodes) -> tuple[list[str], torch.Tensor, torch.Tensor]:
+    """Each measure as a ratio of two per-episode sums: (names, numerators, denominators)."""
+    n = len(ep)
+    ones = torch.ones(n, dtype=torch.float64)
+    turns = ep.turns.double()
+    ne = ep.non_eligible.double()
+    names = ["success", "turns", "moves", "return", "precondition_violations", "non_eligible"]
+    nums = [ep.success.double(), turns, 2 * turns + 1, ep.returns.double(), ep.violations.double()]
+    nums.append(ne.sum(-1))
+    dens = [ones, ones, ones, ones, turns, turns]
+    for i, r in enumerate(_RULES):
+        names.append(f"non_eligible/{r.value}")
+        nums.append(ne[:, i])
+        dens.append(turns)
+    names.append("misheard")
+    nums.append(ep.misheard.double())
+    dens.append(turns + 1)
+    for j, ref in enumerate(ep.references):
+        names.append(f"agreement/{ref}")
+        nums.append(ep.agreement[:, j].double())
+        dens.append(turns)
+    return names, torch.stack(nums, -1), torch.stack(dens, -1)
+
+
+def intervals(
+    ep: Episodes, seed: int, n_resamples: int = N_BOOTSTRAP, level: float = CI_LEVEL
+) -> dict[str, tuple[float, float]]:
+    """Percentile bootstrap intervals of every measure (see the module docstring).
+
+    Resamples run in chunks, so memory stays small for pooled evaluations of many episodes.
+    ``n_resamples = 0`` gives no intervals (the periodic evaluations during training).
+    """
+    if n_resamples < 0:
+        raise ValueError(f"n_resamples = {n_resamples!r}: expected >= 0 (0: no intervals)")
+    if n_resamples == 0:
+        return {}
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level = {level!r}: expected a probability in (0, 1)")
+    names, num, den = _measures(ep)
+    gen = torch.Generator().manual_seed(seed)
+    stats = []
+    for start in range(0, n_resamples, 100):
+        w = _bootstrap_weights(ep.strata or (len(ep),), min(100, n_resamples - start), gen)
+        stats.append((w @ num) / (w @ den).clamp_min(1e-12))
+    s = torch.cat(stats)
+    alpha = (1.0 - level) / 2
+    q = torch.quantile(s, torch.tensor([alpha, 1.0 - alpha], dtype=torch.float64), dim=0)
+    return {k: (float(q[0, i]), float(q[1, i])) for i, k in enumerate(names)}
+
 
 @dataclass(frozen=True)
 class EvalResult:
-    """The measures of one policy (see the module docstring for the conventions)."""
+    """The measures of one policy (see the module docstring for the conventions).
+
+    Built by :meth:`from_episodes` from the per-episode measures, which it keeps
+    (``episodes``, not compared: two results are equal when their measures are).
+    """
 
     n_episodes: int
     max_turns: int
@@ -74,9 +238,50 @@ class EvalResult:
     #: have taken the same HEL action (the DA is not compared): the paper's interaction-manager
     #: accuracy against the corpus (approach 2) and against HBATN (approach 3).
     agreement: dict[str, float] = field(default_factory=dict)
+    #: 95% bootstrap interval (low, high) of each measure, by short name: ``success``,
+    #: ``turns``, ``moves``, ``return``, ``precondition_violations``, ``non_eligible``,
+    #: ``non_eligible/<rule>``, ``misheard``, ``agreement/<reference>``.
+    intervals: dict[str, tuple[float, float]] = field(default_factory=dict)
+    episodes: Episodes | None = field(default=None, compare=False, repr=False)
+
+    @classmethod
+    def from_episodes(
+        cls, ep: Episodes, max_turns: int, seed: int, n_resamples: int = N_BOOTSTRAP
+    ) -> EvalResult:
+        """The measures of ``ep`` with their intervals (bootstrap seeded by ``seed``)."""
+        n = len(ep)
+        if n < 1:
+            raise ValueError("EvalResult.from_episodes: no episodes")
+        hel_moves = float(ep.turns.sum())
+        ne = ep.non_eligible.sum(0).double()
+        return cls(
+            n_episodes=n,
+            max_turns=max_turns,
+            seed=seed,
+            success_rate=float(ep.success.double().mean()),
+            avg_turns=float(ep.turns.double().mean()),
+            avg_moves=float((2 * ep.turns + 1).double().mean()),
+            avg_return=float(ep.returns.double().mean()),
+            precondition_violations=float(ep.violations.sum()) / hel_moves,
+            non_eligible=float(ne.sum()) / hel_moves,
+            non_eligible_by_rule={r.value: float(ne[i]) / hel_moves for i, r in enumerate(_RULES)},
+            misheard=float(ep.misheard.sum()) / (hel_moves + n),
+            agreement={
+                name: float(ep.agreement[:, j].sum()) / hel_moves
+                for j, name in enumerate(ep.references)
+            },
+            intervals=intervals(ep, seed, n_resamples),
+            episodes=ep,
+        )
+
+    @property
+    def score(self) -> float:
+        """:func:`selection_score` of this result."""
+        return selection_score(self.to_dict())
 
     def to_dict(self) -> dict[str, float]:
-        """Flat, ``eval/``-namespaced scalars for a logger."""
+        """Flat, ``eval/``-namespaced scalars for a logger (intervals as ``eval/<m>_ci_low``
+        and ``eval/<m>_ci_high``, e.g. ``eval/return_ci_low``)."""
         d: dict[str, float] = {
             "eval/n_episodes": float(self.n_episodes),
             "eval/success_rate": self.success_rate,
@@ -89,27 +294,69 @@ class EvalResult:
         }
         d.update({f"eval/non_eligible/{k}": v for k, v in self.non_eligible_by_rule.items()})
         d.update({f"eval/agreement/{k}": v for k, v in self.agreement.items()})
+        for k, (low, high) in self.intervals.items():
+            d[f"eval/{k}_ci_low"], d[f"eval/{k}_ci_high"] = low, high
         return d
+
+    def cell(self, measure: str, percent: bool = False, digits: int = 1) -> str:
+        """``mean [low, high]`` of one measure (its short name, see ``intervals``)."""
+        mean = _mean_of(measure)(self)
+        fmt = (lambda x: f"{100 * x:.{digits}f}%") if percent else (lambda x: f"{x:.{digits}f}")
+        if measure not in self.intervals:
+            return fmt(mean)
+        low, high = self.intervals[measure]
+        return f"{fmt(mean)} [{fmt(low)}, {fmt(high)}]"
 
     def to_markdown(self, name: str = "policy", references: list[str] | None = None) -> str:
         """One row of :func:`comparison_table` (``references``: its agreement columns)."""
         refs = list(self.agreement) if references is None else references
         cells = [
             name,
-            f"{self.avg_moves:.1f}",
-            f"{self.avg_turns:.1f}",
-            _pct(self.success_rate),
-            _pct(self.non_eligible),
-            _pct(self.precondition_violations),
+            self.cell("moves"),
+            self.cell("turns"),
+            self.cell("success", percent=True),
+            self.cell("non_eligible", percent=True),
+            self.cell("precondition_violations", percent=True),
             _pct(self.misheard),
             *(_pct(self.agreement[r]) if r in self.agreement else "–" for r in refs),
-            f"{self.avg_return:.2f}",
+            self.cell("return", digits=2),
         ]
         return "| " + " | ".join(cells) + " |"
 
 
+def _mean_of(measure: str) -> Callable[[EvalResult], float]:
+    if measure.startswith("non_eligible/"):
+        rule = measure.removeprefix("non_eligible/")
+        return lambda r: r.non_eligible_by_rule[rule]
+    if measure.startswith("agreement/"):
+        ref = measure.removeprefix("agreement/")
+        return lambda r: r.agreement[ref]
+    attr = {"success": "success_rate", "turns": "avg_turns", "moves": "avg_moves"}
+    attr |= {"return": "avg_return"}
+    name = attr.get(measure, measure)
+    return lambda r: getattr(r, name)
+
+
 def _pct(x: float) -> str:
     return f"{100 * x:.1f}%"
+
+
+def pool(results: Sequence[EvalResult], seed: int | None = None) -> EvalResult:
+    """One result of several evaluations' episodes together (e.g. every participant's).
+
+    Each evaluation is a stratum of the bootstrap (see the module docstring); ``seed``
+    (default: the first result's) seeds it.
+    """
+    if not results:
+        raise ValueError("pool: no results to pool")
+    if any(r.episodes is None for r in results):
+        raise ValueError("pool: every result needs its per-episode measures (evaluate_policy's)")
+    if len({r.max_turns for r in results}) > 1:
+        raise ValueError(f"pool: different max_turns {sorted({r.max_turns for r in results})}")
+    ep = Episodes.cat([r.episodes for r in results])  # type: ignore[misc]
+    return EvalResult.from_episodes(
+        ep, results[0].max_turns, results[0].seed if seed is None else seed
+    )
 
 
 def comparison_table(results: Mapping[str, EvalResult]) -> str:
@@ -117,6 +364,7 @@ def comparison_table(results: Mapping[str, EvalResult]) -> str:
 
     Columns the simulation cannot fill (wrong DAs, wrong pointing, the survey) are left out;
     "Misheard" stands for SSREs and "Int. Man. Acc." is the agreement with each reference.
+    Cells with an interval read ``mean [low, high]`` (95% bootstrap over episodes).
     """
     refs: list[str] = []
     for r in results.values():
@@ -134,6 +382,30 @@ def comparison_table(results: Mapping[str, EvalResult]) -> str:
     ]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines.extend(r.to_markdown(name, refs) for name, r in results.items())
+    return "\n".join(lines)
+
+
+def participant_table(results: Mapping[str, EvalResult]) -> str:
+    """The cross-evaluation table of one participant: a row per policy with its rank by
+    :func:`selection_score`, success, turns, mean return, non-eligible moves (all and by
+    rule), each ``mean [low, high]`` (95% bootstrap interval over episodes)."""
+    ranked = sorted(results, key=lambda k: results[k].score, reverse=True)
+    rank = {name: i + 1 for i, name in enumerate(ranked)}
+    header = ["Policy", "Rank", "Score", "Success", "Turns", "Return", "Non-elig."]
+    header += [f"NE: {r.value}" for r in _RULES]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for name, r in results.items():
+        cells = [
+            name,
+            str(rank[name]),
+            f"{r.score:.2f}",
+            r.cell("success", percent=True),
+            r.cell("turns"),
+            r.cell("return", digits=2),
+            r.cell("non_eligible", percent=True),
+            *(r.cell(f"non_eligible/{rule.value}", percent=True) for rule in _RULES),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -160,6 +432,7 @@ def evaluate_policy(
     *,
     seed: int,
     reference_policies: Mapping[str, Policy] | None = None,
+    n_resamples: int = N_BOOTSTRAP,
 ) -> EvalResult:
     """Run ``n_episodes`` whole episodes of ``policy`` in ``env`` and measure them.
 
@@ -168,7 +441,9 @@ def evaluate_policy(
     ``torch.no_grad`` and TorchRL's deterministic exploration type (an ε-greedy module acts
     greedily); a policy with its own generator (``RandomPolicy``) must be rebuilt to repeat a
     run. Reference policies see the same states as ``policy`` (a shallow copy of the
-    tensordict), and their choice is only compared, never executed.
+    tensordict), and their choice is only compared, never executed. The result keeps the
+    per-episode measures and their bootstrap intervals (``n_resamples`` resamples, seeded by
+    ``seed``; the bootstrap has its own generator and leaves torch's global one alone).
     """
     if n_episodes < 1:
         raise ValueError(f"n_episodes = {n_episodes!r}: expected at least 1")
@@ -257,27 +532,17 @@ def evaluate_policy(
         # (B, k, ...) -> episodes in (episode number, row) order, the first n
         return x.transpose(0, 1).reshape(B * k, *x.shape[2:])[:n_episodes]
 
-    succ_n, ret_n, turns_n = first_n(succ), first_n(ret), first_n(turns)
-    hel_moves = float(turns_n.sum())
-    ne_n = first_n(ne).sum(0).double()
-    result = EvalResult(
-        n_episodes=n_episodes,
-        max_turns=max_turns,
-        seed=seed,
-        success_rate=float(succ_n.double().mean()),
-        avg_turns=float(turns_n.double().mean()),
-        avg_moves=float((2 * turns_n + 1).double().mean()),
-        avg_return=float(ret_n.double().mean()),
-        precondition_violations=float(first_n(viol).sum()) / hel_moves,
-        non_eligible=float(ne_n[1:].sum()) / hel_moves,
-        non_eligible_by_rule={
-            r.value: float(ne_n[i + 1]) / hel_moves for i, r in enumerate(_RULES)
-        },
-        misheard=float(first_n(mis).sum()) / (hel_moves + n_episodes),
-        agreement={
-            name: float(first_n(agree)[:, j].sum()) / hel_moves for j, name in enumerate(refs)
-        },
+    episodes = Episodes(
+        success=first_n(succ),
+        turns=first_n(turns),
+        returns=first_n(ret).double(),
+        violations=first_n(viol),
+        non_eligible=first_n(ne)[:, 1:],
+        misheard=first_n(mis),
+        agreement=first_n(agree),
+        references=tuple(refs),
     )
+    result = EvalResult.from_episodes(episodes, max_turns, seed, n_resamples)
     log.info("evaluation (%d episodes, seed %d): %s", n_episodes, seed, _summary(result))
     return result
 

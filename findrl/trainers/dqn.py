@@ -13,6 +13,12 @@ The loop, top to bottom (one iteration = one step of every env in the batch):
 4. **Evaluate** the greedy policy every ``eval_every`` episodes; keep the best checkpoint (the
    paper keeps the policy from before forgetting sets in) and write a resume checkpoint.
 
+Selection: ``best.pt`` is the evaluated policy with the highest
+:func:`~findrl.evaluation.selection_score`: mean return − 1 × non-eligible moves per episode
+(precondition violations included), on the evaluation's fixed seeded episodes; the first
+evaluation wins a tie. Never success alone: a policy that always plays ``verify_o`` reaches 0.90
+success with 27% precondition violations, and (success, −turns) would keep it.
+
 Curves (the paper's Fig. 4): loss, average reward, success rate and average turns, as CSV,
 PNG and TensorBoard. ``resume`` continues from the last resume checkpoint; a resumed seeded
 run ends with exactly the policy an uninterrupted one does (every RNG state is saved).
@@ -39,6 +45,7 @@ from torchrl.envs import ExplorationType, TransformedEnv, set_exploration_type
 from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate
 
+from findrl.evaluation.evaluate import selection_score
 from findrl.modules.qnet import HelQNetwork, save_qnet
 from findrl.task import FindTask
 from findrl.utils.atomic import atomic_write
@@ -138,7 +145,14 @@ def make_actor(net: HelQNetwork, n_pairs: int, masked: bool) -> QValueActor:
 
 
 class DqnTrainer:
-    """Deep Q-learning of a HEL policy in FindEnv (see the module docstring)."""
+    """Deep Q-learning of a HEL policy in FindEnv (see the module docstring).
+
+    ``evaluate`` (a network -> an :meth:`~findrl.evaluation.EvalResult.to_dict`) runs every
+    ``eval_every`` episodes; ``best.pt`` keeps the network with the highest
+    :func:`~findrl.evaluation.selection_score` of it (mean return − 1 × non-eligible moves per
+    episode, precondition violations included; never success alone). Without ``evaluate``,
+    ``best.pt`` is the first checkpoint.
+    """
 
     def __init__(
         self,
@@ -199,7 +213,7 @@ class DqnTrainer:
         self.ep_return = torch.zeros(B)
         self.ep_turns = torch.zeros(B, dtype=torch.long)
         self.window: dict[str, list[float]] = {"return": [], "success": [], "turns": [], "loss": []}
-        self.best: tuple[float, float] | None = None  # (success rate, -avg turns)
+        self.best: float | None = None  # the best selection_score so far
 
     # -- learning ---------------------------------------------------------------------------
     def update(self) -> float:
@@ -324,7 +338,7 @@ class DqnTrainer:
         if self.evaluate is not None:
             res = self.evaluate(self.net)
             self.metrics.log(self.episodes, res)
-            score = (res.get("eval/success_rate", 0.0), -res.get("eval/avg_turns", 0.0))
+            score = selection_score(res)
             if self.best is None or score > self.best:
                 self.best = score
                 save_qnet(
@@ -336,7 +350,9 @@ class DqnTrainer:
                     episodes=self.episodes,
                     **{k.replace("/", "_"): v for k, v in res.items()},
                 )
-                log.info("dqn: new best at episode %d: %s", self.episodes, fmt(res))
+                log.info(
+                    "dqn: new best (score %.3f) at episode %d: %s", score, self.episodes, fmt(res)
+                )
         elif self.best is None:
             save_qnet(self.out_dir / "best.pt", self.net, self.pairs, self.task.name, stage="dqn")
         self.save_state(self.out_dir / "dqn_state.pt")
@@ -358,7 +374,7 @@ class DqnTrainer:
             "ep_return": self.ep_return.clone(),
             "ep_turns": self.ep_turns.clone(),
             "window": {k: list(v) for k, v in self.window.items()},
-            "best": list(self.best) if self.best is not None else None,
+            "best_score": self.best,
             "metrics": self.metrics.state(),
         }
 
@@ -387,6 +403,11 @@ class DqnTrainer:
         self.episodes, self.steps, self.updates = st["counters"]
         self.ep_return, self.ep_turns = st["ep_return"], st["ep_turns"]
         self.window = {k: list(v) for k, v in st["window"].items()}
-        self.best = tuple(st["best"]) if st["best"] is not None else None
+        if "best_score" not in st:  # a state written before selection by score
+            raise ValueError(
+                f"{path}: a DQN resume checkpoint that selected best.pt by (success, -turns); "
+                "this version selects by selection_score, so it cannot continue that run"
+            )
+        self.best = st["best_score"]
         self.metrics.load_state(st["metrics"])
         log.info("dqn: resumed from %s at episode %d", path, self.episodes)
