@@ -149,11 +149,31 @@ class TrainerConfig:
     eval_max_turns: int = 20
     tensorboard: bool = True
     threads: int = 2
+    #: The participants results.md evaluates every policy on (training stays on the
+    #: ``participant`` group's): ``all`` (the neural simulator ``corpus`` and every persona),
+    #: or a list of names (``[corpus, terse]``).
+    eval_participants: Any = "all"
 
     def __post_init__(self) -> None:
         for name in ("eval_episodes", "eval_max_turns", "threads"):
             if getattr(self, name) < 1:
                 raise ValueError(f"trainer.{name} = {getattr(self, name)!r}: expected >= 1")
+        from findrl.participants import PERSONAS  # a light module; late for import order
+
+        allowed = ["all", "corpus", *PERSONAS]
+        names = self.eval_participants
+        if isinstance(names, str):
+            names = [names]
+        if (
+            not isinstance(names, list | tuple)
+            or not names
+            or any(n not in allowed for n in names)
+            or ("all" in names and len(names) > 1)
+        ):
+            raise ValueError(
+                f"trainer.eval_participants = {self.eval_participants!r}: expected 'all' or a "
+                f"non-empty list of names among {', '.join(allowed[1:])}"
+            )
 
 
 #: group -> schema; the one list the ConfigStore registration and the docs read.

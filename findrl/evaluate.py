@@ -3,16 +3,23 @@
 The environment is composed from the same config groups as training (task, corpus, simulator,
 env, error, preconditions, reward), so a checkpoint is evaluated in the setting it was trained
 in by repeating the training overrides; ``simulator.checkpoint=RUN/simulator.pt`` reuses a run's
-simulator instead of training the (seeded, identical) one again. Writes ``evaluation.md`` and
-``evaluation.json`` into the run folder, with agreement against the corpus expert and HBATN.
+simulator instead of training the (seeded, identical) one again.
+
+The policy is judged beside HBATN, the corpus expert and a random policy, on the same seeded
+episodes, first on the neural user simulator (``corpus``, the participant policies are trained
+on), then on each participant of the ``participant`` group (``participant=all``: every
+persona) and pooled over those held-out participants; every measure has its 95% bootstrap
+interval and the policies are ranked by :func:`~findrl.evaluation.selection_score`. Writes
+``evaluation.md`` and ``evaluation.json`` (the layout of a run's ``results.json``) into the
+run folder, with agreement against the corpus expert and HBATN.
 
     python -m findrl.evaluate +policy=outputs/2026-12-14/10-00-00/best.pt
+    python -m findrl.evaluate +policy=outputs/2026-12-14/10-00-00/best.pt participant=all
     python -m findrl.evaluate +policy=hbatn error=none
 """
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 
@@ -22,10 +29,17 @@ from omegaconf import DictConfig
 from torch import nn
 
 from findrl.config import register_schemas
-from findrl.evaluation import comparison_table
+from findrl.participants import Persona
 from findrl.paths import CONF_DIR
 from findrl.policies.load import Baseline, load_policy
-from findrl.train import Setup, evaluate_all, prepare
+from findrl.train import (
+    CORPUS,
+    Setup,
+    cross_evaluate,
+    prepare,
+    results_json,
+    results_markdown,
+)
 from findrl.utils.atomic import atomic_write_text
 
 log = logging.getLogger("findrl.evaluate")
@@ -44,17 +58,33 @@ def policy_of(setup: Setup, spec: str) -> nn.Module:
     )
 
 
+def participants(cfg: DictConfig) -> dict[str, Persona | None]:
+    """``corpus`` (the neural simulator) first, then the ``participant`` group's."""
+    out: dict[str, Persona | None] = {CORPUS: None}
+    if "participant" in cfg:
+        from findrl.participants import participants_of
+
+        out.update(participants_of(cfg))
+    return out
+
+
 def run(cfg: DictConfig, out: Path) -> dict[str, float]:
+    """Evaluate ``cfg.policy`` and the baselines; returns the policy's measures on ``corpus``."""
     spec = cfg.get("policy")
     if not spec:
         raise ValueError("policy is missing: pass +policy=PATH or +policy=hbatn|expert|random")
-    setup = prepare(cfg, out)
+    setup = prepare(cfg, out, participant=(CORPUS, None))
     name = spec if spec in list(Baseline) else Path(spec).stem
-    result = evaluate_all(setup, {name: policy_of(setup, str(spec))}, int(cfg.seed) + 3)[name]
-    atomic_write_text(out / "evaluation.md", comparison_table({name: result}) + "\n")
-    atomic_write_text(out / "evaluation.json", json.dumps(result.to_dict(), indent=2))
-    log.info("%s: %s", name, result.to_dict())
-    return result.to_dict()
+    policies = {name: policy_of(setup, str(spec))}
+    for b in Baseline:
+        policies.setdefault(b.value, policy_of(setup, b.value))
+    cross = cross_evaluate(setup, policies, int(cfg.seed) + 3, participants(cfg))
+    results = cross[CORPUS]
+    title = f"findrl evaluation of {spec}"
+    atomic_write_text(out / "evaluation.md", results_markdown(setup, results, cross, title))
+    atomic_write_text(out / "evaluation.json", results_json(setup, results, cross))
+    log.info("%s: %s", name, results[name].to_dict())
+    return results[name].to_dict()
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)

@@ -7,7 +7,10 @@ corpus → user simulator → DAgger warm-up → DQN → evaluation, into Hydra'
 * ``best.pt``, ``final.pt``, ``dqn_state.pt``, ``dqn.csv``/``.png``, ``tensorboard/``: DQN
   (paper Fig. 4); ``dqn_state.pt`` lets ``trainer.resume=true`` continue an interrupted run,
 * ``results.md``, ``results.json``: the trained policy against HBATN, the corpus expert and a
-  random policy on the same seeded episodes.
+  random policy on the same seeded episodes: on the training participant, then on every
+  participant of ``trainer.eval_participants`` (the neural simulator ``corpus`` and the
+  held-out personas) and pooled over the held-out ones, each measure with its 95% bootstrap
+  interval; policies ranked by :func:`~findrl.evaluation.selection_score`.
 
 Every stage is a function below; ``main`` only composes them.
 """
@@ -32,9 +35,18 @@ from findrl.corpus.expert_table import ExpertTable
 from findrl.corpus.schema import Trial
 from findrl.envs import EldOpening, FindEnvConfig
 from findrl.envs.observation import observation_dim
-from findrl.evaluation import EvalResult, comparison_table, evaluate_policy
+from findrl.evaluation import (
+    SELECTION_CRITERION,
+    EvalResult,
+    comparison_table,
+    evaluate_policy,
+    participant_table,
+    pool,
+)
+from findrl.evaluation.evaluate import CI_LEVEL, N_BOOTSTRAP
 from findrl.modules.qnet import HelQNetwork, load_qnet, logits_as_q_values
 from findrl.modules.user_simulator import UserSimulator
+from findrl.participants import PERSONAS, Persona, persona
 from findrl.paths import CONF_DIR
 from findrl.policies import CorpusExpertPolicy, HbatnPolicy, RandomPolicy
 from findrl.task import FindTask, task_from_dict
@@ -45,6 +57,11 @@ from findrl.utils.atomic import atomic_write_text
 
 log = logging.getLogger("findrl.train")
 register_schemas()
+
+#: The neural user simulator's name among the participants (the ``participant`` default).
+CORPUS = "corpus"
+#: The key of the table pooled over the held-out participants.
+POOLED = "pooled"
 
 
 @dataclass
@@ -59,8 +76,16 @@ class Setup:
     opening: EldOpening
     expert_table: ExpertTable
     pairs: list[tuple[str, str]]
+    #: The participant training runs against (None: the neural user simulator).
+    participant: Persona | None = None
+    participant_name: str = CORPUS
 
     def env(self, batch_size: int, max_turns: int, seed: int):
+        """The env of the training participant."""
+        return self.env_with(self.participant, batch_size, max_turns, seed)
+
+    def env_with(self, participant: Persona | None, batch_size: int, max_turns: int, seed: int):
+        """The env with ``participant`` as ELD (None: the neural user simulator)."""
         env_cfg = group(self.cfg, "env")
         return build_env(
             self.task,
@@ -76,6 +101,7 @@ class Setup:
             group(self.cfg, "preconditions"),
             group(self.cfg, "reward"),
             seed=seed,
+            **({"participant": participant} if participant is not None else {}),
         )
 
     @property
@@ -83,8 +109,42 @@ class Setup:
         return group(self.cfg, "preconditions").mode is PreconditionMode.mask
 
 
+# -- participants ------------------------------------------------------------------------------
+def training_participant(cfg: DictConfig) -> tuple[str, Persona | None]:
+    """The ``participant`` group's one participant (default: the neural simulator)."""
+    if "participant" not in cfg:
+        return CORPUS, None
+    from findrl.participants import participants_of
+
+    chosen = participants_of(cfg)
+    if len(chosen) != 1:
+        raise ValueError(
+            f"participant = {', '.join(chosen)}: training runs against one participant; "
+            "judge on several with trainer.eval_participants"
+        )
+    return next(iter(chosen.items()))
+
+
+def eval_participants(cfg: DictConfig) -> dict[str, Persona | None]:
+    """The participants results.md evaluates on: the training one first, then those of
+    ``trainer.eval_participants`` (``all``: ``corpus`` and every persona, default parameters;
+    the training persona keeps its configured ones)."""
+    names = group(cfg, "trainer").eval_participants
+    names = [CORPUS, *PERSONAS] if names == "all" else [names] if isinstance(names, str) else names
+    name, chosen = training_participant(cfg)
+    out: dict[str, Persona | None] = {name: chosen}
+    for n in names:
+        if n not in out:
+            out[n] = None if n == CORPUS else persona(n)
+    return out
+
+
 # -- stage 1: corpus and user simulator ------------------------------------------------------
-def prepare(cfg: DictConfig, out: Path) -> Setup:
+def prepare(
+    cfg: DictConfig, out: Path, participant: tuple[str, Persona | None] | None = None
+) -> Setup:
+    """The task, corpus, simulator and expert of ``cfg``; ``participant`` (name, persona) is
+    the training participant (default: the ``participant`` group's one)."""
     task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), source="task")
     trials = build_corpus(task, group(cfg, "corpus"))
     sim_cfg = group(cfg, "simulator")
@@ -101,8 +161,18 @@ def prepare(cfg: DictConfig, out: Path) -> Setup:
         simulator = trainer.model
     opening = EldOpening.from_trials(trials, task)
     pairs = list(task.hel_pairs)
+    name, chosen = participant if participant is not None else training_participant(cfg)
     return Setup(
-        cfg, out, task, trials, simulator, opening, ExpertTable.from_trials(trials, task), pairs
+        cfg,
+        out,
+        task,
+        trials,
+        simulator,
+        opening,
+        ExpertTable.from_trials(trials, task),
+        pairs,
+        participant=chosen,
+        participant_name=name,
     )
 
 
@@ -114,8 +184,10 @@ def evaluator(setup: Setup, seed: int):
     def evaluate(net: nn.Module) -> dict[str, float]:
         net.eval()
         actor = make_actor(net, len(setup.pairs), setup.masked)
-        res = evaluate_policy(env, actor, run.eval_episodes, run.eval_max_turns, seed=seed)
-        return {k: v for k, v in res.to_dict().items() if not k.startswith("eval/non_eligible_")}
+        res = evaluate_policy(
+            env, actor, run.eval_episodes, run.eval_max_turns, seed=seed, n_resamples=0
+        )
+        return res.to_dict()
 
     return evaluate
 
@@ -173,53 +245,168 @@ def train_dqn(setup: Setup, net: HelQNetwork, seed: int) -> Path:
 
 
 # -- stage 4: evaluation against the baselines -------------------------------------------------
-def evaluate_all(setup: Setup, policies: dict[str, nn.Module], seed: int) -> dict[str, EvalResult]:
+def evaluate_on(
+    setup: Setup,
+    policies: dict[str, nn.Module],
+    seed: int,
+    participant: Persona | None,
+) -> dict[str, EvalResult]:
+    """Every policy on the same ``seed``-ed episodes with ``participant`` as ELD.
+
+    A policy with its own generator (``RandomPolicy``) starts each participant's evaluation
+    from the generator state it had on entry, so a participant's result does not depend on
+    which participants were evaluated before it.
+    """
     run = group(setup.cfg, "trainer")
-    env = setup.env(min(run.eval_episodes, 1000), run.eval_max_turns, seed)
+    env = setup.env_with(participant, min(run.eval_episodes, 1000), run.eval_max_turns, seed)
     refs = {
         "expert": CorpusExpertPolicy(setup.expert_table, setup.task, setup.pairs),
         "hbatn": HbatnPolicy(setup.task, setup.pairs),
     }
-    return {
-        name: evaluate_policy(
+    out = {}
+    for name, p in policies.items():
+        gen = getattr(p, "generator", None)
+        state = gen.get_state() if isinstance(gen, torch.Generator) else None
+        out[name] = evaluate_policy(
             env, p, run.eval_episodes, run.eval_max_turns, seed=seed, reference_policies=refs
         )
-        for name, p in policies.items()
-    }
+        if state is not None:
+            gen.set_state(state)
+    return out
 
 
-def write_results(setup: Setup, results: dict[str, EvalResult], timings: dict[str, float]) -> None:
+def evaluate_all(setup: Setup, policies: dict[str, nn.Module], seed: int) -> dict[str, EvalResult]:
+    """Every policy on the training participant (the comparison table of results.md)."""
+    return evaluate_on(setup, policies, seed, setup.participant)
+
+
+def cross_evaluate(
+    setup: Setup,
+    policies: dict[str, nn.Module],
+    seed: int,
+    participants: dict[str, Persona | None],
+) -> dict[str, dict[str, EvalResult]]:
+    """participant -> policy -> result, on each participant's same seeded episodes, plus
+    :data:`POOLED`: every policy pooled over the held-out participants (all but the training
+    one; a stratified bootstrap), when there is one."""
+    out = {name: evaluate_on(setup, policies, seed, p) for name, p in participants.items()}
+    held_out = [n for n in out if n != setup.participant_name]
+    if held_out:
+        out[POOLED] = {k: pool([out[n][k] for n in held_out]) for k in policies}
+    return out
+
+
+def _participant_heading(setup: Setup, name: str, held_out: list[str]) -> str:
+    if name == POOLED:
+        return (
+            f"### pooled over the {len(held_out)} held-out participants "
+            f"({', '.join(held_out)}; equal weight, stratified bootstrap)"
+        )
+    what = "the neural user simulator" if name == CORPUS else "persona"
+    p = None if name == CORPUS else eval_participants_params(setup, name)
+    role = (
+        "the training participant: the policies were trained on it (not held out)"
+        if name == setup.participant_name
+        else "held out: never seen in training"
+    )
+    return f"### {name}: {what}{f' {p}' if p else ''}, {role}"
+
+
+def eval_participants_params(setup: Setup, name: str) -> dict[str, object]:
+    """The parameters a persona of the cross-evaluation ran with."""
+    chosen = setup.participant if name == setup.participant_name else None
+    p = chosen if chosen is not None else persona(name)
+    return p.params()
+
+
+def results_markdown(
+    setup: Setup,
+    results: dict[str, EvalResult],
+    cross: dict[str, dict[str, EvalResult]] | None,
+    title: str,
+    timings: dict[str, float] | None = None,
+) -> str:
+    """The results document: ``results`` on the training participant in the paper's layout,
+    then ``cross`` (from :func:`cross_evaluate`) one table per participant and the pooled one."""
     cfg = setup.cfg
-    run = group(cfg, "trainer")
+    first = next(iter(results.values()))
     lines = [
-        f"# findrl run: agent {cfg.agent.kind}"
-        + (" (warm start)" if cfg.agent.kind == "dqn" and cfg.agent.warm_start else ""),
+        f"# {title}",
         "",
         f"Task `{setup.task.name}`, seed {cfg.seed}, error p_ot={cfg.error.p_ot} "
         f"p_l={cfg.error.p_l}, preconditions {cfg.preconditions.mode}, "
         f"observation {cfg.env.observation}. "
-        f"Evaluation: {run.eval_episodes} seeded episodes (seed {cfg.seed + 3}), success within "
-        f"{run.eval_max_turns} turns.",
+        f"Evaluation: {first.n_episodes} seeded episodes (seed {first.seed}) per participant, "
+        f"the same for every policy, success within {first.max_turns} turns. "
+        f"Trained against: {setup.participant_name}.",
+        "",
+        f"Selection (best.pt) and ranking: {SELECTION_CRITERION}. Cells read "
+        f"`mean [low, high]`: a {100 * CI_LEVEL:.0f}% percentile bootstrap interval over "
+        f"episodes ({N_BOOTSTRAP:,} resamples, seeded), within this one run (seed "
+        f"{cfg.seed}); `python -m findrl.report` gives intervals over seeds.",
+        "",
+        f"## On the training participant ({setup.participant_name})",
         "",
         comparison_table(results),
-        "",
-        "Timings (s): " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items()),
     ]
+    if cross:
+        held_out = [n for n in cross if n not in (setup.participant_name, POOLED)]
+        lines += ["", "## Cross-evaluation"]
+        for name, table in cross.items():
+            lines += ["", _participant_heading(setup, name, held_out), "", participant_table(table)]
+    if timings:
+        lines += ["", "Timings (s): " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items())]
     if (setup.out / "table1.md").exists():
         lines += ["", (setup.out / "table1.md").read_text()]
-    atomic_write_text(setup.out / "results.md", "\n".join(lines) + "\n")
-    atomic_write_text(
-        setup.out / "results.json",
-        json.dumps(
-            {
-                "results": {k: r.to_dict() for k, r in results.items()},
-                "timings_s": timings,
-                "config": OmegaConf.to_container(cfg, resolve=True),
+    return "\n".join(lines) + "\n"
+
+
+def results_json(
+    setup: Setup,
+    results: dict[str, EvalResult],
+    cross: dict[str, dict[str, EvalResult]] | None,
+    timings: dict[str, float] | None = None,
+) -> str:
+    """results.json: ``results`` (policy -> measures on the training participant),
+    ``participants`` (participant -> policy -> measures, :data:`POOLED` included), what
+    was selected by, the evaluation's seed, the timings and the composed config (resolved, and
+    as composed: ``${seed}`` kept, so runs that differ only by the seed have the same one)."""
+    first = next(iter(results.values()))
+    return json.dumps(
+        {
+            "results": {k: r.to_dict() for k, r in results.items()},
+            "participants": {
+                p: {k: r.to_dict() for k, r in table.items()}
+                for p, table in (cross or {setup.participant_name: results}).items()
             },
-            indent=2,
-            default=str,
-        ),
+            "training_participant": setup.participant_name,
+            "selection_criterion": SELECTION_CRITERION,
+            "eval_seed": first.seed,
+            "timings_s": timings or {},
+            "config": OmegaConf.to_container(setup.cfg, resolve=True),
+            # as composed, interpolations kept: what python -m findrl.report groups runs by
+            "config_unresolved": OmegaConf.to_container(setup.cfg, resolve=False),
+        },
+        indent=2,
+        default=str,
     )
+
+
+def write_results(
+    setup: Setup,
+    results: dict[str, EvalResult],
+    timings: dict[str, float],
+    cross: dict[str, dict[str, EvalResult]] | None = None,
+) -> None:
+    """results.md and results.json in the run folder (atomically); see
+    :func:`results_markdown` and :func:`results_json`."""
+    cfg = setup.cfg
+    title = f"findrl run: agent {cfg.agent.kind}" + (
+        " (warm start)" if cfg.agent.kind == "dqn" and cfg.agent.warm_start else ""
+    )
+    md = results_markdown(setup, results, cross, title, timings)
+    atomic_write_text(setup.out / "results.md", md)
+    atomic_write_text(setup.out / "results.json", results_json(setup, results, cross, timings))
 
 
 def run(cfg: DictConfig, out: Path) -> dict[str, EvalResult]:
@@ -250,9 +437,10 @@ def run(cfg: DictConfig, out: Path) -> dict[str, EvalResult]:
     policies["expert"] = CorpusExpertPolicy(setup.expert_table, setup.task, setup.pairs)
     policies["random"] = RandomPolicy(len(setup.pairs), masked=setup.masked, seed=cfg.seed)
     t = time.perf_counter()
-    results = evaluate_all(setup, policies, cfg.seed + 3)
+    cross = cross_evaluate(setup, policies, cfg.seed + 3, eval_participants(cfg))
+    results = cross[setup.participant_name]
     timings["evaluation"] = time.perf_counter() - t
-    write_results(setup, results, timings)
+    write_results(setup, results, timings, cross)
     for name, r in results.items():
         log.info(
             "%s: success %.3f, turns %.2f, return %.2f",
@@ -266,8 +454,9 @@ def run(cfg: DictConfig, out: Path) -> dict[str, EvalResult]:
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
 def main(cfg: DictConfig) -> float:
+    """Returns the trained (first) policy's selection score, for Hydra sweepers."""
     results = run(cfg, Path(HydraConfig.get().runtime.output_dir))
-    return next(iter(results.values())).success_rate
+    return next(iter(results.values())).score
 
 
 if __name__ == "__main__":

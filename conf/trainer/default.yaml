@@ -7,3 +7,5 @@ eval_episodes: 1000
 eval_max_turns: 20
 tensorboard: true
 threads: 2
+# results.md's cross-evaluation: all (the neural simulator and every persona) or a list
+eval_participants: all
