@@ -29,7 +29,7 @@ from omegaconf import DictConfig
 from torch import nn
 
 from findrl.config import register_schemas
-from findrl.participants import Persona
+from findrl.participants import Persona, participants_of
 from findrl.paths import CONF_DIR
 from findrl.policies.load import Baseline, load_policy
 from findrl.train import (
@@ -60,12 +60,7 @@ def policy_of(setup: Setup, spec: str) -> nn.Module:
 
 def participants(cfg: DictConfig) -> dict[str, Persona | None]:
     """``corpus`` (the neural simulator) first, then the ``participant`` group's."""
-    out: dict[str, Persona | None] = {CORPUS: None}
-    if "participant" in cfg:
-        from findrl.participants import participants_of
-
-        out.update(participants_of(cfg))
-    return out
+    return {CORPUS: None, **participants_of(cfg)}
 
 
 def run(cfg: DictConfig, out: Path) -> dict[str, float]:

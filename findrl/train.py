@@ -46,7 +46,8 @@ from findrl.evaluation import (
 from findrl.evaluation.evaluate import CI_LEVEL, N_BOOTSTRAP
 from findrl.modules.qnet import HelQNetwork, load_qnet, logits_as_q_values
 from findrl.modules.user_simulator import UserSimulator
-from findrl.participants import PERSONAS, Persona, persona
+from findrl.participants import PERSONAS, Persona, participants_of, persona
+from findrl.participants.config import CORPUS
 from findrl.paths import CONF_DIR
 from findrl.policies import CorpusExpertPolicy, HbatnPolicy, RandomPolicy
 from findrl.task import FindTask, task_from_dict
@@ -58,8 +59,6 @@ from findrl.utils.atomic import atomic_write_text
 log = logging.getLogger("findrl.train")
 register_schemas()
 
-#: The neural user simulator's name among the participants (the ``participant`` default).
-CORPUS = "corpus"
 #: The key of the table pooled over the held-out participants.
 POOLED = "pooled"
 
@@ -101,7 +100,7 @@ class Setup:
             group(self.cfg, "preconditions"),
             group(self.cfg, "reward"),
             seed=seed,
-            **({"participant": participant} if participant is not None else {}),
+            participant=participant,
         )
 
     @property
@@ -112,10 +111,6 @@ class Setup:
 # -- participants ------------------------------------------------------------------------------
 def training_participant(cfg: DictConfig) -> tuple[str, Persona | None]:
     """The ``participant`` group's one participant (default: the neural simulator)."""
-    if "participant" not in cfg:
-        return CORPUS, None
-    from findrl.participants import participants_of
-
     chosen = participants_of(cfg)
     if len(chosen) != 1:
         raise ValueError(
@@ -302,21 +297,20 @@ def _participant_heading(setup: Setup, name: str, held_out: list[str]) -> str:
             f"### pooled over the {len(held_out)} held-out participants "
             f"({', '.join(held_out)}; equal weight, stratified bootstrap)"
         )
-    what = "the neural user simulator" if name == CORPUS else "persona"
-    p = None if name == CORPUS else eval_participants_params(setup, name)
+    if name == CORPUS:
+        what = "the neural user simulator, trained on the corpus"
+    else:
+        chosen = setup.participant if name == setup.participant_name else None
+        params = (chosen if chosen is not None else persona(name)).params()
+        what = "persona: " + (
+            ", ".join(f"{k}={v}" for k, v in params.items() if v is not None) or "defaults"
+        )
     role = (
-        "the training participant: the policies were trained on it (not held out)"
+        "the training participant (not held out)"
         if name == setup.participant_name
-        else "held out: never seen in training"
+        else "held out: not seen in training"
     )
-    return f"### {name}: {what}{f' {p}' if p else ''}, {role}"
-
-
-def eval_participants_params(setup: Setup, name: str) -> dict[str, object]:
-    """The parameters a persona of the cross-evaluation ran with."""
-    chosen = setup.participant if name == setup.participant_name else None
-    p = chosen if chosen is not None else persona(name)
-    return p.params()
+    return f"### {name} ({what}): {role}"
 
 
 def results_markdown(

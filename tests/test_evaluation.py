@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 import math
 
 import pytest
@@ -247,3 +248,62 @@ def test_tables_show_intervals_and_rank_by_the_selection_score(results):
     assert r.score == selection_score(r.to_dict()) > results["random"].score
     with pytest.raises(KeyError, match="eval/avg_return"):
         selection_score({"eval/success_rate": 1.0})
+
+
+def test_cross_evaluation_writes_a_table_per_participant_and_a_pooled_one(
+    tmp_path, study_task, study_corpus, study_simulator, study_opening
+):
+    from findrl.config import compose
+    from findrl.participants import persona
+    from findrl.train import POOLED, Setup, cross_evaluate, write_results
+
+    cfg = compose(["trainer.eval_episodes=120", "trainer.eval_participants=[corpus,terse]"])
+    pairs = list(study_task.hel_pairs)
+    table = ExpertTable.from_trials(study_corpus, study_task)
+    setup = Setup(
+        cfg, tmp_path, study_task, study_corpus, study_simulator, study_opening, table, pairs
+    )
+
+    def policies():
+        return {"hbatn": HbatnPolicy(study_task, pairs), "random": RandomPolicy(len(pairs), seed=4)}
+
+    who = {"corpus": None, "terse": persona("terse"), "impatient": persona("impatient")}
+    cross = cross_evaluate(setup, policies(), 3, who)
+    assert list(cross) == ["corpus", "terse", "impatient", POOLED]
+    # the same seeded episodes whatever else was evaluated before (random's generator too)
+    alone = cross_evaluate(setup, policies(), 3, {"impatient": who["impatient"]})
+    assert alone["impatient"] == cross["impatient"]
+    pooled = cross[POOLED]["random"]
+    assert pooled.n_episodes == 240 and pooled.episodes.strata == (120, 120)
+    assert pooled == pool([cross["terse"]["random"], cross["impatient"]["random"]])
+    write_results(setup, cross["corpus"], {"evaluation": 1.0}, cross)
+    md = (tmp_path / "results.md").read_text()
+    assert "mean return − 1 × non-eligible moves per episode" in md
+    assert "### corpus (the neural user simulator, trained on the corpus): the training" in md
+    assert "### terse (persona: max_words=2): held out" in md
+    assert "### pooled over the 2 held-out participants (terse, impatient;" in md
+    assert md.count("| Policy | Rank | Score | Success |") == 4
+    data = json.loads((tmp_path / "results.json").read_text())
+    assert list(data["participants"]) == ["corpus", "terse", "impatient", POOLED]
+    assert data["participants"]["terse"]["hbatn"] == cross["terse"]["hbatn"].to_dict()
+    assert data["results"] == data["participants"]["corpus"]
+    assert data["config"]["seed"] == 0 and data["config_unresolved"]["corpus"]["seed"] == "${seed}"
+
+
+def test_eval_participants_option():
+    from findrl.config import compose, group
+    from findrl.participants import PERSONAS
+    from findrl.train import eval_participants, training_participant
+
+    every = eval_participants(compose([]))
+    assert list(every) == ["corpus", *PERSONAS] and every["corpus"] is None
+    # the training persona comes first, with its configured parameters
+    cfg = compose(["participant=terse", "participant.max_words=3", "trainer.eval_participants=all"])
+    chosen = eval_participants(cfg)
+    assert list(chosen)[:2] == ["terse", "corpus"] and chosen["terse"].max_words == 3
+    two = eval_participants(compose(["trainer.eval_participants=[corpus,impatient]"]))
+    assert list(two) == ["corpus", "impatient"]
+    with pytest.raises(ValueError, match=r"trainer\.eval_participants = \['corpus', 'nobody'\]"):
+        group(compose(["trainer.eval_participants=[corpus,nobody]"]), "trainer")
+    with pytest.raises(ValueError, match="training runs against one participant"):
+        training_participant(compose(["participant=all"]))
