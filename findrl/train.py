@@ -308,7 +308,7 @@ def _participant_heading(setup: Setup, name: str, held_out: list[str]) -> str:
     role = (
         "the training participant (not held out)"
         if name == setup.participant_name
-        else "held out: not seen in training"
+        else "held out (not seen in training)"
     )
     return f"### {name} ({what}): {role}"
 
@@ -437,8 +437,9 @@ def run(cfg: DictConfig, out: Path) -> dict[str, EvalResult]:
     write_results(setup, results, timings, cross)
     for name, r in results.items():
         log.info(
-            "%s: success %.3f, turns %.2f, return %.2f",
+            "%s: score %.2f, success %.3f, turns %.2f, return %.2f",
             name,
+            r.score,
             r.success_rate,
             r.avg_turns,
             r.avg_return,

@@ -280,7 +280,7 @@ def test_cross_evaluation_writes_a_table_per_participant_and_a_pooled_one(
     md = (tmp_path / "results.md").read_text()
     assert "mean return − 1 × non-eligible moves per episode" in md
     assert "### corpus (the neural user simulator, trained on the corpus): the training" in md
-    assert "### terse (persona: max_words=2): held out" in md
+    assert "### terse (persona: max_words=2): held out (not seen in training)" in md
     assert "### pooled over the 2 held-out participants (terse, impatient;" in md
     assert md.count("| Policy | Rank | Score | Success |") == 4
     data = json.loads((tmp_path / "results.json").read_text())

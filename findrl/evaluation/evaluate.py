@@ -548,4 +548,6 @@ def evaluate_policy(
 
 
 def _summary(r: EvalResult) -> dict[str, Any]:
-    return {k.removeprefix("eval/"): round(v, 4) for k, v in r.to_dict().items()}
+    # the means only: the intervals are in the result
+    d = r.to_dict()
+    return {k.removeprefix("eval/"): round(v, 4) for k, v in d.items() if "_ci_" not in k}
