@@ -8,6 +8,7 @@ configs are the same but for ``seed`` (compared as composed, so values interpola
 group, participant and policy, the mean over seeds of each measure and its 95% **t-interval
 over seeds** (mean ± t(0.975, n−1)·s/√n, s the seeds' sample standard deviation; the
 per-run bootstrap intervals of results.md, which are over episodes of one run, are not used).
+Intervals of shares (success, non-eligible moves, violations) are clipped to [0, 1].
 Every row says how many seeds it has and is flagged where fewer than
 :data:`MIN_SEEDS` (no interval at all with one seed). Policies are ranked by the mean of
 :func:`~findrl.evaluation.selection_score` over seeds.
@@ -94,13 +95,18 @@ class SeedSummary:
         return len(self.values)
 
     @classmethod
-    def of(cls, values: Sequence[float], level: float = LEVEL) -> SeedSummary:
+    def of(cls, values: Sequence[float], level: float = LEVEL, rate: bool = False) -> SeedSummary:
+        """``rate``: a share, whose interval is clipped to [0, 1] (the t-interval of seeds
+        that split between 0 and 1 reaches past them)."""
         mean = statistics.fmean(values)
         if len(values) < 2:
             return cls(tuple(values), mean, None)
         half = t_quantile(0.5 + level / 2, len(values) - 1) * statistics.stdev(values)
         half /= math.sqrt(len(values))
-        return cls(tuple(values), mean, (mean - half, mean + half))
+        low, high = mean - half, mean + half
+        if rate:
+            low, high = max(low, 0.0), min(high, 1.0)
+        return cls(tuple(values), mean, (low, high))
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -122,6 +128,7 @@ class Run:
     seed: int
     config: dict[str, Any]
     participants: dict[str, dict[str, dict[str, float]]]
+    training_participant: str = "corpus"
 
 
 def find_results(dirs: Sequence[str | Path]) -> list[Path]:
@@ -188,7 +195,8 @@ def read_run(path: Path) -> Run:
         rest = {k: v for k, v in composed.items() if k != "seed"}
     else:  # an older results.json: values equal to the seed count as derived from it
         rest = _without_seed(config, config["seed"])
-    return Run(path, config["seed"], rest, participants)
+    trained_on = str(data.get("training_participant", "corpus"))
+    return Run(path, config["seed"], rest, participants, trained_on)
 
 
 def _without_seed(config: dict[str, Any], seed: int) -> dict[str, Any]:
@@ -238,7 +246,8 @@ class Group:
                     if policy in r.participants.get(p, {})
                 ]
                 out[p][policy] = {
-                    key: SeedSummary.of([row[key] for row in rows]) for key, _, _ in MEASURES
+                    key: SeedSummary.of([row[key] for row in rows], rate=pct)
+                    for key, _, pct in MEASURES
                 }
         return out
 
@@ -288,7 +297,8 @@ def report_markdown(groups: Sequence[Group]) -> str:
         "# findrl report over seeds",
         "",
         f"Each cell: the mean over seeds [95% t-interval over seeds: mean ± t(0.975, n−1)·s/√n]; "
-        f"n/a with one seed; ⚠ where fewer than {MIN_SEEDS} seeds. Ranked by the mean score "
+        f"shares clipped to [0, 1]; n/a with one seed; ⚠ where fewer than {MIN_SEEDS} seeds. "
+        f"The per-run bootstrap intervals (over episodes) are not used. Ranked by the mean score "
         f"({SELECTION_CRITERION}).",
     ]
     for i, g in enumerate(groups, 1):
@@ -300,10 +310,18 @@ def report_markdown(groups: Sequence[Group]) -> str:
             f"Seeds {sorted(g.seeds)} ({len(g.runs)} runs): "
             + ", ".join(f"`{r.path.parent}`" for r in g.runs),
         ]
+        trained_on = {r.training_participant for r in g.runs}
         for p, table in g.summary().items():
+            role = (
+                " (over the held-out participants)"
+                if p == "pooled"
+                else " (the training participant)"
+                if p in trained_on
+                else " (held out)"
+            )
             ranked = sorted(table, key=lambda k: table[k]["score"].mean, reverse=True)
             header = ["Policy", "Rank", "Seeds", *(col for _, col, _ in MEASURES)]
-            lines += ["", f"### {p}", "", "| " + " | ".join(header) + " |"]
+            lines += ["", f"### {p}{role}", "", "| " + " | ".join(header) + " |"]
             lines.append("|" + "---|" * len(header))
             for policy, m in table.items():
                 cells = [policy, str(ranked.index(policy) + 1), _seeds_cell(m["score"].n)]
@@ -315,7 +333,8 @@ def report_markdown(groups: Sequence[Group]) -> str:
 def report_json(groups: Sequence[Group]) -> str:
     return json.dumps(
         {
-            "interval": "95% t-interval over seeds: mean ± t(0.975, n-1)·s/√n",
+            "interval": "95% t-interval over seeds: mean ± t(0.975, n-1)·s/√n, "
+            "shares clipped to [0, 1]",
             "min_seeds": MIN_SEEDS,
             "selection_criterion": SELECTION_CRITERION,
             "groups": [

@@ -14,7 +14,15 @@ from findrl import report as report_mod
 from findrl.config import compose
 from findrl.corpus.expert_table import ExpertTable
 from findrl.policies import HbatnPolicy, RandomPolicy
-from findrl.report import MIN_SEEDS, ReportError, find_results, read_run, report, t_quantile
+from findrl.report import (
+    MIN_SEEDS,
+    ReportError,
+    SeedSummary,
+    find_results,
+    read_run,
+    report,
+    t_quantile,
+)
 from findrl.train import Setup, cross_evaluate, write_results
 
 from .test_pipeline import SMALL
@@ -77,6 +85,15 @@ def test_report_means_and_t_intervals_over_seeds(multirun, tmp_path):
     assert f"| random | 2 | 3 ⚠ fewer than {MIN_SEEDS} |" in md
     assert "| hbatn | 1 | 1 ⚠" in md and "[n/a]" in md
     assert "## Group 2: error.p_l=0.0, error.p_ot=0.0" in md
+    assert "### corpus (the training participant)" in md
+
+
+def test_shares_are_clipped_to_their_range():
+    split = [0.0, 1.0, 1.0, 0.0, 1.0]  # e.g. success per seed of a policy that fails on some
+    raw = SeedSummary.of(split)
+    assert raw.ci[0] < 0.0 and raw.ci[1] > 1.0
+    clipped = SeedSummary.of(split, rate=True)
+    assert clipped.ci == (0.0, 1.0) and clipped.mean == raw.mean == 0.6
 
 
 def test_a_run_folder_and_the_cli(multirun, tmp_path, capsys):
