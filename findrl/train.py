@@ -30,9 +30,17 @@ from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
 from findrl.build import build_corpus, build_env, train_simulator
-from findrl.config import AgentKind, PreconditionMode, group, register_schemas
+from findrl.config import (
+    AgentKind,
+    ErrorConfig,
+    ErrorKind,
+    PreconditionMode,
+    group,
+    register_schemas,
+)
 from findrl.corpus.expert_table import ExpertTable
 from findrl.corpus.schema import Trial
+from findrl.entry import task_of
 from findrl.envs import EldOpening, FindEnvConfig
 from findrl.envs.observation import observation_dim
 from findrl.evaluation import (
@@ -50,7 +58,7 @@ from findrl.participants import PERSONAS, Persona, participants_of, persona
 from findrl.participants.config import CORPUS
 from findrl.paths import CONF_DIR
 from findrl.policies import CorpusExpertPolicy, HbatnPolicy, RandomPolicy
-from findrl.task import FindTask, task_from_dict
+from findrl.task import FindTask
 from findrl.trainers import write_table1
 from findrl.trainers.dagger import DaggerTrainer, corpus_examples
 from findrl.trainers.dqn import DqnTrainer, make_actor
@@ -140,7 +148,7 @@ def prepare(
 ) -> Setup:
     """The task, corpus, simulator and expert of ``cfg``; ``participant`` (name, persona) is
     the training participant (default: the ``participant`` group's one)."""
-    task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), source="task")
+    task = task_of(cfg)
     trials = build_corpus(task, group(cfg, "corpus"))
     sim_cfg = group(cfg, "simulator")
     sim_path = out / "simulator.pt"
@@ -334,8 +342,8 @@ def results_markdown(
     lines = [
         f"# {title}",
         "",
-        f"Task `{setup.task.name}`, seed {cfg.seed}, error p_ot={cfg.error.p_ot} "
-        f"p_l={cfg.error.p_l}, preconditions {cfg.preconditions.mode}, "
+        f"Task `{setup.task.name}`, seed {cfg.seed}, error {_error_text(group(cfg, 'error'))}, "
+        f"preconditions {cfg.preconditions.mode}, "
         f"observation {cfg.env.observation}. "
         f"Evaluation: {first.n_episodes} seeded episodes (seed {first.seed}) per participant, "
         f"the same for every policy, success within {first.max_turns} turns. "
@@ -391,6 +399,12 @@ def results_json(
         indent=2,
         default=str,
     )
+
+
+def _error_text(error: ErrorConfig) -> str:
+    if error.kind is ErrorKind.perception:
+        return f"perception (profile {error.profile})"
+    return f"p_ot={error.p_ot} p_l={error.p_l}"
 
 
 def write_results(
