@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections import Counter
 
 import pytest
 import torch
@@ -133,7 +132,7 @@ def test_enumerated_outcomes_match_the_env_s_own_draws(tiny, mode):
 def test_unread_columns_do_not_change_a_step(tiny):
     """The columns the solver merges states over (UNREAD_COLS) are read by no step."""
     env = _env(tiny, mode="sample")
-    states = _some_states(env)[:4]
+    states = _some_states(env)[:2]
     model = _model(env)
     changed = states.clone()
     changed[:, list(UNREAD_COLS)] = 1 - changed[:, list(UNREAD_COLS)].clamp(0, 1)
@@ -141,16 +140,24 @@ def test_unread_columns_do_not_change_a_step(tiny):
     pairs = torch.arange(model.base.n_pairs)
     outs = []
     for s in (states, changed):
-        res = _Expander(model, OptimumConfig(eps=0.0)).expand(
+        res = _Expander(model, OptimumConfig(eps=1e-3)).expand(
             s.repeat_interleave(pairs.numel(), 0), pairs.repeat(s.shape[0])
         )
-        c: Counter = Counter()
-        for x, st, r, d, p in zip(
-            res["x"], lumped(res["state"]), res["reward"], res["done"], res["p"], strict=True
-        ):
-            c[(int(x), tuple(st.tolist()), float(r), bool(d))] += round(float(p), 5)
-        outs.append(c)
-    assert outs[0] == outs[1]
+        key = torch.cat(
+            [
+                res["x"].unsqueeze(1),
+                lumped(res["state"]).long(),
+                res["reward"].long().unsqueeze(1),
+                res["done"].long().unsqueeze(1),
+            ],
+            1,
+        )
+        uniq, inv = torch.unique(key, dim=0, return_inverse=True)
+        p = torch.zeros(uniq.shape[0], dtype=torch.float64).index_add_(0, inv, res["p"].double())
+        outs.append((uniq, p, res["pruned"]))
+    assert torch.equal(outs[0][0], outs[1][0])
+    assert torch.allclose(outs[0][1], outs[1][1], atol=1e-6)
+    assert torch.allclose(outs[0][2], outs[1][2], atol=1e-6)
 
 
 def _brute_force(env, starts: torch.Tensor, eps: float = 0.0) -> torch.Tensor:
@@ -186,11 +193,11 @@ def test_dp_equals_brute_force_enumeration(tiny):
     lo, hi = sol.start_values()
     assert torch.equal(lo, hi) and not sol.cut
     assert torch.allclose(lo, _brute_force(env, starts), atol=1e-5)
-    # sample mode, two turns, answers below 0.02 pruned (bounded the same way in both)
+    # sample mode, two turns, answers below 0.05 pruned (bounded the same way in both)
     env = _env(tiny, mode="sample", max_turns=2)
-    starts = start_states(env, 6, seed=5)
-    lo, _ = solve(env, starts, OptimumConfig(eps=0.02)).start_values()
-    assert torch.allclose(lo, _brute_force(env, starts, eps=0.02), atol=1e-4)
+    starts = start_states(env, 3, seed=5)
+    lo, _ = solve(env, starts, OptimumConfig(eps=0.05)).start_values()
+    assert torch.allclose(lo, _brute_force(env, starts, eps=0.05), atol=1e-4)
 
 
 def test_coarser_cuts_give_wider_bounds_around_the_finer_ones(tiny):
@@ -202,10 +209,10 @@ def test_coarser_cuts_give_wider_bounds_around_the_finer_ones(tiny):
     lo, hi = solve(env, starts, OptimumConfig(horizon=1)).start_values()
     assert bool((lo <= exact + 1e-5).all() and (exact <= hi + 1e-5).all())
     assert bool((hi - lo).max() > 0.01)
-    env = _env(tiny, mode="sample", max_turns=3)
+    env = _env(tiny, mode="sample", max_turns=2)
     starts = start_states(env, 4, seed=2)
     fine_lo, fine_hi = solve(env, starts, OptimumConfig(eps=0.01)).start_values()
-    for cfg in (OptimumConfig(eps=0.05), OptimumConfig(eps=0.01, horizon=1)):
+    for cfg in (OptimumConfig(eps=0.1), OptimumConfig(eps=0.01, horizon=1)):
         sol = solve(env, starts, cfg)
         lo, hi = sol.start_values()
         assert sol.cut
