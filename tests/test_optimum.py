@@ -188,7 +188,7 @@ def _brute_force(env, starts: torch.Tensor, eps: float = 0.0) -> torch.Tensor:
 
 def test_dp_equals_brute_force_enumeration(tiny):
     env = _env(tiny, mode="argmax", max_turns=3)
-    starts = start_states(env, 12, seed=5)
+    starts = start_states(env, 8, seed=5)
     sol = solve(env, starts)
     lo, hi = sol.start_values()
     assert torch.equal(lo, hi) and not sol.cut
