@@ -40,7 +40,7 @@ def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--errors", type=float, nargs="+", default=[0.0, 0.25])
     p.add_argument("--mode", choices=["argmax", "sample"], default="argmax")
-    p.add_argument("--starts", type=int, default=64)
+    p.add_argument("--starts", type=int, default=64, help="0: only the policies' returns")
     p.add_argument("--horizons", type=int, nargs="+", default=[4, 6, 8])
     p.add_argument("--eps", type=float, default=1e-4)
     p.add_argument("--episodes", type=int, default=1000)
@@ -66,21 +66,23 @@ def main() -> None:
         M = int(cfg.env.max_turns)
         env = setup.env(64, M, 0)
         t0 = time.perf_counter()
-        est = optimal_value(
-            env, args.starts, seed=3, cfg=OptimumConfig(eps=args.eps), horizons=args.horizons
-        )
-        lo, hi = est.mean()
-        c_lo, c_hi = est.ci95()
-        settled = int(((est.hi - est.lo) <= 1e-4).sum())
-        print(
-            f"\n## error {err}, simulator {args.mode}, M = {M}\n\n"
-            f"V* over {args.starts} start states (seed 3): [{lo:.3f}, {hi:.3f}], 95% CI "
-            f"[{c_lo:.3f}, {c_hi:.3f}]; {settled}/{args.starts} exact; horizons used "
-            f"{sorted(set(est.horizon.tolist()))}; states per layer "
-            f"{ {h: c for h, c in est.state_counts.items()} }; "
-            f"{time.perf_counter() - t0:.0f} s\n",
-            flush=True,
-        )
+        print(f"\n## error {err}, simulator {args.mode}, M = {M}\n", flush=True)
+        lo = hi = c_lo = c_hi = math.nan
+        if args.starts:
+            est = optimal_value(
+                env, args.starts, seed=3, cfg=OptimumConfig(eps=args.eps), horizons=args.horizons
+            )
+            lo, hi = est.mean()
+            c_lo, c_hi = est.ci95()
+            settled = int(((est.hi - est.lo) <= 1e-4).sum())
+            print(
+                f"V* over {args.starts} start states (seed 3): [{lo:.3f}, {hi:.3f}], 95% CI "
+                f"[{c_lo:.3f}, {c_hi:.3f}]; {settled}/{args.starts} exact; horizons used "
+                f"{sorted(set(est.horizon.tolist()))}; states per layer "
+                f"{ {h: c for h, c in est.state_counts.items()} }; "
+                f"{time.perf_counter() - t0:.0f} s\n",
+                flush=True,
+            )
         specs = ["hbatn", "expert", "random", *map(str, args.checkpoint)]
         print("| Policy | Mean return (95% CI) | Success | Regret V* - return (95% CI) |")
         print("|---|---|---|---|")
