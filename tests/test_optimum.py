@@ -271,6 +271,8 @@ def test_bad_settings_are_refused(tiny):
         OptimumConfig(eps=1.5)
     with pytest.raises(ValueError, match=r"optimum\.chunk = 0: expected >= 1"):
         OptimumConfig(chunk=0)
+    with pytest.raises(ValueError, match=r"optimum\.horizon = 0: expected >= 1 or None"):
+        OptimumConfig(horizon=0)
     task, sim, opening, _ = tiny
     env = make_env(task, sim, opening, batch=4)
     env.transform[1].z = 1.0

@@ -37,6 +37,12 @@ the k-th move" and "timeout"). The optimum of the start-state distribution is es
 sampling start states from the env's own reset (seeded) and averaging their exact values,
 with a normal 95% interval over the sample.
 
+**Tractability** (find_study, M = 20, measured on 2 loaded cores): with
+``simulator_mode=argmax`` every start state is exact by horizon 6 (some 10^4-10^5 states a
+layer, 1-10 minutes for 40-48 start states); with ``sample`` ELD keeps some 50 answers a
+(state, pair) at eps = 1e-4 and the states grow about 6-fold a turn (1, 645, 6,662, 39,623,
+205,731 from one start state), so only a short horizon's bounds are within reach.
+
 Example::
 
     >>> sol = solve(env, start_states(env, 256, seed=0))
@@ -94,8 +100,8 @@ class OptimumConfig:
         for name in ("max_states", "chunk"):
             if getattr(self, name) < 1:
                 raise ValueError(f"optimum.{name} = {getattr(self, name)!r}: expected >= 1")
-        if self.horizon is not None and self.horizon < 0:
-            raise ValueError(f"optimum.horizon = {self.horizon!r}: expected >= 0 or None")
+        if self.horizon is not None and self.horizon < 1:
+            raise ValueError(f"optimum.horizon = {self.horizon!r}: expected >= 1 or None")
 
 
 #: Columns of the state that FindEnv's step writes but never reads (what HEL's realistic
