@@ -100,7 +100,9 @@ def test_expert_table_from_the_published_format_drives_the_env(
     pairs = env.base_env.pairs
     first = td[:, 0]
     in_state = (first["hel_state"] == torch.tensor([1, 0, 0])).all(-1)
-    gave_ot = (first["eld_move"][:, 0] == EldAction.give_ot) & in_state
+    # (ELD instructed: the corpus' ELD also asks "have you seen my cup?", which a helper negates)
+    instructed = first["eld_move"][:, 1] == study_task.da_index("instruct")
+    gave_ot = (first["eld_move"][:, 0] == EldAction.give_ot) & instructed & in_state
     assert gave_ot.any()
     assert {pairs[a][0] for a in first["action"][gave_ot].tolist()} <= {"request_l", "acknowledge"}
 

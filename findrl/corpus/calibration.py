@@ -135,7 +135,7 @@ ELD_DAS_BY_ACTION: Mapping[str, Mapping[str, int]] = {
 #: give_ot_l     instruct 72, explain 14, query_yn 14
 #: acknowledge   acknowledge 75, align 25
 #: affirm        reply_y 75, state_y 17, instruct 8
-#: negate        reply_n 40, state_n 32, clarify 16, instruct 12
+#: negate        state_n 45, reply_n 36, clarify 12, instruct 7
 #: ============  ============================================================================
 #:
 #: The shares stay close to the real ones where the real corpus has the DA (a user simulator
@@ -146,7 +146,7 @@ ELD_DA_SHARES: Mapping[str, Mapping[str, float]] = {
     "give_ot_l": {"instruct": 72, "explain": 14, "query_yn": 14},
     "acknowledge": {"acknowledge": 75, "align": 25},
     "affirm": {"reply_y": 75, "state_y": 17, "instruct": 8},
-    "negate": {"reply_n": 40, "state_n": 32, "clarify": 16, "instruct": 12},
+    "negate": {"state_n": 45, "reply_n": 36, "clarify": 12, "instruct": 7},
 }
 
 #: (HEL's previous action, ELD action) -> DA shares (percent) that replace
