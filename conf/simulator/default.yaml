@@ -17,5 +17,10 @@ trainer:
   val_fraction: 0.1
   test_fraction: 0.1
   seed: ${seed}
+  # Counterfactual examples (findrl/corpus/counterfactual.py): HEL moves the corpus never
+  # shows in a context (a yes/no to a request, a response to silence) with a person's answer
+  # (nothing new); together they weigh counterfactual_weight times the real training examples.
+  counterfactual: true
+  counterfactual_weight: 1.0
 # A trained checkpoint to load instead of training (simulator.checkpoint=PATH).
 checkpoint: null

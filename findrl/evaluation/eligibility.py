@@ -16,6 +16,13 @@ what HEL observes), and a move is non-eligible when the first of these rules hol
    verify O is eligible: it reports what HEL found ("it's not here").
 5. ``ignored_move`` — wait (HEL's ``none``) although ELD's last move was a task action: the
    robot does not answer the human (the paper's *non-understanding*).
+6. ``yes_no_to_request`` — affirm or negate when ELD's last move asked no yes/no question of
+   HEL: it was a request or an instruction (it gave O_T and/or L, however worded: "can you get
+   me the red cup?" asks for a cup, not for a "yes") or an acknowledgement. The same exception
+   as rule 4: HEL's negate right after its own verify L / verify O reports what HEL found. This
+   is the move learned policies used to exploit the user simulator's blind spot (ELD answered
+   a "No" to its request with a location), see :mod:`findrl.corpus.counterfactual`; it comes
+   last, so the rules before it count exactly what they counted without it.
 
 Re-asking after a mishearing (HEL's value differs from ELD's) is eligible: it is a repair.
 """
@@ -38,9 +45,12 @@ class NonEligibleRule(enum.StrEnum):
     redundant_request_l = "redundant_request_l"
     unprompted_response = "unprompted_response"
     ignored_move = "ignored_move"
+    yes_no_to_request = "yes_no_to_request"
 
 
 _RESPONSES = (HelAction.acknowledge, HelAction.affirm, HelAction.negate)
+#: ELD's moves that ask HEL no yes/no question: requests and instructions, acknowledgements.
+_NOT_QUESTIONS = (EldAction.give_ot, EldAction.give_l, EldAction.give_ot_l, EldAction.acknowledge)
 
 
 def non_eligible_rule(
@@ -68,12 +78,17 @@ def non_eligible_rule(
     is_resp = torch.zeros_like(a, dtype=torch.bool)
     for r in _RESPONSES:
         is_resp |= a == r
+    yes_no = (a == HelAction.affirm) | (a == HelAction.negate)
+    no_question = torch.zeros_like(eld_act, dtype=torch.bool)
+    for e in _NOT_QUESTIONS:
+        no_question |= eld_act == e
     checks = (
         ~allowed,
         (a == HelAction.request_ot) & (hel_ot >= 0) & (hel_ot == c[..., Col.TARGET]),
         (a == HelAction.request_l) & (hel_loc >= 0) & (hel_loc == c[..., Col.INTENDED]),
         is_resp & eld_silent & ~((a == HelAction.negate) & looked),
         (a == HelAction.none) & (eld_act != EldAction.none),
+        yes_no & no_question & ~((a == HelAction.negate) & looked),
     )
     out = torch.zeros_like(a)
     # later rules first, so the first rule that holds is the one left

@@ -7,6 +7,11 @@ the five heads; Adam; at most ``max_epochs`` epochs with early stopping on the v
 and the best epoch's weights are kept. :meth:`SimulatorTrainer.fit` returns the test metrics of
 the paper's Table 1 (overall = all five heads right; state = all three beliefs right).
 
+With ``counterfactual`` (the default) the training split also gets the counterfactual examples
+of :mod:`findrl.corpus.counterfactual` (HEL moves the corpus never shows in a context, with a
+person's answer), weighing ``counterfactual_weight`` times the real training examples together;
+validation, early stopping and Table 1 use real moves only.
+
 Metrics are logged through :mod:`logging` with namespaced keys (``simulator/train_loss``,
 ``simulator/val_loss``, ``simulator/test_overall_accuracy`` ...); each record also carries them
 as ``record.metrics`` (a dict) and ``record.step`` so a metrics handler can pick them up.
@@ -37,6 +42,7 @@ import torch
 import torch.nn.functional as F
 from tensordict import TensorDict
 
+from findrl.corpus.counterfactual import counterfactual_examples
 from findrl.corpus.schema import Trial
 from findrl.modules.features import (
     BELIEF_HEADS,
@@ -73,8 +79,18 @@ class SimulatorTrainerConfig:
     val_fraction: float = 0.1
     test_fraction: float = 0.1
     seed: int = 0
+    #: Add the counterfactual examples of findrl.corpus.counterfactual to the training split.
+    counterfactual: bool = True
+    #: Their total loss weight, relative to the real training examples' (each of which weighs 1).
+    counterfactual_weight: float = 1.0
 
     def __post_init__(self) -> None:
+        if not 0.0 < self.counterfactual_weight <= 10.0:
+            raise ValueError(
+                f"simulator.trainer.counterfactual_weight = {self.counterfactual_weight!r}: "
+                "expected (0, 10] (the counterfactual examples' total weight relative to the "
+                "real ones; counterfactual=false turns them off)"
+            )
         if self.lr <= 0:
             raise ValueError(f"simulator.trainer.lr = {self.lr!r}: expected > 0")
         for name in ("batch_size", "max_epochs", "patience"):
@@ -207,11 +223,23 @@ def _targets(examples: TensorDict) -> torch.Tensor:
     return torch.stack([examples[h] for h in HEAD_NAMES], -1)
 
 
-def _loss(model: UserSimulator, features: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
-    """Cross-entropy summed over the heads (each the mean over the batch)."""
+def _loss(
+    model: UserSimulator,
+    features: torch.Tensor,
+    targets: torch.Tensor,
+    weights: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """Cross-entropy summed over the heads (each the mean over the batch, weighted by
+    ``weights`` where given)."""
     logits = model(features)
-    losses = [F.cross_entropy(logits[h], targets[:, j]) for j, h in enumerate(HEAD_NAMES)]
-    return torch.stack(losses).sum()
+    if weights is None:
+        losses = [F.cross_entropy(logits[h], targets[:, j]) for j, h in enumerate(HEAD_NAMES)]
+        return torch.stack(losses).sum()
+    per_example = sum(
+        F.cross_entropy(logits[h], targets[:, j], reduction="none")
+        for j, h in enumerate(HEAD_NAMES)
+    )
+    return (per_example * weights).sum() / weights.sum()
 
 
 class SimulatorTrainer:
@@ -244,6 +272,12 @@ class SimulatorTrainer:
         self.train_examples = self._subset(examples, self.train_trials)
         self.val_examples = self._subset(examples, self.val_trials)
         self.test_examples = self._subset(examples, self.test_trials)
+        #: The training split's counterfactual examples (empty with ``counterfactual`` off).
+        self.counterfactual_examples = (
+            counterfactual_examples([self.trials[i] for i in self.train_trials], task)
+            if self.cfg.counterfactual
+            else examples[:0]
+        )
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(self.cfg.seed)
             self.model = UserSimulator(self.features, self.model_cfg)
@@ -289,17 +323,28 @@ class SimulatorTrainer:
         cfg, model = self.cfg, self.model
         # plain tensors: indexing a TensorDict per batch costs more than the step itself
         x_train, y_train = self.train_examples["features"], _targets(self.train_examples)
-        n = x_train.shape[0]
-        if n == 0:
+        n_real = x_train.shape[0]
+        if n_real == 0:
             raise ValueError("no training examples: the training split holds no HEL→ELD pair")
+        w_train = None
+        n_cf = self.counterfactual_examples.batch_size[0]
+        if n_cf:
+            cf = self.counterfactual_examples
+            x_train = torch.cat([x_train, cf["features"]])
+            y_train = torch.cat([y_train, _targets(cf)])
+            w_cf = cfg.counterfactual_weight * n_real / n_cf
+            w_train = torch.cat([torch.ones(n_real), torch.full((n_cf,), w_cf)])
+        n = x_train.shape[0]
         has_val = self.val_examples.batch_size[0] > 0
         opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
         shuffle = torch.Generator().manual_seed(cfg.seed)
         best_loss, best_state, stale = math.inf, None, 0
         log.info(
-            "simulator: %d/%d/%d train/val/test examples from %d/%d/%d trials, %d features",
-            n, self.val_examples.batch_size[0], self.test_examples.batch_size[0],
-            len(self.train_trials), len(self.val_trials), len(self.test_trials), self.features.dim,
+            "simulator: %d/%d/%d train/val/test examples from %d/%d/%d trials, %d features, "
+            "%d counterfactual examples",
+            n_real, self.val_examples.batch_size[0], self.test_examples.batch_size[0],
+            len(self.train_trials), len(self.val_trials), len(self.test_trials),
+            self.features.dim, n_cf,
         )  # fmt: skip
         t_start = time.perf_counter()
         with torch.random.fork_rng(devices=[]):
@@ -311,7 +356,8 @@ class SimulatorTrainer:
                 total = 0.0
                 for start in range(0, n, cfg.batch_size):
                     idx = perm[start : start + cfg.batch_size]
-                    loss = _loss(model, x_train[idx], y_train[idx])
+                    w = w_train[idx] if w_train is not None else None
+                    loss = _loss(model, x_train[idx], y_train[idx], w)
                     opt.zero_grad(set_to_none=True)
                     loss.backward()
                     opt.step()
