@@ -21,6 +21,6 @@ trainer:
   # shows in a context (a yes/no to a request, a response to silence) with a person's answer
   # (nothing new); together they weigh counterfactual_weight times the real training examples.
   counterfactual: true
-  counterfactual_weight: 1.0
+  counterfactual_weight: 2.0
 # A trained checkpoint to load instead of training (simulator.checkpoint=PATH).
 checkpoint: null

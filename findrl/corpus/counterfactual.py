@@ -56,13 +56,15 @@ preconditions, and the environment replaces it by waiting (``preconditions: pena
 in the corpus already (augmentation's ``forget_ot``: ELD gives it again).
 
 Weight: the counterfactual examples together weigh ``counterfactual_weight`` times the real
-training examples in the loss (each real example weighs 1; default 1.0, so the real moves keep
-half of it). Nearly every counterfactual input is one the corpus never shows, so the weight
-does not take anything from the real moves there; it only has to be large enough for the
-answer to be learnt before early stopping (on the real validation loss) ends the training:
-measured on the default corpus (ELD opens with O_T, HEL answers "No"), ELD named a location in
-83% of draws without the examples, 29% at weight 0.35, 23% at 0.5 and about 1% at 1.0 (Table 1
-on real held-out moves, before and after: the report of issue 9). The rules
+training examples in the loss (each real example weighs 1; default 2.0, so the real moves keep
+a third of it). Nearly every counterfactual input is one the corpus never shows, so the weight
+takes little from the real moves there; it has to be large enough for the answer to be learnt
+before early stopping (on the real validation loss) ends the training, against the pull of the
+nearby real moves (HEL's "okay" after a request, its "it's not here"). Measured on the default
+corpus (ELD opens with O_T, HEL answers "No"; the simulator's draws in the env), ELD named a
+location in 83% of draws without the examples, 29% at weight 0.35, 23% at 0.5, 12% at 1.0,
+3.5% at 2.0 and 2.0% at 3.0; the corpus expert's return, which leans on the simulator's guesses
+where the corpus is silent (below), fell the more the larger the weight. The rules
 ``response_to_silence`` and ``yes_to_statement`` add only inputs the training corpus never
 shows; ``yes_no_to_request`` also where it does (the generator's helper sometimes answers "can
 you get me the cup?" with "no", and its ELD then names a place): there the counterfactual
@@ -78,6 +80,14 @@ counterfactual input for another reason, the corpus' answer is kept: a bare "no"
 that followed HEL's "okay" is the same input as the corpus' "it's not here" into a silence after
 a search, and gets another place from ELD. The first move of an episode, the one the exploit
 used, has no such ambiguity.
+
+The network also generalises across HEL's moves in a context: trained on these examples, ELD
+answers HEL's *wait* (``none``, which is also what a move that breaks a precondition becomes
+under ``preconditions: penalty``) after a request with silence more often, as the corpus' own
+ELD does, where before it often volunteered a location. The corpus expert (and DAgger, which
+imitates it) repeats a verify O before ELD has said where, so each wait is followed by another
+violation: its return falls (default run, seed 0: -24.3 to about -80 to -110), HBATN's and
+DQN's do not.
 
 Example::
 

@@ -82,7 +82,7 @@ class SimulatorTrainerConfig:
     #: Add the counterfactual examples of findrl.corpus.counterfactual to the training split.
     counterfactual: bool = True
     #: Their total loss weight, relative to the real training examples' (each of which weighs 1).
-    counterfactual_weight: float = 1.0
+    counterfactual_weight: float = 2.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.counterfactual_weight <= 10.0:
