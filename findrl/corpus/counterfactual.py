@@ -86,7 +86,7 @@ answers HEL's *wait* (``none``, which is also what a move that breaks a precondi
 under ``preconditions: penalty``) after a request with silence more often, as the corpus' own
 ELD does, where before it often volunteered a location. The corpus expert (and DAgger, which
 imitates it) repeats a verify O before ELD has said where, so each wait is followed by another
-violation: its return falls (default run, seed 0: -24.3 to about -80 to -110), HBATN's and
+violation: its return falls (default run, seed 0: -24.3 to -112.7), HBATN's and
 DQN's do not.
 
 Example::
