@@ -134,9 +134,9 @@ def test_plural_and_task_terms(study_task, kitchen_task):
 def test_task_terms_reject_a_word_with_two_meanings():
     raw = yaml.safe_load((CONF_DIR / "task" / "find_study.yaml").read_text())
     raw["object_kinds"][0]["synonyms"].append("shelf")
-    clash = task_from_dict(raw)
-    with pytest.raises(ValueError, match=r"'shelf' names both kind 'cup' and location 'shelf'"):
-        task_terms(clash)
+    # the task itself refuses it now (findrl.task.spec); task_terms would too
+    with pytest.raises(ValueError, match=r"'shelf': already names locations\[1\] \('shelf'\)"):
+        task_from_dict(raw)
 
 
 # ------------------------------------------------------------------------------------------
