@@ -39,20 +39,20 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import io
 import logging
 import math
 import os
 import random
-import struct
 import sys
 import tempfile
-import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
+from PIL import Image
 
 from findrl.execution.robot import MotionResult, RobotBackend, RobotConfig
 from findrl.task import FindTask, LocationKind
@@ -493,29 +493,15 @@ def _smooth(t: float) -> float:
 
 def png_bytes(rgb: np.ndarray) -> bytes:
     """PNG file bytes of an ``(H, W, 3)`` ``uint8`` image (no metadata: the same image gives
-    the same bytes)."""
+    the same bytes), encoded by Pillow."""
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
         raise ValueError(
             f"png_bytes: image of shape {rgb.shape} and dtype {rgb.dtype}: expected (H, W, 3) uint8"
         )
-    h, w, _ = rgb.shape
-    raw = np.concatenate([np.zeros((h, 1), np.uint8), rgb.reshape(h, w * 3)], axis=1).tobytes()
-
-    def chunk(tag: bytes, data: bytes) -> bytes:
-        return (
-            struct.pack(">I", len(data))
-            + tag
-            + data
-            + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
-        )
-
-    ihdr = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
-    return (
-        b"\x89PNG\r\n\x1a\n"
-        + chunk(b"IHDR", ihdr)
-        + chunk(b"IDAT", zlib.compress(raw, 6))
-        + chunk(b"IEND", b"")
-    )
+    buf = io.BytesIO()
+    # Pillow writes no time stamp or text chunk unless asked: the bytes depend on the pixels only
+    Image.fromarray(np.ascontiguousarray(rgb)).save(buf, format="PNG", compress_level=6)
+    return buf.getvalue()
 
 
 # ------------------------------------------------------------------------------------------
