@@ -11,6 +11,8 @@ defaults:
   - agent: dqn
   - buffer: fifo
   - trainer: default
+  # TorchRL's logger of the training curves: csv, tensorboard, wandb, mlflow (findrl.utils.metrics)
+  - logger: csv
   # the robot side (python -m findrl.interact)
   - perception: text
   - execution: default

@@ -23,6 +23,8 @@ execution      :class:`~findrl.interaction.execute.ExecutionConfig`  text genera
 robot          :class:`~findrl.execution.RobotConfig`  none (logs) or pybullet (simulated room)
 interaction    :class:`~findrl.interaction.session.InteractionConfig`  trials, turns, survey
 study          :class:`~findrl.evaluation.user_study.StudyConfig`  virtual participants' study
+logger         :class:`~findrl.utils.metrics.LoggerConfig`  TorchRL's logger of the curves: csv,
+                                                      tensorboard, wandb, mlflow
 participant    one per option (:data:`OPTION_SCHEMAS`)  who answers as ELD: the simulator, a
                                                       persona, or all (cross-evaluation)
 =============  =====================================  ===========================================
@@ -58,6 +60,7 @@ from findrl.paths import CONF_DIR
 from findrl.trainers.dagger import DaggerConfig
 from findrl.trainers.dqn import BufferConfig, DqnConfig
 from findrl.trainers.simulator_trainer import SimulatorTrainerConfig
+from findrl.utils.metrics import LoggerConfig
 
 
 class CorpusSource(enum.StrEnum):
@@ -202,6 +205,7 @@ SCHEMAS: dict[str, type] = {
     "robot": RobotConfig,
     "interaction": InteractionConfig,
     "study": StudyConfig,
+    "logger": LoggerConfig,
 }
 
 
@@ -217,6 +221,11 @@ def compose(overrides: list[str] | None = None, config_name: str = "config") -> 
     register_schemas()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
         return hydra_compose(config_name=config_name, overrides=overrides or [])
+
+
+def logger_of(cfg: DictConfig) -> LoggerConfig | None:
+    """The ``logger`` group's config; none where the config has no such group (older runs)."""
+    return group(cfg, "logger") if "logger" in cfg else None
 
 
 def group(cfg: DictConfig, name: str) -> Any:

@@ -27,7 +27,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
 from findrl.build import build_corpus, build_env, train_simulator
-from findrl.config import AgentKind, PreconditionMode, group, register_schemas
+from findrl.config import AgentKind, PreconditionMode, group, logger_of, register_schemas
 from findrl.corpus.expert_table import ExpertTable
 from findrl.corpus.schema import Trial
 from findrl.envs import EldOpening, FindEnvConfig
@@ -145,6 +145,7 @@ def warm_up(setup: Setup, net: HelQNetwork, seed: int) -> HelQNetwork:
             initial=initial,
             evaluate=evaluator(setup, seed + 1),
             seed=seed,
+            logger=logger_of(setup.cfg),
         )
         if resume and state.exists():
             trainer.load_state(state)
@@ -170,6 +171,7 @@ def train_dqn(setup: Setup, net: HelQNetwork, seed: int) -> Path:
         masked=setup.masked,
         evaluate=evaluator(setup, seed + 1),
         tensorboard=run.tensorboard,
+        logger=logger_of(setup.cfg),
     )
     state = setup.out / "dqn_state.pt"
     if run.resume and state.exists():

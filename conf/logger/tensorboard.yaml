@@ -1,0 +1,5 @@
+# TorchRL's TensorboardLogger: tensorboard/NAME/ in the run folder (`tensorboard --logdir RUN`).
+defaults:
+  - schema_logger
+  - _self_
+backend: tensorboard
