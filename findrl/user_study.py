@@ -49,6 +49,7 @@ from findrl.interaction.virtual import Channel, VirtualParticipant
 from findrl.participants.personas import persona
 from findrl.paths import CONF_DIR
 from findrl.task import task_from_dict
+from findrl.utils.progress import progress_iter
 
 log = logging.getLogger("findrl.user_study")
 
@@ -79,7 +80,7 @@ def run(cfg: DictConfig, out: Path) -> UserStudyReport:
     # in the study's order, each persona once
     by_persona = {name: StudyCounts() for name in dict.fromkeys(study.personas)}
     start = time.perf_counter()
-    for i in range(study.participants):
+    for i in progress_iter(range(study.participants), "user study", "participant"):
         name = f"p{i:02d}"
         folder = out / "participants" / name
         folder.mkdir(parents=True, exist_ok=True)

@@ -47,6 +47,7 @@ from findrl.corpus.calibration import (
 from findrl.corpus.grammar import UtteranceContext, UtteranceGrammar
 from findrl.corpus.schema import Move, Trial, TrialSource
 from findrl.task import CLOSED_KINDS, FindTask, HoAction, Speaker
+from findrl.utils.progress import progress_iter
 
 log = logging.getLogger(__name__)
 
@@ -665,7 +666,7 @@ def iter_corpus(task: FindTask, cfg: SyntheticCorpusConfig) -> Iterator[Trial]:
     grammar = UtteranceGrammar(task)
     aug_rng = random.Random(f"findrl-augment-{cfg.seed}")
     owed = 0.0
-    for i in range(cfg.n_trials):
+    for i in progress_iter(range(cfg.n_trials), "corpus", "trial"):
         trial = simulate_trial(task, cfg, i, grammar=grammar)
         yield trial
         owed += cfg.augment_ratio

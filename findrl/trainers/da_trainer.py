@@ -47,6 +47,7 @@ from findrl.perception.synonyms import make_synonym_source
 from findrl.task import FindTask
 from findrl.trainers.simulator_trainer import split_trials
 from findrl.utils.atomic import atomic_write_text
+from findrl.utils.progress import progress_iter
 
 log = logging.getLogger(__name__)
 
@@ -380,7 +381,7 @@ def _fit(
     best_state: dict[str, torch.Tensor] | None = None
     best_val: float | None = None
     best_epoch, stale = 0, 0
-    for epoch in range(1, cfg.epochs + 1):
+    for epoch in progress_iter(range(1, cfg.epochs + 1), "DA classifier", "epoch"):
         model.train()
         t0 = time.perf_counter()
         loss_sum = 0.0

@@ -38,7 +38,8 @@ from findrl.modules.qnet import HelQNetwork, save_qnet
 from findrl.policies.scripted import CorpusExpertPolicy
 from findrl.task import FindTask, HelAction, typical_pairs
 from findrl.utils.atomic import atomic_write
-from findrl.utils.metrics import MetricsRecorder, fmt
+from findrl.utils.metrics import LoggerConfig, MetricsRecorder, fmt
+from findrl.utils.progress import progress_iter
 
 log = logging.getLogger(__name__)
 
@@ -116,6 +117,7 @@ class DaggerTrainer:
         initial: tuple[torch.Tensor, torch.Tensor] | None = None,
         evaluate: Evaluate | None = None,
         seed: int = 0,
+        logger: LoggerConfig | None = None,
     ) -> None:
         self.env, self.net, self.expert, self.cfg = env, net, expert, cfg
         self.out_dir = Path(out_dir)
@@ -129,7 +131,7 @@ class DaggerTrainer:
             self.data_obs.append(initial[0])
             self.data_act.append(initial[1])
         self.opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
-        self.metrics = MetricsRecorder(self.out_dir, "dagger")
+        self.metrics = MetricsRecorder(self.out_dir, "dagger", logger=logger)
         self.checkpoints: list[Path] = []
 
     @torch.no_grad()
@@ -197,7 +199,10 @@ class DaggerTrainer:
             # dropout draws from torch's global stream: seeded here, the warm-up does not
             # depend on what ran before it in the process (a simulator trained or loaded)
             torch.manual_seed(self.seed)
-        for i in range(self.iteration + 1, cfg.iterations + 1):
+        iterations = range(self.iteration + 1, cfg.iterations + 1)
+        for i in progress_iter(
+            iterations, "dagger", "it", total=cfg.iterations, initial=self.iteration
+        ):
             # -- 1-2. run the mixture, record the expert ------------------------------------
             beta = cfg.beta_decay ** (i - 1)
             row = self.rollout(beta)
@@ -243,6 +248,7 @@ class DaggerTrainer:
             xlabel="DAgger iteration",
             title="DAgger warm-up (paper Fig. 3)",
         )
+        self.metrics.close()
         return self.out_dir / "warmup.pt"
 
     # -- resume -----------------------------------------------------------------------------

@@ -42,7 +42,8 @@ from torchrl.objectives import DQNLoss, HardUpdate
 from findrl.modules.qnet import HelQNetwork, save_qnet
 from findrl.task import FindTask
 from findrl.utils.atomic import atomic_write
-from findrl.utils.metrics import MetricsRecorder, fmt
+from findrl.utils.metrics import LoggerConfig, MetricsRecorder, fmt
+from findrl.utils.progress import progress_bar
 
 log = logging.getLogger(__name__)
 
@@ -158,6 +159,7 @@ class DqnTrainer:
         masked: bool,
         evaluate: Evaluate | None = None,
         tensorboard: bool = True,
+        logger: LoggerConfig | None = None,
     ) -> None:
         self.env, self.net, self.cfg, self.buffer_cfg = env, net, cfg, buffer
         self.out_dir, self.task, self.pairs = Path(out_dir), task, pairs
@@ -196,7 +198,7 @@ class DqnTrainer:
         ]
         if masked:
             self.keys += ["action_mask", ("next", "action_mask")]
-        self.metrics = MetricsRecorder(self.out_dir, "dqn", tensorboard=tensorboard)
+        self.metrics = MetricsRecorder(self.out_dir, "dqn", tensorboard=tensorboard, logger=logger)
         B = env.batch_size[0]
         # the loop's state (all of it goes into the resume checkpoint)
         self.td: TensorDictBase | None = None
@@ -232,6 +234,7 @@ class DqnTrainer:
         if self.td is None:
             self.td = env.reset()
         t0, steps0 = time.perf_counter(), self.steps
+        bar = progress_bar(cfg.episodes, "dqn", "episode", initial=self.episodes)
         while self.episodes < cfg.episodes:
             # -- 1. act -------------------------------------------------------------------
             self.explore.eps.fill_(self._eps())
@@ -244,6 +247,7 @@ class DqnTrainer:
             self.steps += 1
             before = self.episodes
             self._count_episodes(out)
+            bar.update(self.episodes - before)
             # -- 3. learn ------------------------------------------------------------------
             self.net.train()
             if cfg.schedule is Schedule.paper:
@@ -266,7 +270,9 @@ class DqnTrainer:
                 self._evaluate_and_checkpoint()
                 if stop_after_episodes is not None and self.episodes >= stop_after_episodes:
                     log.info("dqn: stopping at episode %d as asked", self.episodes)
+                    bar.close()
                     return self.out_dir / "best.pt"
+        bar.close()
         self._evaluate_and_checkpoint()
         save_qnet(
             self.out_dir / "final.pt",

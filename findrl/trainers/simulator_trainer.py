@@ -47,6 +47,7 @@ from findrl.modules.features import (
 from findrl.modules.user_simulator import UserSimulator, UserSimulatorConfig
 from findrl.task import FindTask
 from findrl.utils.atomic import atomic_write_text
+from findrl.utils.progress import progress_iter
 
 log = logging.getLogger(__name__)
 
@@ -304,7 +305,7 @@ class SimulatorTrainer:
         t_start = time.perf_counter()
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(cfg.seed + 1)  # dropout masks
-            for epoch in range(1, cfg.max_epochs + 1):
+            for epoch in progress_iter(range(1, cfg.max_epochs + 1), "simulator", "epoch"):
                 t0 = time.perf_counter()
                 model.train()
                 perm = torch.randperm(n, generator=shuffle)
