@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import sys
 from collections.abc import Iterable, Iterator
 from typing import Any, TypeVar
 
@@ -31,6 +32,20 @@ def progress_disabled() -> bool | None:
     return None
 
 
+def _console_loggers() -> list[logging.Logger]:
+    """The loggers that print to the console themselves: the root (Hydra's console handler)
+    and libraries' own (torchrl's); tqdm's redirect replaces exactly their console handlers."""
+
+    def prints(logger: logging.Logger) -> bool:
+        return any(
+            isinstance(h, logging.StreamHandler) and h.stream in (sys.stdout, sys.stderr)
+            for h in logger.handlers
+        )
+
+    named = [x for x in logging.root.manager.loggerDict.values() if isinstance(x, logging.Logger)]
+    return [lg for lg in [logging.root, *named] if prints(lg)]
+
+
 class ProgressBar(tqdm):
     """A tqdm bar that routes console log lines through ``tqdm.write`` while it is open."""
 
@@ -41,7 +56,7 @@ class ProgressBar(tqdm):
         super().__init__(*args, **kwargs)
         self._redirect: contextlib.AbstractContextManager[None] | None = None
         if not self.disable:
-            self._redirect = logging_redirect_tqdm(tqdm_class=tqdm)
+            self._redirect = logging_redirect_tqdm(_console_loggers(), tqdm_class=tqdm)
             self._redirect.__enter__()
 
     def close(self) -> None:
