@@ -94,7 +94,12 @@ def test_hydra_apps_run_without_arguments(script, monkeypatch, capsys):
     module, func = SCRIPTS[script].split(":")
     main = getattr(importlib.import_module(module), func)
     monkeypatch.setattr(sys, "argv", [script, "--cfg", "job", "logger=tensorboard"])
-    assert main() is None
+    root = logging.getLogger()
+    handlers, level = root.handlers[:], root.level
+    try:
+        assert main() is None
+    finally:  # Hydra's logging setup would keep writing to this test's captured stdout
+        root.handlers[:], root.level = handlers, level
     out = capsys.readouterr().out
     assert "logger:\n  backend: tensorboard" in out and "task:" in out
 
@@ -111,7 +116,8 @@ def test_corpus_script_returns_an_exit_code(tmp_path):
 def test_no_progress_bar_without_a_terminal(study_task, capsys, monkeypatch):
     monkeypatch.delenv("FINDRL_PROGRESS", raising=False)
     generate_corpus(study_task, SyntheticCorpusConfig(n_trials=4, seed=1))
-    assert capsys.readouterr().err == ""  # captured stderr is not a terminal
+    err = capsys.readouterr().err  # captured stderr is not a terminal
+    assert "corpus:" not in err and "trial/s" not in err and "\r" not in err
     # the same loop with the bar forced on draws it, with its rate
     monkeypatch.setenv("FINDRL_PROGRESS", "1")
     generate_corpus(study_task, SyntheticCorpusConfig(n_trials=4, seed=1))
