@@ -36,6 +36,7 @@ from findrl.config import (
     ErrorKind,
     PreconditionMode,
     group,
+    logger_of,
     register_schemas,
 )
 from findrl.corpus.expert_table import ExpertTable
@@ -220,6 +221,7 @@ def warm_up(setup: Setup, net: HelQNetwork, seed: int) -> HelQNetwork:
             initial=initial,
             evaluate=evaluator(setup, seed + 1),
             seed=seed,
+            logger=logger_of(setup.cfg),
         )
         if resume and state.exists():
             trainer.load_state(state)
@@ -245,6 +247,7 @@ def train_dqn(setup: Setup, net: HelQNetwork, seed: int) -> Path:
         masked=setup.masked,
         evaluate=evaluator(setup, seed + 1),
         tensorboard=run.tensorboard,
+        logger=logger_of(setup.cfg),
     )
     state = setup.out / "dqn_state.pt"
     if run.resume and state.exists():
