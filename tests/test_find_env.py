@@ -9,13 +9,14 @@ from torchrl.envs.utils import check_env_specs
 from findrl.config import ErrorConfig, PreconditionMode
 from findrl.corpus.expert_table import ExpertTable
 from findrl.envs import Col, FindEnv, FindEnvConfig, RewardConfig
-from findrl.policies import CorpusExpertPolicy, RandomPolicy
-from findrl.task import EldAction
+from findrl.policies import CorpusExpertPolicy, RandomPolicy, expert_lookup
+from findrl.task import EldAction, HelAction
 
 from .conftest import RULE_DATA, make_env
 
 #: Measured with the fixtures' simulator (100-trial corpus, seed 0), batch 2048, 20 turns:
-#: expert success 0.70 at error 0 and 0.62 at error 0.25; random 0.52 and 0.50.
+#: expert success 0.65 at error 0 and 0.61 at error 0.25; random 0.56 and 0.56 (the expert
+#: table backing off from contexts under MIN_CONTEXT_ROWS moves; without it 0.35 and 0.37).
 EXPERT_SUCCESS_BOUND = {0.0: 0.55, 0.25: 0.5}
 
 
@@ -103,6 +104,33 @@ def test_expert_table_from_the_published_format_drives_the_env(
     gave_ot = (first["eld_move"][:, 0] == EldAction.give_ot) & in_state
     assert gave_ot.any()
     assert {pairs[a][0] for a in first["action"][gave_ot].tolist()} <= {"request_l", "acknowledge"}
+
+
+def test_expert_keeps_a_context_with_data_and_backs_off_from_a_thin_one(study_task):
+    pairs = list(study_task.hel_pairs)
+    check, instruct = study_task.da_index("check"), study_task.da_index("instruct")
+    thin = (check, int(EldAction.give_ot), 1, 0, 0)
+    rows = [thin] * 3 + [(instruct, int(EldAction.give_ot), 1, 0, 0)] * 10
+    acts = [int(HelAction.negate)] * 3 + [int(HelAction.request_l)] * 10
+    rows += [(0, int(EldAction.none), 0, 0, 0)] * 20
+    acts += [int(HelAction.request_ot)] * 20
+
+    def action(table, ctx, min_rows):
+        return pairs[int(expert_lookup(table, study_task, pairs, min_rows)[ctx])][0]
+
+    table = ExpertTable.from_rows(rows, acts)
+    # 3 moves: (give_ot, state) decides; with min_rows 1 the context itself (the paper's rule)
+    assert action(table, thin, 8) == "request_l"
+    assert action(table, thin, 1) == "negate"
+    # a DA the table never shows after give_ot in this state: the same back-off
+    assert action(table, (study_task.da_index("query_yn"), *thin[1:]), 8) == "request_l"
+    # a state the table never shows: the overall commonest action
+    assert action(table, (0, int(EldAction.none), 2, 2, 2), 8) == "request_ot"
+    # a context with enough moves keeps its own commonest action
+    table = ExpertTable.from_rows(rows + [thin] * 5, acts + [int(HelAction.negate)] * 5)
+    assert action(table, thin, 8) == "negate"
+    with pytest.raises(ValueError, match=r"expert min_rows = 0: expected an integer >= 1"):
+        expert_lookup(table, study_task, pairs, 0)
 
 
 def test_episodes_end_at_success_or_after_m_turns(study_task, study_simulator, study_opening):

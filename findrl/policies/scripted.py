@@ -3,10 +3,24 @@
 * :class:`RandomPolicy`: a uniform draw over HEL's (DA, action) pairs (or the allowed ones).
 * :class:`CorpusExpertPolicy`: the corpus expert of the paper's DAgger warm-up: in each context
   (ELD's last DA, ELD's last action, HEL's state) the most frequent HEL action of the corpus'
-  human helpers, uttered with its typical DA. A context the corpus never shows falls back to
-  the most frequent action for the state alone, then to the table's overall commonest action.
-  The table comes from a corpus (:meth:`ExpertTable.from_trials`) or the authors' published
-  format (:meth:`ExpertTable.from_rule_data`).
+  human helpers, uttered with its typical DA. A context with fewer than ``min_rows``
+  (:data:`MIN_CONTEXT_ROWS`) corpus moves backs off to (ELD's action, HEL's state), then to the
+  state alone, then to the table's overall commonest action, each level taken only where it
+  holds ``min_rows`` moves. The table comes from a corpus (:meth:`ExpertTable.from_trials`) or
+  the authors' published format (:meth:`ExpertTable.from_rule_data`).
+
+  Why the back-off: a context seen a few times says little, yet one odd move there decides the
+  expert in every episode that reaches it. With ELD speaking every DA its actions allow, the
+  contexts split by DA and such thin ones appear: the default corpus' single move in state
+  (1, 2, 2) (a verify_l after a "state_n" negation) made the expert verify a location after
+  every negated verify_o, where the older corpus had none and the overall commonest action
+  (verify_o) was used; the authors' 3 "negate" moves after a "check" that gives O_T in state
+  (1, 0, 0) overrode the 30 "request_l" moves after ELD's other ways of giving O_T there.
+  The threshold costs no imitation: on held-out corpus moves (5-fold) the expert's accuracy is
+  within 1 point for thresholds 1 to 15 (authors' table 0.807 at 1, 0.798 at 8; a 300-trial
+  synthetic corpus 0.651 at 1, 0.652 at 8). Of those near-ties, 8 is taken because it also
+  keeps the expert above a random helper in the env at error 0.25, which 5 does not: state
+  (1, 2, 1), 5 moves (3 verify_l), then decides verify_l where the showing, verify_o, succeeds.
 
 Both read ``hel_state`` (B, 3), ``eld_move`` (B, 2) and ``action_mask`` (B, P), write
 ``action`` (B,), and are one ``gather`` per call: no Python loop over the batch.
@@ -14,6 +28,8 @@ Both read ``hel_state`` (B, 3), ``eld_move`` (B, 2) and ``action_mask`` (B, P), 
 
 from __future__ import annotations
 
+import itertools
+from collections import Counter, defaultdict
 from typing import ClassVar
 
 import torch
@@ -23,38 +39,53 @@ from tensordict.nn import TensorDictModuleBase
 from findrl.corpus.expert_table import ExpertTable
 from findrl.task import EldAction, FindTask, HelAction, typical_pairs
 
+#: The fewest corpus moves a context (and each back-off level) needs to decide the expert:
+#: fewer, and the next coarser level decides (see the module docstring).
+MIN_CONTEXT_ROWS = 8
 
-def expert_lookup(table: ExpertTable, task: FindTask, pairs: list[tuple[str, str]]) -> torch.Tensor:
-    """A dense ``(n_da, n_eld_actions, 3, 3, 3)`` table of pair indices, fallbacks filled in."""
+
+def expert_lookup(
+    table: ExpertTable,
+    task: FindTask,
+    pairs: list[tuple[str, str]],
+    min_rows: int = MIN_CONTEXT_ROWS,
+) -> torch.Tensor:
+    """A dense ``(n_da, n_eld_actions, 3, 3, 3)`` table of pair indices: per context the most
+    frequent usable action (ties: the lower index), backed off as the module docstring says."""
+    if type(min_rows) is not int or min_rows < 1:
+        raise ValueError(f"expert min_rows = {min_rows!r}: expected an integer >= 1")
     n_da, n_ea = len(task.dialogue_acts), len(EldAction)
     first_pair = typical_pairs(pairs)
+    usable = {int(a) for a in HelAction if a.name in first_pair}
+    by_action_state: dict[tuple[int, ...], Counter[int]] = defaultdict(Counter)
+    for ctx, c in table.counts.items():
+        by_action_state[ctx[1:]].update(c)
     by_state = table.by_state()
-    overall: dict[int, int] = {}
+    overall: Counter[int] = Counter()
     for c in by_state.values():
-        for a, n in c.items():
-            overall[a] = overall.get(a, 0) + n
+        overall.update(c)
 
-    def best(counts: dict[int, int]) -> int | None:
-        usable = {a: n for a, n in counts.items() if HelAction(a).name in first_pair}
-        if not usable:
+    def best(counts: Counter[int] | None, need: int) -> int | None:
+        """The commonest usable action where the counts hold ``need`` usable moves."""
+        kept = {a: n for a, n in (counts or {}).items() if a in usable}
+        if sum(kept.values()) < need:
             return None
-        return max(sorted(usable), key=lambda a: usable[a])
+        return max(sorted(kept), key=lambda a: kept[a])
 
-    default = best(overall)
+    default = best(overall, 1)  # the last resort takes whatever the table has
     if default is None:
         raise ValueError("the expert table holds no action of this task's HEL inventory")
-    out = torch.full((n_da, n_ea, 3, 3, 3), -1, dtype=torch.long)
-    for ot in range(3):
-        for l in range(3):
-            for o in range(3):
-                state_best = best(dict(by_state.get((ot, l, o), {})))
-                a = default if state_best is None else state_best
-                out[:, :, ot, l, o] = first_pair[HelAction(a).name]
-    for (da, ea, ot, l, o), counts in table.counts.items():
-        if 0 <= da < n_da and 0 <= ea < n_ea:
-            a = best(dict(counts))
-            if a is not None:
-                out[da, ea, ot, l, o] = first_pair[HelAction(a).name]
+    out = torch.empty((n_da, n_ea, 3, 3, 3), dtype=torch.long)
+    for s in itertools.product(range(3), repeat=3):
+        state_best = best(by_state.get(s), min_rows)
+        for ea in range(n_ea):
+            action_best = best(by_action_state.get((ea, *s)), min_rows)
+            for da in range(n_da):
+                a = best(table.counts.get((da, ea, *s)), min_rows)
+                for choice in (a, action_best, state_best, default):
+                    if choice is not None:
+                        out[(da, ea, *s)] = first_pair[HelAction(choice).name]
+                        break
     return out
 
 
@@ -64,9 +95,15 @@ class CorpusExpertPolicy(TensorDictModuleBase):
     in_keys: ClassVar[list[str]] = ["hel_state", "eld_move"]
     out_keys: ClassVar[list[str]] = ["action"]
 
-    def __init__(self, table: ExpertTable, task: FindTask, pairs: list[tuple[str, str]]) -> None:
+    def __init__(
+        self,
+        table: ExpertTable,
+        task: FindTask,
+        pairs: list[tuple[str, str]],
+        min_rows: int = MIN_CONTEXT_ROWS,
+    ) -> None:
         super().__init__()
-        self.register_buffer("lookup", expert_lookup(table, task, pairs))
+        self.register_buffer("lookup", expert_lookup(table, task, pairs, min_rows))
 
     def actions(self, hel_state: torch.Tensor, eld_move: torch.Tensor) -> torch.Tensor:
         s = hel_state
