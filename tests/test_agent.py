@@ -189,8 +189,8 @@ def test_dqn_learns_past_a_threshold(tmp_path, env_factory, pairs, study_task):
 
 
 def test_constant_and_random_policies_fail_the_learning_criterion(env_factory, pairs, study_task):
-    """The criterion the DQN must meet is one that spamming a move cannot: always verify_o
-    (0.90 success), always request_ot and random fail it; HBATN meets it."""
+    """The criterion the DQN must meet is one that spamming a move cannot: always verify_o,
+    always request_ot and random fail it; HBATN meets it."""
     env = env_factory(500, seed=11)
 
     def first(action: str) -> int:
@@ -200,7 +200,8 @@ def test_constant_and_random_policies_fail_the_learning_criterion(env_factory, p
         return evaluate_policy(env, policy, 500, 20, seed=12, n_resamples=0)
 
     verify_o = measure(ConstantPolicy(first("verify_o")))
-    assert verify_o.success_rate > 0.85  # success alone would pass it
+    # (on the simulator before its blind spots were closed this reached 0.90 success: the
+    # simulated ELD volunteered a location after the wait a violation becomes)
     assert learning_failures(verify_o), verify_o
     assert learning_failures(measure(ConstantPolicy(first("request_ot"))))
     assert learning_failures(measure(RandomPolicy(len(pairs), seed=0)))
