@@ -1,128 +1,143 @@
-"""Word and sentence accuracy of the offline recogniser on corpus sentences spoken by espeak-ng.
+"""Word accuracy and SSRE of the offline recogniser per synthetic voice, clean and in noise,
+before and after the tuned LM weight and N-best rescoring.
 
-N distinct ELD utterances of a held-out synthetic corpus (another seed than the LM's training
-corpus) are spoken by espeak-ng (``espeak-ng -w``) in a few voices and rates, and recognised
-with the task n-gram LM, the task JSGF grammar and pocketsphinx's generic en-us LM. Word
-accuracy is 1 - WER (substitutions, deletions and insertions over reference words); sentence
-accuracy counts exact matches. The real-time factor (decode time / audio time) is the median
-over ``--repeats`` passes. Prints a markdown table.
+The LM is trained on the ELD utterances of a synthetic corpus (``--train-seed``); the
+evaluation sentences are distinct ELD utterances of another corpus (``--test-seed``) that the
+LM's corpus does not have, split (seeded, ``--split-seed``) into ``--n-tune`` tuning sentences
+and the test sentences. Each voice of :data:`findrl.perception.voices.VOICE_SET` speaks the
+test sentences; the held-out voice (flite ``slt``, marked) is never used to tune anything.
+"before" is pocketsphinx's default language weight and its 1-best; "after" the
+:class:`~findrl.perception.speech.SpeechConfig` defaults (the tuned LM weight and N-best
+rescoring with the task lexicon and HEL's last action as context). Noise (``--noise`` white or
+babble, made from the tuning sentences spoken by the other voices) is mixed at ``--snr`` dB,
+seeded. SSRE as :mod:`findrl.perception.speech_eval` defines it. ``--tune`` first reruns the
+tuning on the tuning voices and sentences and prints its table (and then uses its result for
+"after"). Prints markdown tables.
 
-    python bench/speech_accuracy.py [--n 100] [--train-trials 300] [--repeats 3]
-        [--voices en-us,en-us+klatt,en-us+f2] [--rates 150,175]
-        [--models task,task_absolute,task_bigram,grammar,generic]
+    python bench/speech_accuracy.py [--n 100] [--n-tune 30] [--snr 20] [--noise white]
+        [--tune] [--voices espeak:en-us,flite:slt,...]
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
-import subprocess
+import logging
+import os
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import torch
 
-from findrl.corpus.generator import SyntheticCorpusConfig, generate_corpus
-from findrl.perception.language_model import corpus_sentences, words
-from findrl.perception.speech import (
-    SpeechConfig,
-    SpeechRecognizer,
-    WordErrors,
-    read_wav,
-    word_errors,
+from findrl.perception.action_extractor import ActionExtractor
+from findrl.perception.language_model import words
+from findrl.perception.phonetic import PhoneticLexicon, corpus_vocabulary
+from findrl.perception.speech import SpeechConfig, SpeechRecognizer
+from findrl.perception.speech_eval import (
+    choose,
+    decode,
+    eval_sentences,
+    render,
+    score,
+    split_sentences,
+    tune,
+    with_noise,
 )
+from findrl.perception.voices import HELD_OUT, TUNING_VOICES, VOICE_SET, NoiseKind, Voice
 from findrl.task import load_task
-
-
-def held_out_sentences(task, n: int, seed: int) -> list[str]:
-    """``n`` distinct ELD utterances with at least one scored word, in corpus order."""
-    out: dict[str, None] = {}
-    trials = 50
-    while len(out) < n:
-        corpus = generate_corpus(task, SyntheticCorpusConfig(n_trials=trials, seed=seed))
-        out = dict.fromkeys(s for s in corpus_sentences(corpus) if words(s))
-        trials *= 2
-    return list(out)[:n]
-
-
-def speak(sentences: list[str], voice: str, rate: int, folder: Path) -> list[Path]:
-    paths = []
-    for i, s in enumerate(sentences):
-        p = folder / f"{voice.replace('/', '_')}-{rate}-{i:03d}.wav"
-        subprocess.run(["espeak-ng", "-v", voice, "-s", str(rate), "-w", str(p), s], check=True)
-        paths.append(p)
-    return paths
-
-
-def evaluate(
-    rec: SpeechRecognizer, sentences: list[str], paths: list[Path], repeats: int
-) -> tuple[WordErrors, float]:
-    audio = [read_wav(p) for p in paths]
-    seconds = sum(x.size / rate for x, rate in audio)
-    rtfs, total = [], WordErrors()
-    for r in range(repeats):
-        t0 = time.perf_counter()
-        hyps = [rec.transcribe_pcm(x, rate) for x, rate in audio]
-        rtfs.append((time.perf_counter() - t0) / seconds)
-        if r == 0:
-            for ref, hyp in zip(sentences, hyps, strict=True):
-                total += word_errors(ref, hyp.words)
-    return total, statistics.median(rtfs)
 
 
 def main() -> None:
     p = argparse.ArgumentParser()
-    p.add_argument("--n", type=int, default=100, help="held-out sentences")
+    p.add_argument("--n", type=int, default=100, help="evaluation sentences (tuning + test)")
+    p.add_argument("--n-tune", type=int, default=30, help="of them, tuning sentences")
     p.add_argument("--train-trials", type=int, default=300, help="LM training corpus size")
     p.add_argument("--train-seed", type=int, default=0)
     p.add_argument("--test-seed", type=int, default=12345)
-    p.add_argument("--repeats", type=int, default=3, help="decode passes for the RTF median")
-    p.add_argument("--voices", default="en-us,en-us+klatt,en-us+f2")
-    p.add_argument("--rates", default="150,175")
-    p.add_argument("--models", default="task,grammar,generic")
+    p.add_argument("--split-seed", type=int, default=0)
+    p.add_argument("--snr", type=float, default=20.0, help="noise level, dB")
+    p.add_argument("--noise", default="white", choices=[str(k) for k in NoiseKind])
+    p.add_argument("--noise-seed", type=int, default=0)
+    p.add_argument("--voices", default=",".join(v.spec for v in VOICE_SET))
+    p.add_argument("--tune", action="store_true", help="rerun the tuning first and use it")
     p.add_argument("--task", default="find_study")
+    p.add_argument("--cache", default=None, help="folder for rendered speech (default: temp)")
     args = p.parse_args()
     torch.set_num_threads(1)
+    logging.basicConfig(level=logging.WARNING)
     task = load_task(args.task)
-    train = generate_corpus(
-        task, SyntheticCorpusConfig(n_trials=args.train_trials, seed=args.train_seed)
+    voices = [Voice.parse(v) for v in args.voices.split(",")]
+    sentences, train = eval_sentences(
+        task, args.train_trials, args.train_seed, args.n, args.test_seed
     )
-    sentences = held_out_sentences(task, args.n, args.test_seed)
-    n_words = sum(len(words(s)) for s in sentences)
-    configs = {
-        "task": SpeechConfig(),
-        "task_absolute": SpeechConfig(smoothing="absolute"),
-        "task_bigram": SpeechConfig(lm_order=2),
-        "grammar": SpeechConfig(language_model="grammar"),
-        "generic": SpeechConfig(language_model="generic"),
-    }
-    unknown = sorted(set(args.models.split(",")) - set(configs))
-    if unknown:
-        p.error(f"--models: unknown {', '.join(unknown)}; allowed: {', '.join(configs)}")
-    recs = {
-        m: SpeechRecognizer(task, trials=train, config=configs[m]) for m in args.models.split(",")
-    }
-    print(
-        f"task={args.task} LM corpus: {args.train_trials} trials (seed {args.train_seed}), "
-        f"test: {len(sentences)} ELD sentences, {n_words} words (seed {args.test_seed}), "
-        f"RTF median of {args.repeats}"
+    tune_part, test = split_sentences(sentences, args.n_tune, args.split_seed)
+    cache_root = Path(os.environ.get("FINDRL_CACHE", tempfile.gettempdir()))
+    lexicon = PhoneticLexicon.cached(
+        task, cache_root / "lexicons", vocabulary=corpus_vocabulary(train, task)
     )
-    print()
-    print("| LM | voice | rate (wpm) | word acc | sentence acc | S | D | I | RTF |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    extractor = ActionExtractor(task, lexicon)
+    after_cfg = SpeechConfig()
+    n_words = sum(len(words(s.text)) for s in test)
     with tempfile.TemporaryDirectory(prefix="findrl-bench-speech-") as tmp:
-        for voice in args.voices.split(","):
-            for rate in map(int, args.rates.split(",")):
-                paths = speak(sentences, voice, rate, Path(tmp))
-                for name, rec in recs.items():
-                    e, rtf = evaluate(rec, sentences, paths, args.repeats)
-                    print(
-                        f"| {name} | {voice} | {rate} | {e.word_accuracy:.3f} | "
-                        f"{e.sentence_accuracy:.3f} | {e.substitutions} | {e.deletions} | "
-                        f"{e.insertions} | {rtf:.3f} |",
-                        flush=True,
-                    )
+        cache = Path(args.cache) if args.cache else Path(tmp)
+        if args.tune:
+            t0 = time.perf_counter()
+            result = tune(task, train, tune_part, TUNING_VOICES, snrs=(None, args.snr),
+                          noise_seed=args.noise_seed, lexicon=lexicon, cache_dir=cache)  # fmt: skip
+            print(
+                f"Tuning: {len(tune_part)} sentences x {len(TUNING_VOICES)} tuning voices, "
+                f"clean and {args.snr:g} dB white noise ({time.perf_counter() - t0:.0f} s); "
+                f"mean word accuracy and SSRE rate"
+            )
+            print()
+            print("| lw | lexicon weight | context weight | word acc | SSRE |")
+            print("|---|---|---|---|---|")
+            for lw, lex_w, ctx_w, acc, ssre in result.table:
+                print(f"| {lw:g} | {lex_w:g} | {ctx_w:g} | {acc:.3f} | {ssre:.3f} |")
+            print(f"\nchosen: lw {result.lw:g}, {result.rescore}\n")
+            after_cfg = replace(
+                after_cfg,
+                lw=result.lw,
+                n_best=result.rescore.n_best,
+                lexicon_weight=result.rescore.lexicon_weight,
+                context_weight=result.rescore.context_weight,
+            )
+        before_cfg = replace(after_cfg, lw=None, n_best=1, lexicon_weight=0.0, context_weight=0.0)
+        before = SpeechRecognizer(task, trials=train, config=before_cfg)  # no correction
+        after = SpeechRecognizer(task, trials=train, config=after_cfg, lexicon=lexicon)
+        print(
+            f"task={args.task} LM corpus: {args.train_trials} trials (seed {args.train_seed}); "
+            f"test: {len(test)} unseen ELD sentences, {n_words} words (seed {args.test_seed}, "
+            f"split seed {args.split_seed}); noise: {args.noise} at {args.snr:g} dB (seed "
+            f"{args.noise_seed}); before: lw default, 1-best; after: lw {after_cfg.lw}, "
+            f"{after_cfg.n_best}-best, lexicon weight {after_cfg.lexicon_weight}, context "
+            f"weight {after_cfg.context_weight}"
+        )
+        print()
+        print("| voice | held out | noise | word acc before | word acc after | SSRE before | "
+              "SSRE after |")  # fmt: skip
+        print("|---|---|---|---|---|---|---|")
+        clean = {v: render(v, test, cache) for v in voices}
+        for v in voices:
+            sources = []
+            if args.noise == NoiseKind.babble:
+                for o in VOICE_SET:
+                    if o != v:
+                        sources += [x for x, _ in render(o, tune_part, cache)]
+            conds = [("clean", clean[v]), (f"{args.snr:g} dB", with_noise(
+                clean[v], args.snr, args.noise_seed, NoiseKind(args.noise), sources))]  # fmt: skip
+            for label, audio in conds:
+                b = score(extractor, test, choose(before.rescorer, decode(before, audio), test))
+                a = score(extractor, test, choose(after.rescorer, decode(after, audio), test))
+                held = (
+                    "**held out**" if (v.engine, v.name) == (HELD_OUT.engine, HELD_OUT.name) else ""
+                )
+                print(
+                    f"| {v.spec} | {held} | {label} | {b.word_accuracy:.3f} | "
+                    f"{a.word_accuracy:.3f} | {b.ssre_rate:.3f} | {a.ssre_rate:.3f} |",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

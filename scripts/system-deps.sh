@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # System packages of the robot side: espeak-ng (speech synthesis, for pyttsx3 and the speech
-# tests) and wordnet-base (the offline synonyms of the DA classifier's augmentation).
+# tests), flite (a second synthesis engine: the speech bench's other voices, one held out) and
+# wordnet-base (the offline synonyms of the DA classifier's augmentation).
 # Installs them with apt-get where the machine allows (root, Debian); elsewhere it says what is
 # missing and the tests that need them skip with the reason. `make install` runs it.
 set -uo pipefail
 
 missing=()
 command -v espeak-ng >/dev/null 2>&1 || missing+=(espeak-ng)
+command -v flite >/dev/null 2>&1 || missing+=(flite)
 [ -f /usr/share/wordnet/index.noun ] || missing+=(wordnet-base)
 [ ${#missing[@]} -eq 0 ] && exit 0
 

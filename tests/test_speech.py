@@ -23,6 +23,9 @@ import pytest
 
 from findrl.corpus.generator import SyntheticCorpusConfig, generate_corpus
 from findrl.perception import language_model as lmmod
+from findrl.perception import speech_eval
+from findrl.perception import voices as voices_mod
+from findrl.perception.action_extractor import ActionExtractor
 from findrl.perception.language_model import (
     ArpaModel,
     LanguageModelError,
@@ -31,6 +34,14 @@ from findrl.perception.language_model import (
     corpus_sentences,
     estimate,
     words,
+)
+from findrl.perception.phonetic import PhoneticLexicon
+from findrl.perception.rescoring import (
+    Expect,
+    RescoreConfig,
+    Rescorer,
+    context_models,
+    expectation,
 )
 from findrl.perception.speech import (
     AudioError,
@@ -45,12 +56,29 @@ from findrl.perception.speech import (
     resample,
     word_errors,
 )
+from findrl.perception.voices import (
+    HELD_OUT,
+    TUNING_VOICES,
+    VOICE_SET,
+    Engine,
+    EngineMissing,
+    NoiseKind,
+    Voice,
+    VoiceError,
+    add_noise,
+    check_tuning_voices,
+    snr_db,
+    synthesize,
+    synthesize_wav,
+)
 
 ESPEAK = shutil.which("espeak-ng")
 needs_espeak = pytest.mark.skipif(ESPEAK is None, reason="espeak-ng is not installed")
 VOICE, RATE = "en-us+klatt", 175
 #: Word accuracy the task LM must reach on espeak-ng speech (measured: 0.81 to 0.92).
 MIN_TASK_ACCURACY = 0.70
+#: Word accuracy on the same sentences spoken by flite's kal16 (measured: see the test).
+MIN_FLITE_ACCURACY = 0.70
 
 
 def _write_wav(path: Path, samples: np.ndarray, rate: int, *, width: int = 2, channels: int = 1):
@@ -498,3 +526,142 @@ def test_a_model_file_pocketsphinx_refuses_raises_with_its_reason(study_task, tm
     broken.write_text("this is no language model\n")
     with pytest.raises(LanguageModelError, match=r"could not load lm=.*broken\.lm"):
         SpeechRecognizer(study_task, models=SpeechModelFiles(dictionary=dic, lm=broken))
+
+
+# -- voices, noise, N-best rescoring, tuning -------------------------------------------------
+FLITE = shutil.which("flite")
+needs_flite = pytest.mark.skipif(FLITE is None, reason="flite is not installed (Debian: flite)")
+
+
+def test_voice_specs_parse_and_bad_ones_name_what_is_allowed():
+    assert Voice.parse("flite:awb@150") == Voice(Engine.flite, "awb", 150)
+    assert Voice.parse("en-us+f2") == Voice(Engine.espeak, "en-us+f2", 175)
+    assert Voice.parse("espeak:en-us", rate=150).spec == "espeak:en-us@150"
+    with pytest.raises(VoiceError, match=r"engine 'festival'.*allowed: espeak, flite"):
+        Voice.parse("festival:kal")
+    with pytest.raises(VoiceError, match=r"flite voice = 'bob'.*allowed: kal, kal16, awb"):
+        Voice.parse("flite:bob")
+    with pytest.raises(VoiceError, match=r"rate 'fast' is not an integer"):
+        Voice.parse("flite:slt@fast")
+    with pytest.raises(VoiceError, match=r"voice rate = 1000.*80 to 450"):
+        Voice.parse("flite:slt@1000")
+
+
+def test_the_voice_set_has_four_voices_two_engines_and_holds_one_out():
+    assert len(VOICE_SET) >= 4 and {v.engine for v in VOICE_SET} == set(Engine)
+    assert Voice(Engine.espeak, "en-us") in VOICE_SET and HELD_OUT in VOICE_SET
+    assert HELD_OUT not in TUNING_VOICES and len(TUNING_VOICES) == len(VOICE_SET) - 1
+
+
+def test_tuning_refuses_the_held_out_voice_before_doing_any_work(study_task, monkeypatch):
+    # Any rate of the held-out voice is refused, alone or among tuning voices.
+    with pytest.raises(VoiceError, match=r"flite:slt@150 is the held-out voice"):
+        check_tuning_voices([*TUNING_VOICES, Voice(Engine.flite, "slt", 150)])
+
+    def no_synthesis(*a, **k):
+        raise AssertionError("tune() rendered speech before refusing the held-out voice")
+
+    monkeypatch.setattr(speech_eval, "synthesize", no_synthesis)
+    with pytest.raises(VoiceError, match="held-out voice"):
+        speech_eval.tune(study_task, [], [], [HELD_OUT])
+    assert check_tuning_voices(TUNING_VOICES) == TUNING_VOICES
+
+
+@pytest.mark.parametrize("kind", list(NoiseKind))
+def test_noise_is_mixed_at_the_asked_snr_and_seeded(kind):
+    rng = np.random.default_rng(7)
+    t = np.arange(16000) / 16000
+    speech = (3000 * np.sin(2 * np.pi * 220 * t) * (1 + np.sin(2 * np.pi * 3 * t))).astype(np.int16)
+    sources = [(rng.standard_normal(8000) * 2000).astype(np.int16) for _ in range(3)]
+    for snr in (20.0, 5.0):
+        noisy = add_noise(speech, snr, seed=3, kind=kind, sources=sources)
+        assert noisy.dtype == np.int16 and noisy.shape == speech.shape
+        assert snr_db(speech, noisy) == pytest.approx(snr, abs=0.05)
+    again = add_noise(speech, 20.0, seed=3, kind=kind, sources=sources)
+    assert np.array_equal(again, add_noise(speech, 20.0, seed=3, kind=kind, sources=sources))
+    assert not np.array_equal(again, add_noise(speech, 20.0, seed=4, kind=kind, sources=sources))
+
+
+def test_noise_mixer_refuses_bad_input():
+    x = np.ones(100, np.int16)
+    with pytest.raises(VoiceError, match=r"snr = 200.*-20 to 80"):
+        add_noise(x, 200, seed=0)
+    with pytest.raises(VoiceError, match="babble noise needs at least one source"):
+        add_noise(x, 20, seed=0, kind=NoiseKind.babble)
+    with pytest.raises(VoiceError, match="non-silent"):
+        add_noise(np.zeros(100, np.int16), 20, seed=0)
+
+
+def test_rescoring_prefers_task_words_and_what_hel_asked(study_task):
+    hyps = [(("that", "shelf"), -1000.0), (("the", "shelf"), -1100.0), (("yes",), -1400.0)]
+    plain = Rescorer(study_task, RescoreConfig(10))
+    assert plain.choose(hyps, Expect.yes_no) == ("that", "shelf")  # decoder's order
+    ctx = Rescorer(study_task, RescoreConfig(10, context_weight=0.5))
+    assert ctx.choose(hyps, Expect.yes_no) == ("yes",)  # 0.4 behind, 0.5 for fitting
+    assert ctx.choose(hyps, Expect.location) == ("that", "shelf")
+    assert ctx.choose(hyps, Expect.any) == ("that", "shelf")
+    assert expectation("verify_o") is Expect.yes_no and expectation("request_l") is Expect.location
+    assert expectation(None) is Expect.any and expectation("acknowledge") is Expect.any
+    with pytest.raises(ValueError, match=r"speech.rescore.n_best = 0: expected 1 to 100"):
+        RescoreConfig(0)
+
+
+def test_phonetic_correction_maps_sound_alikes_to_task_words(study_task):
+    lex = PhoneticLexicon.from_task(study_task)
+    r = Rescorer(study_task, RescoreConfig(1), lex)
+    assert r.correct(("the", "cub", "on", "the", "shelve")) == ("the", "cup", "on", "the", "shelf")
+    assert r.correct(("up",)) == ("up",)  # a common word is never mapped
+
+
+@needs_flite
+def test_flite_voices_render_and_are_recognised(recognizer, held_out, tmp_path):
+    path = synthesize_wav(Voice(Engine.flite, "kal16"), held_out[0], tmp_path / "kal16.wav")
+    x, rate = read_wav(path)
+    assert rate == 16000 and x.size > 8000
+    total = WordErrors()
+    for s in held_out:
+        x, rate = synthesize(Voice(Engine.flite, "kal16"), s)
+        total += word_errors(s, recognizer.transcribe_pcm(x, rate).words)
+    assert total.word_accuracy >= MIN_FLITE_ACCURACY, total
+    with pytest.raises(VoiceError, match="nothing to say"):
+        synthesize(Voice(Engine.flite, "awb"), "  ")
+
+
+def test_a_missing_engine_names_its_package(monkeypatch, tmp_path):
+    monkeypatch.setattr(voices_mod.shutil, "which", lambda name: None)
+    with pytest.raises(EngineMissing, match=r"flite is not installed \(Debian package flite"):
+        synthesize_wav(Voice(Engine.flite, "slt"), "hello", tmp_path / "x.wav")
+    assert not Voice(Engine.flite, "slt").available
+
+
+def test_participant_voice_takes_engine_and_voice():
+    from findrl.interaction.virtual import ParticipantConfig
+
+    assert ParticipantConfig(voice="flite:slt").voice == "flite:slt"
+    with pytest.raises(ValueError, match=r"study.participant.voice = 'flite:bob'.*allowed"):
+        ParticipantConfig(voice="flite:bob")
+
+
+def test_serious_errors_are_task_word_errors(study_task):
+    ex = ActionExtractor(study_task, None)
+    assert not speech_eval.serious_error(ex, "The red cup, please.", ["the", "red", "cup"])
+    assert speech_eval.serious_error(ex, "The red cup.", ["the", "green", "cup"])
+    assert speech_eval.serious_error(ex, "Yes, that's it.", ["no", "that's", "it"])
+    assert not speech_eval.serious_error(ex, "Um, the shelf.", ["the", "shelf"])
+
+
+def test_context_models_make_answers_to_hel_likelier(study_task, train_corpus, recognizer):
+    lm = build_language_model(study_task, corpus_sentences(train_corpus))
+    vocab = [w for w in lm.vocabulary if not w.startswith("<")]
+    models = context_models(train_corpus, vocab)
+    assert set(models) == set(Expect)
+    r = Rescorer(study_task, RescoreConfig(10, context_weight=1.0), None, models)
+    yes, cup = ("yes",), ("the", "red", "cup")
+    assert r.score(yes, 0, 0, Expect.yes_no) > 0 > r.score(yes, 0, 0, Expect.object)
+    assert r.score(cup, 0, 0, Expect.object) > 0 > r.score(cup, 0, 0, Expect.yes_no)
+    assert r.score(cup, -500, 0, Expect.any) == pytest.approx(-0.5)  # no context: decoder's
+    # The recogniser builds them from its training trials when they are weighed.
+    rec = SpeechRecognizer(
+        study_task, trials=train_corpus, config=SpeechConfig(n_best=5, context_weight=1.0)
+    )
+    assert rec.rescorer.contexts is not None and recognizer.rescorer.contexts is None

@@ -59,8 +59,6 @@ import enum
 import json
 import logging
 import random
-import shutil
-import subprocess
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -76,6 +74,7 @@ from findrl.interaction.session import GIVE_UP, Heard, Perceiver
 from findrl.interaction.tracker import TrialTracker
 from findrl.participants.personas import Persona
 from findrl.perception.action_extractor import ActionExtractor
+from findrl.perception.voices import Voice, VoiceError, synthesize_wav
 from findrl.task import CLOSED_KINDS, FindTask, Speaker
 from findrl.utils.atomic import atomic_write_text
 
@@ -117,7 +116,8 @@ class ParticipantConfig:
     p_point: float = _CORPUS.p_point
     p_correct: float = _CORPUS.p_correct
     p_unsure: float = _CORPUS.p_unsure
-    #: espeak-ng's voice and words per minute (channel ``wav``).
+    #: The voice and words per minute (channel ``wav``): an espeak-ng voice ("en-us") or
+    #: engine:voice ("flite:slt", "espeak:en-us+f2"; :class:`findrl.perception.voices.Voice`).
     voice: str = "en-us"
     speed: int = 150
 
@@ -137,6 +137,10 @@ class ParticipantConfig:
                 )
         if not 80 <= self.speed <= 450:
             raise ValueError(f"study.participant.speed = {self.speed!r}: expected 80 to 450")
+        try:
+            Voice.parse(self.voice, self.speed)
+        except VoiceError as e:
+            raise ValueError(f"study.participant.voice = {self.voice!r}: {e}") from None
 
 
 @dataclass
@@ -290,8 +294,12 @@ class VirtualParticipant:
                 raise ValueError(
                     "study.participant.channel = 'wav' needs a wav_dir for the WAV files"
                 )
-            if shutil.which("espeak-ng") is None:
-                raise RuntimeError("channel 'wav' speaks with espeak-ng, which is not installed")
+            voice = Voice.parse(self.cfg.voice, self.cfg.speed)
+            if not voice.available:
+                raise RuntimeError(
+                    f"channel 'wav' speaks with {voice.engine}, which is not installed "
+                    "(scripts/system-deps.sh installs it)"
+                )
             Path(wav_dir).mkdir(parents=True, exist_ok=True)
         self.wav_dir = Path(wav_dir) if wav_dir is not None else None
         self._trial = -1
@@ -471,8 +479,7 @@ class VirtualParticipant:
         assert self.wav_dir is not None
         stem = self.wav_dir / f"{self.record.participant}-t{self._trial:02d}-{self._inputs:03d}"
         wav = stem.with_suffix(".wav")
-        cmd = ["espeak-ng", "-v", self.cfg.voice, "-s", str(self.cfg.speed), "-w", str(wav), text]
-        subprocess.run(cmd, check=True, capture_output=True, timeout=60)
+        synthesize_wav(Voice.parse(self.cfg.voice, self.cfg.speed), text, wav)
         atomic_write_text(stem.with_suffix(".txt"), text + "\n")
         return str(wav)
 

@@ -52,6 +52,8 @@ from findrl.perception.language_model import (
     task_phrases,
     words,
 )
+from findrl.perception.phonetic import PhoneticLexicon
+from findrl.perception.rescoring import Expect, RescoreConfig, Rescorer, context_models
 from findrl.task import FindTask, Speaker
 from findrl.utils.atomic import atomic_write_text
 
@@ -144,6 +146,12 @@ class SpeechConfig:
     beam: float | None = None
     wbeam: float | None = None
     lw: float | None = None
+    #: N-best rescoring (:mod:`findrl.perception.rescoring`): how many of pocketsphinx's
+    #: hypotheses to weigh (1: the decoder's best, no rescoring), and the weights of task
+    #: words and of fitting the dialogue context; tuned on the tuning voices only.
+    n_best: int = 1
+    lexicon_weight: float = 0.0
+    context_weight: float = 0.0
     # -- microphone --
     #: Capture rate of the microphone, Hz (resampled to 16 kHz for the decoder).
     sample_rate: int = 16000
@@ -189,6 +197,11 @@ class SpeechConfig:
                 bad(name, "None or a probability in (0, 1), e.g. 1e-48")
         if self.lw is not None and not 0.0 < self.lw <= 50.0:
             bad("lw", "None or a language weight in (0, 50]")
+        if not isinstance(self.n_best, int) or not 1 <= self.n_best <= 100:
+            bad("n_best", "an integer from 1 (no rescoring) to 100")
+        for name in ("lexicon_weight", "context_weight"):
+            if not 0.0 <= getattr(self, name) <= 100.0:
+                bad(name, "a weight from 0 to 100")
         if self.sample_rate not in CAPTURE_RATES:
             bad("sample_rate", ", ".join(map(str, CAPTURE_RATES)))
         if self.listen_seconds is not None and not 0.0 < self.listen_seconds <= 120.0:
@@ -428,9 +441,19 @@ class SpeechRecognizer:
         trials: Iterable[Any] | None = None,
         sentences: Iterable[str] = (),
         config: SpeechConfig | None = None,
+        lexicon: PhoneticLexicon | None = None,
     ) -> None:
         self.task = task
         self.config = cfg = config or SpeechConfig()
+        #: What the dialogue makes the next utterance likely to hold (set it before listening).
+        self.context: Expect = Expect.any
+        trials = list(trials) if trials is not None else None
+        # The context models need the dialogue (trials) and only matter when weighed.
+        need_contexts = bool(trials) and cfg.n_best > 1 and cfg.context_weight > 0
+
+        def vocabulary_of(m: SpeechModelFiles) -> list[str]:
+            return list(PronunciationDict.read(m.dictionary).entries) if need_contexts else []
+
         if models is None:
             texts = list(sentences)
             if trials is not None:
@@ -438,13 +461,25 @@ class SpeechRecognizer:
             if cfg.model_dir is not None:
                 models = build_speech_models(task, texts, cfg.model_dir, cfg)
                 self._decoder = self._make_decoder(models)
+                vocabulary = vocabulary_of(models)
             else:
                 with tempfile.TemporaryDirectory(prefix="findrl-speech-") as tmp:
                     models = build_speech_models(task, texts, tmp, cfg)
                     self._decoder = self._make_decoder(models)
+                    vocabulary = vocabulary_of(models)
         else:
             self._decoder = self._make_decoder(models)
+            vocabulary = vocabulary_of(models)
         self.models = models
+        contexts = context_models(trials, vocabulary) if need_contexts and trials else None
+        #: Picks among the N-best hypotheses; ``lexicon`` maps sound-alikes to task words.
+        self.rescorer = Rescorer(
+            task,
+            RescoreConfig(cfg.n_best, lexicon_weight=cfg.lexicon_weight,
+                          context_weight=cfg.context_weight),
+            lexicon,
+            contexts,
+        )  # fmt: skip
 
     def _make_decoder(self, models: SpeechModelFiles) -> Any:
         from pocketsphinx import Decoder
@@ -487,16 +522,50 @@ class SpeechRecognizer:
         rate: int,
         *,
         channel: ChannelKind = "wav",
+        context: Expect | None = None,
     ) -> Transcript:
-        """Recognise mono samples (``int16``, or floats in [-1, 1]) recorded at ``rate`` Hz."""
+        """Recognise mono samples (``int16``, or floats in [-1, 1]) recorded at ``rate`` Hz.
+
+        With ``config.n_best > 1`` the N-best hypotheses are rescored (``context``, default
+        :attr:`context`, says what the dialogue expects); confidence and score stay the
+        decoder's best path's."""
         x = resample(_as_int16(samples), rate, DECODER_RATE)
         duration = x.size / DECODER_RATE
+        hyps, confidence, score = self._decode(x, duration)
+        if not hyps:
+            return Transcript.nothing(channel, duration)
+        if self.config.n_best > 1:
+            said = self.rescorer.choose(hyps, self.context if context is None else context)
+        else:
+            said = self.rescorer.correct(hyps[0][0])
+        if not said:
+            return Transcript.nothing(channel, duration)
+        return Transcript(
+            text=" ".join(said),
+            words=said,
+            channel=channel,
+            confidence=confidence,
+            score=score,
+            duration_s=duration,
+        )
+
+    def nbest(
+        self, samples: np.ndarray | Sequence[float], rate: int
+    ) -> list[tuple[tuple[str, ...], float]]:
+        """The decoder's hypotheses of the samples, its best first: (words, path score in
+        pocketsphinx's log domain), up to ``config.n_best`` distinct ones; ``[]`` for none."""
+        x = resample(_as_int16(samples), rate, DECODER_RATE)
+        return self._decode(x, x.size / DECODER_RATE)[0]
+
+    def _decode(
+        self, x: np.ndarray, duration: float
+    ) -> tuple[list[tuple[tuple[str, ...], float]], float | None, float | None]:
         if x.size == 0:
-            return Transcript.nothing(channel, 0.0)
+            return [], None, None
         speech_s = self._speech_seconds(x)
         if speech_s < self.config.min_speech_s:
             log.info("no speech in %.2f s of audio (%.2f s voiced)", duration, speech_s)
-            return Transcript.nothing(channel, duration)
+            return [], None, None
         pad = np.zeros(int(self.config.pad_silence_s * DECODER_RATE), dtype=np.int16)
         audio = np.concatenate([pad, x, pad]) if pad.size else x
         d = self._decoder
@@ -506,19 +575,28 @@ class SpeechRecognizer:
         hyp = d.hyp()
         if hyp is None or not hyp.hypstr.strip():
             log.info("recognised nothing in %.2f s of audio", duration)
-            return Transcript.nothing(channel, duration)
+            return [], None, None
+        logmath = d.get_logmath()
         said = tuple(w for w in (s.word.split("(")[0] for s in d.seg()) if not _filler(w)) or tuple(
             hyp.hypstr.split()
         )
-        return Transcript(
-            text=" ".join(said),
-            words=said,
-            channel=channel,
-            confidence=float(hyp.prob),
-            # The Python API returns exp(score); the log is the decoder's own path score.
-            score=float(d.get_logmath().log(hyp.score)) if hyp.score > 0 else None,
-            duration_s=duration,
-        )
+        # The Python API returns exp(score); the log is the decoder's own path score.
+        score = float(logmath.log(hyp.score)) if hyp.score > 0 else None
+        if self.config.n_best == 1:
+            return [(said, score if score is not None else 0.0)], float(hyp.prob), score
+        # The N-best list's scores are the lattice's (another scale than hyp()'s): the
+        # decoder's best takes its own N-best score, or the top one's where it is not listed.
+        listed: dict[tuple[str, ...], float] = {}
+        for i, n in enumerate(d.nbest()):
+            if len(listed) >= self.config.n_best or i >= 4 * self.config.n_best:
+                break
+            ws = tuple(w for w in (t.split("(")[0] for t in n.hypstr.split()) if not _filler(w))
+            if ws and ws not in listed and n.score > 0:
+                listed[ws] = float(logmath.log(n.score))
+        top = max(listed.values(), default=0.0)
+        hyps = [(said, listed.pop(said, top))]
+        hyps += list(listed.items())[: self.config.n_best - 1]
+        return hyps, float(hyp.prob), score
 
     def _speech_seconds(self, x: np.ndarray) -> float:
         """Seconds of ``x`` (16 kHz) that pocketsphinx's voice-activity detector calls speech."""
