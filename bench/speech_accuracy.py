@@ -6,9 +6,10 @@ evaluation sentences are distinct ELD utterances of another corpus (``--test-see
 LM's corpus does not have, split (seeded, ``--split-seed``) into ``--n-tune`` tuning sentences
 and the test sentences. Each voice of :data:`findrl.perception.voices.VOICE_SET` speaks the
 test sentences; the held-out voice (flite ``slt``, marked) is never used to tune anything.
-"before" is pocketsphinx's default language weight and its 1-best; "after" the
-:class:`~findrl.perception.speech.SpeechConfig` defaults (the tuned LM weight and N-best
-rescoring with the task lexicon and HEL's last action as context). Noise (``--noise`` white or
+"before" is the decoder as session 2 left it (no dither, pocketsphinx's default language
+weight, its 1-best); "after" the :class:`~findrl.perception.speech.SpeechConfig` defaults (the
+tuned dither and LM weight, N-best rescoring with the task lexicon and HEL's last action as
+context where tuning kept it). Noise (``--noise`` white or
 babble, made from the tuning sentences spoken by the other voices) is mixed at ``--snr`` dB,
 seeded. SSRE as :mod:`findrl.perception.speech_eval` defines it. ``--tune`` first reruns the
 tuning on the tuning voices and sentences and prints its table (and then uses its result for
@@ -52,6 +53,7 @@ def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--n", type=int, default=100, help="evaluation sentences (tuning + test)")
     p.add_argument("--n-tune", type=int, default=30, help="of them, tuning sentences")
+    p.add_argument("--test-limit", type=int, default=None, help="use the first K test sentences")
     p.add_argument("--train-trials", type=int, default=300, help="LM training corpus size")
     p.add_argument("--train-seed", type=int, default=0)
     p.add_argument("--test-seed", type=int, default=12345)
@@ -72,6 +74,7 @@ def main() -> None:
         task, args.train_trials, args.train_seed, args.n, args.test_seed
     )
     tune_part, test = split_sentences(sentences, args.n_tune, args.split_seed)
+    test = test[: args.test_limit]
     cache_root = Path(os.environ.get("FINDRL_CACHE", tempfile.gettempdir()))
     lexicon = PhoneticLexicon.cached(
         task, cache_root / "lexicons", vocabulary=corpus_vocabulary(train, task)
@@ -91,26 +94,30 @@ def main() -> None:
                 f"mean word accuracy and SSRE rate"
             )
             print()
-            print("| lw | lexicon weight | context weight | word acc | SSRE |")
-            print("|---|---|---|---|---|")
-            for lw, lex_w, ctx_w, acc, ssre in result.table:
-                print(f"| {lw:g} | {lex_w:g} | {ctx_w:g} | {acc:.3f} | {ssre:.3f} |")
-            print(f"\nchosen: lw {result.lw:g}, {result.rescore}\n")
+            print("| dither | lw | lexicon weight | context weight | word acc | SSRE |")
+            print("|---|---|---|---|---|---|")
+            for dither, lw, lex_w, ctx_w, acc, ssre in result.table:
+                print(f"| {dither:g} | {lw:g} | {lex_w:g} | {ctx_w:g} | {acc:.3f} | {ssre:.3f} |")
+            print(f"\nchosen: dither {result.dither:g}, lw {result.lw:g}, {result.rescore}\n")
             after_cfg = replace(
                 after_cfg,
+                dither=result.dither,
                 lw=result.lw,
                 n_best=result.rescore.n_best,
                 lexicon_weight=result.rescore.lexicon_weight,
                 context_weight=result.rescore.context_weight,
             )
-        before_cfg = replace(after_cfg, lw=None, n_best=1, lexicon_weight=0.0, context_weight=0.0)
+        before_cfg = replace(
+            after_cfg, dither=0.0, lw=None, n_best=1, lexicon_weight=0.0, context_weight=0.0
+        )
         before = SpeechRecognizer(task, trials=train, config=before_cfg)  # no correction
         after = SpeechRecognizer(task, trials=train, config=after_cfg, lexicon=lexicon)
         print(
             f"task={args.task} LM corpus: {args.train_trials} trials (seed {args.train_seed}); "
             f"test: {len(test)} unseen ELD sentences, {n_words} words (seed {args.test_seed}, "
             f"split seed {args.split_seed}); noise: {args.noise} at {args.snr:g} dB (seed "
-            f"{args.noise_seed}); before: lw default, 1-best; after: lw {after_cfg.lw}, "
+            f"{args.noise_seed}); before: no dither, lw default, 1-best; after: dither "
+            f"{after_cfg.dither:g}, lw {after_cfg.lw}, "
             f"{after_cfg.n_best}-best, lexicon weight {after_cfg.lexicon_weight}, context "
             f"weight {after_cfg.context_weight}"
         )

@@ -16,6 +16,7 @@ import shutil
 import struct
 import subprocess
 import wave
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -77,8 +78,8 @@ needs_espeak = pytest.mark.skipif(ESPEAK is None, reason="espeak-ng is not insta
 VOICE, RATE = "en-us+klatt", 175
 #: Word accuracy the task LM must reach on espeak-ng speech (measured: 0.81 to 0.92).
 MIN_TASK_ACCURACY = 0.70
-#: Word accuracy on the same sentences spoken by flite's kal16 (measured: see the test).
-MIN_FLITE_ACCURACY = 0.70
+#: Word accuracy on the same 14 sentences spoken by flite kal16 (measured: 0.983).
+MIN_FLITE_ACCURACY = 0.85
 
 
 def _write_wav(path: Path, samples: np.ndarray, rate: int, *, width: int = 2, channels: int = 1):
@@ -665,3 +666,23 @@ def test_context_models_make_answers_to_hel_likelier(study_task, train_corpus, r
         study_task, trials=train_corpus, config=SpeechConfig(n_best=5, context_weight=1.0)
     )
     assert rec.rescorer.contexts is not None and recognizer.rescorer.contexts is None
+
+
+@needs_espeak
+def test_dither_recovers_the_words_digital_silence_loses(recognizer, held_out, monkeypatch):
+    # Measured on these 14 sentences, espeak-ng en-us: 0.667 without dither, 0.95 with 16.
+    audio = [synthesize(Voice(Engine.espeak, "en-us"), s) for s in held_out]
+
+    def accuracy() -> float:
+        total = WordErrors()
+        for s, (x, rate) in zip(held_out, audio, strict=True):
+            total += word_errors(s, recognizer.transcribe_pcm(x, rate).words)
+        return total.word_accuracy
+
+    monkeypatch.setattr(recognizer, "config", replace(recognizer.config, dither=16.0))
+    with_dither = accuracy()
+    first = recognizer.transcribe_pcm(*audio[0])
+    assert recognizer.transcribe_pcm(*audio[0]) == first  # seeded: the same every time
+    monkeypatch.setattr(recognizer, "config", replace(recognizer.config, dither=0.0))
+    without = accuracy()
+    assert with_dither >= 0.85 and with_dither >= without + 0.15, (with_dither, without)

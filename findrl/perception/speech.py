@@ -139,16 +139,25 @@ class SpeechConfig:
     #: Silence added before and after each utterance, seconds: the decoder's silence model and
     #: cepstral mean settle on it (recordings cut tight to the speech lose their first word).
     pad_silence_s: float = 0.3
+    #: Gaussian dither added to every sample (standard deviation in 16-bit steps; 0: none),
+    #: from a generator seeded with ``dither_seed`` per utterance (the same audio always
+    #: decodes the same). Synthetic speech and the padding are digital silence (exact zeros)
+    #: between words, which throws pocketsphinx's noise and mean estimates off: espeak-ng's
+    #: en-us lost its first words (word accuracy 0.57 -> 0.84 on 20 tuning sentences).
+    dither: float = 16.0
+    dither_seed: int = 0
     #: Audio with less speech than this (seconds, by the voice-activity detector) is not
     #: decoded: an empty transcript. The decoder, given only silence or hum, makes up a word.
     min_speech_s: float = 0.2
-    #: pocketsphinx's beam widths and language weight (``None``: pocketsphinx's defaults).
+    #: pocketsphinx's beam widths and language weight (``None``: pocketsphinx's defaults, lw
+    #: 6.5). lw 4 was tuned with the dither on the tuning voices (``speech_eval.tune``).
     beam: float | None = None
     wbeam: float | None = None
-    lw: float | None = None
+    lw: float | None = 4.0
     #: N-best rescoring (:mod:`findrl.perception.rescoring`): how many of pocketsphinx's
     #: hypotheses to weigh (1: the decoder's best, no rescoring), and the weights of task
-    #: words and of fitting the dialogue context; tuned on the tuning voices only.
+    #: words and of fitting the dialogue context. Tuned on the tuning voices only: every
+    #: weight tried lowered word accuracy, so it is off by default.
     n_best: int = 1
     lexicon_weight: float = 0.0
     context_weight: float = 0.0
@@ -191,6 +200,8 @@ class SpeechConfig:
             bad("min_speech_s", "seconds from 0 (decode everything) to 5")
         if not 0.0 <= self.pad_silence_s <= 5.0:
             bad("pad_silence_s", "seconds from 0 to 5")
+        if not 0.0 <= self.dither <= 1000.0:
+            bad("dither", "a standard deviation from 0 (none) to 1000 sample steps")
         for name in ("beam", "wbeam"):
             v = getattr(self, name)
             if v is not None and not 0.0 < v < 1.0:
@@ -568,6 +579,9 @@ class SpeechRecognizer:
             return [], None, None
         pad = np.zeros(int(self.config.pad_silence_s * DECODER_RATE), dtype=np.int16)
         audio = np.concatenate([pad, x, pad]) if pad.size else x
+        if self.config.dither > 0:
+            noise = np.random.default_rng(self.config.dither_seed).standard_normal(audio.size)
+            audio = np.clip(np.round(audio + self.config.dither * noise), -32768, 32767)
         d = self._decoder
         d.start_utt()
         d.process_raw(audio.astype("<i2").tobytes(), full_utt=True)

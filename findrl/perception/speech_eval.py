@@ -11,7 +11,8 @@ the recognised words differ from the spoken ones *and* the action extractor find
 (action, O_T, L) in them than in the spoken words, or the yes/no polarity differs (the words
 of an affirmation or a negation).
 
-**Tuning** (:func:`tune`) picks pocketsphinx's language weight and the rescoring weights by
+**Tuning** (:func:`tune`) picks the dither level, pocketsphinx's language weight and the
+rescoring weights by
 word accuracy on the tuning sentences, clean and with noise, spoken by the tuning voices:
 :func:`~findrl.perception.voices.check_tuning_voices` refuses the held-out voice.
 """
@@ -188,10 +189,11 @@ def choose(rescorer: Rescorer, nbests: Sequence[NBest], sentences: Sequence[Sent
 
 @dataclass(frozen=True)
 class TuneResult:
+    dither: float
     lw: float
     rescore: RescoreConfig
-    #: (lw, lexicon_weight, context_weight, word accuracy, SSRE rate) of every grid point.
-    table: tuple[tuple[float, float, float, float, float], ...]
+    #: (dither, lw, lexicon_weight, context_weight, word accuracy, SSRE rate) per grid point.
+    table: tuple[tuple[float, float, float, float, float, float], ...]
 
 
 def tune(
@@ -200,9 +202,10 @@ def tune(
     sentences: Sequence[Sentence],
     voices: Sequence[Voice],
     *,
-    lws: Sequence[float] = (2.5, 4.0, 5.5, 6.5, 9.0),
+    dithers: Sequence[float] = (8.0, 16.0, 32.0),
+    lws: Sequence[float] = (4.0, 6.5),
     lexicon_weights: Sequence[float] = (0.0, 0.25),
-    context_weights: Sequence[float] = (0.0, 0.1, 0.3, 1.0, 3.0),
+    context_weights: Sequence[float] = (0.0, 0.03, 0.1, 0.3),
     n_best: int = 10,
     snrs: Sequence[float | None] = (None, 20.0),
     noise_seed: int = 0,
@@ -210,7 +213,7 @@ def tune(
     lexicon=None,
     cache_dir: Path | None = None,
 ) -> TuneResult:
-    """The LM weight and rescoring weights with the best mean word accuracy over ``voices``
+    """The dither, LM weight and rescoring weights with the best mean word accuracy over ``voices``
     (never the held-out voice: :class:`~findrl.perception.voices.VoiceError`) and ``snrs``
     on ``sentences`` (the tuning part); ties go to the earlier grid point."""
     voices = check_tuning_voices(voices)
@@ -219,10 +222,10 @@ def tune(
     audio = {v: render(v, sentences, cache_dir) for v in voices}
     conds = [(v, snr) for v in voices for snr in snrs]
     table = []
-    best: tuple[float, float, float, RescoreConfig] | None = None
-    for lw in lws:
+    best: tuple[float, float, float, float, RescoreConfig] | None = None
+    for dither, lw in itertools.product(dithers, lws):
         # context_weight > 0 builds the context models; each grid point weighs them itself.
-        cfg = replace(base, lw=lw, n_best=n_best, context_weight=1.0)
+        cfg = replace(base, dither=dither, lw=lw, n_best=n_best, context_weight=1.0)
         rec = SpeechRecognizer(task, trials=train, config=cfg, lexicon=lexicon)
         nb = {(v, snr): decode(rec, with_noise(audio[v], snr, noise_seed)) for v, snr in conds}
         for lex_w, ctx_w in itertools.product(lexicon_weights, context_weights):
@@ -231,10 +234,10 @@ def tune(
             scores = [score(extractor, sentences, choose(rs, nb[c], sentences)) for c in conds]
             acc = float(np.mean([s.word_accuracy for s in scores]))
             ssre = float(np.mean([s.ssre_rate for s in scores]))
-            table.append((lw, lex_w, ctx_w, acc, ssre))
-            log.info("tune lw=%s lexicon=%s context=%s: acc %.3f ssre %.3f", lw, lex_w, ctx_w,
-                     acc, ssre)  # fmt: skip
+            table.append((dither, lw, lex_w, ctx_w, acc, ssre))
+            log.info("tune dither=%s lw=%s lexicon=%s context=%s: acc %.3f ssre %.3f", dither,
+                     lw, lex_w, ctx_w, acc, ssre)  # fmt: skip
             if best is None or (acc, -ssre) > (best[0], -best[1]):
-                best = (acc, ssre, lw, rcfg)
+                best = (acc, ssre, dither, lw, rcfg)
     assert best is not None
-    return TuneResult(best[2], best[3], tuple(table))
+    return TuneResult(best[2], best[3], best[4], tuple(table))
