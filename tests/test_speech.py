@@ -5,7 +5,9 @@ and espeak-ng's ``en-us+klatt`` voice at 175 wpm, this file's 14 held-out senten
 score 0.92 word accuracy with the task LM (0.81 to 0.86 on seeds 1 to 3), and the first 8 score
 0.64 with pocketsphinx's generic LM (0.46 to 0.68); ``bench/speech_accuracy.py`` gives the
 same picture on 100 sentences. The tests ask for 0.70 and for the task LM to lead the generic
-one by 0.15: a broken LM, dictionary, resampler or decoder set-up fails them.
+one by 0.15: a broken LM, dictionary, resampler or decoder set-up fails them. (Those figures
+predate the dither; with it, en-us+klatt scores 0.95 on the 14 sentences, en-us 0.95, flite
+kal16 0.98.)
 """
 
 from __future__ import annotations
@@ -413,6 +415,9 @@ def test_text_channel_returns_transcripts_through_the_same_interface():
         ("sample_rate", 22050, "8000, 16000, 32000, 48000"),
         ("vad_mode", 7, "0, 1, 2, 3"),
         ("smoothing", "kneser", "witten_bell, absolute"),
+        ("dither", -1.0, "a standard deviation from 0"),
+        ("n_best", 0, "an integer from 1"),
+        ("context_weight", -0.5, "a weight from 0 to 100"),
     ],
 )
 def test_speech_config_rejects_bad_values(field, value, allowed):
@@ -682,7 +687,8 @@ def test_dither_recovers_the_words_digital_silence_loses(recognizer, held_out, m
     monkeypatch.setattr(recognizer, "config", replace(recognizer.config, dither=16.0))
     with_dither = accuracy()
     first = recognizer.transcribe_pcm(*audio[0])
-    assert recognizer.transcribe_pcm(*audio[0]) == first  # seeded: the same every time
+    # Seeded: the same words every time (the score drifts with pocketsphinx's running CMN).
+    assert recognizer.transcribe_pcm(*audio[0]).words == first.words
     monkeypatch.setattr(recognizer, "config", replace(recognizer.config, dither=0.0))
     without = accuracy()
     assert with_dither >= 0.85 and with_dither >= without + 0.15, (with_dither, without)

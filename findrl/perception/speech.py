@@ -9,6 +9,15 @@ PortAudio and an input device exist, a microphone. The n-gram model is the defau
 corpus sentences spoken by espeak-ng it beats both the generic LM and the grammar (see
 ``bench/speech_accuracy.py``).
 
+Before decoding, a seeded Gaussian dither (``dither``, 16 steps) is added: synthetic speech
+and the silence padding are exact zeros, which throws pocketsphinx's noise and mean estimates
+off (espeak-ng's plain en-us lost its first words). With ``n_best > 1`` the decoder's N-best
+list is rescored with the task's lexicon and the dialogue context
+(:mod:`findrl.perception.rescoring`); the dither, the language weight (4) and the rescoring
+weights were tuned on the tuning voices of :mod:`findrl.perception.voices` only
+(:mod:`findrl.perception.speech_eval`), and rescoring, which lowered tuning accuracy at every
+weight tried, is off by default.
+
 Channels share one interface, ``listen() -> Transcript``, so a session can swap speech for
 typed text (:class:`TextChannel`), WAV files (:class:`WavChannel`) or a microphone
 (:class:`MicrophoneChannel`). Recognising nothing gives an empty transcript (the session asks
