@@ -158,7 +158,9 @@ PHONETIC_STOP_WORDS: frozenset[str] = frozenset(_STOP_TEXT.split())
 # ------------------------------------------------------------------------------------------
 # Words and task terms
 # ------------------------------------------------------------------------------------------
-_FRAGMENT = re.compile(r"[a-z0-9']+-(?=\s|$|[.,!?;:])")
+# The lookbehind anchors a fragment at a word's start: without it every position inside a long
+# word starts a new scan to the word's end (quadratic: 100k characters took 8 s).
+_FRAGMENT = re.compile(r"(?<![a-z0-9'])[a-z0-9']+-(?=\s|$|[.,!?;:])")
 _TOKEN = re.compile(r"[a-z0-9]+(?:'[a-z]+)*")
 #: Contractions whose "'s" is "is"/"us", kept whole ("there's" is not the deictic "there").
 _KEEP_S = frozenset(
