@@ -18,9 +18,19 @@ trial as failed (the next one starts), ``quit`` ends the session.
 
 from __future__ import annotations
 
+import signal
+import sys
+
+if __name__ == "__main__":  # Ctrl-C while the imports load (seconds): no traceback, exit 130
+
+    def _interrupted_at_start_up(signum: int, frame: object) -> None:
+        sys.stderr.write("findrl.interact: interrupted\n")
+        raise SystemExit(130)
+
+    signal.signal(signal.SIGINT, _interrupted_at_start_up)
+
 import json
 import logging
-import sys
 from pathlib import Path
 
 import hydra
@@ -39,7 +49,15 @@ register_schemas()
 
 
 class ConsoleIO:
-    """The person at the terminal: prompts on stdout, answers from stdin."""
+    """The person at the terminal: prompts on stdout, answers from stdin.
+
+    Stdin is decoded as UTF-8 with replacement: undecodable bytes become U+FFFD, which
+    perception answers by asking again (never a crash, never a move)."""
+
+    def __init__(self) -> None:
+        reconfigure = getattr(sys.stdin, "reconfigure", None)
+        if reconfigure is not None:
+            reconfigure(encoding="utf-8", errors="replace")
 
     def ask(self, prompt: str) -> str:
         return input(prompt)  # raises EOFError at the end of the input
@@ -108,4 +126,5 @@ def main(cfg: DictConfig, out: Path) -> None:
 
 
 if __name__ == "__main__":
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C is a KeyboardInterrupt again
     main()

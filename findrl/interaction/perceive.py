@@ -39,12 +39,20 @@ asked again: the action extractor found its slot, and the DA does not change wha
 
 Input the robot cannot act on is not a move; :attr:`Heard.problem` says what the robot answers
 (it asks again): nothing heard, only unknown words, a colour with no kind to attach it to, or
-audio it cannot read.
+audio it cannot read. Typed input is cleaned first (:func:`clean_line`): control characters
+become spaces and undecodable bytes (U+FFFD from the console's replacement decoding, or lone
+surrogates) make it :attr:`InputProblem.unusable`; a line longer than
+:data:`MAX_UTTERANCE_CHARS` is :attr:`InputProblem.too_long` (asked again, not truncated: a
+truncated line is not what the person said); a line with no word of the task's language (no
+word the corpus, the task or the short answers know: only symbols, emoji, another script) is
+:attr:`InputProblem.unknown_words`, never a move; a malformed gesture (``<point>``,
+``<point nowhere>``, a stray ``<`` or ``>``) is asked again with the allowed locations.
 """
 
 from __future__ import annotations
 
 import logging
+import unicodedata
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -68,7 +76,19 @@ from findrl.task import FindTask
 
 log = logging.getLogger(__name__)
 
-__all__ = ["VERIFICATIONS", "Perception", "PerceptionConfig", "default_calibration"]
+__all__ = [
+    "MAX_UTTERANCE_CHARS",
+    "VERIFICATIONS",
+    "Perception",
+    "PerceptionConfig",
+    "clean_line",
+    "default_calibration",
+]
+
+#: The longest input line the robot reads (characters, gestures included): ten times the
+#: corpus' longest utterance is well under it; a longer line is asked again.
+MAX_UTTERANCE_CHARS = 1000
+_UNDECODABLE = "\ufffd"
 
 _GIVES = ("give_ot", "give_l", "give_ot_l")
 _NEGATIVE = frozenset({"no", "not", "nope", "nah", "wrong", "isn't", "isnt", "don't", "never"})
@@ -126,6 +146,17 @@ class PerceptionConfig:
     seed: int = 0
 
 
+def clean_line(line: str) -> tuple[str, bool]:
+    """The input line with control and format characters as spaces, and whether it held
+    undecodable input (U+FFFD, or a lone surrogate from a ``surrogateescape`` stream)."""
+    # a lone surrogate cannot be encoded: it becomes U+FFFD like any other undecodable byte
+    line = line.encode("utf-8", "surrogatepass").decode("utf-8", "replace")
+    cleaned = "".join(
+        " " if unicodedata.category(c) in ("Cc", "Cf", "Cs", "Co", "Zl", "Zp") else c for c in line
+    )
+    return cleaned, _UNDECODABLE in cleaned
+
+
 def default_calibration() -> CameraCalibration:
     """The robot's head camera: 1.6 m up behind the arm's base, looking out into the room."""
     return CameraCalibration.look_at(eye=(-0.3, 0.0, 1.6), target=(1.5, 0.0, 0.9))
@@ -180,7 +211,35 @@ class Perception:
 
     # -- the pipeline ---------------------------------------------------------------------
     def perceive(self, line: str, tracker: TrialTracker) -> Heard:
+        if len(line) > MAX_UTTERANCE_CHARS:
+            return Heard(
+                line[:80],
+                "none",
+                "none",
+                problem=f"Sorry, that was too long ({len(line)} characters; at most "
+                f"{MAX_UTTERANCE_CHARS}). Could you say it in fewer words?",
+                problem_kind=InputProblem.too_long,
+            )
+        line, undecodable = clean_line(line)
+        if undecodable:
+            return Heard(
+                line,
+                "none",
+                "none",
+                problem="Sorry, part of that was not readable text (invalid UTF-8). "
+                "Could you type it again?",
+                problem_kind=InputProblem.unusable,
+            )
         words, gestures = parse_gestures(line)
+        if "<" in words or ">" in words:  # a gesture the parser did not take: "<point>", "<wave>"
+            return Heard(
+                words,
+                "none",
+                "none",
+                problem="Sorry, I couldn't read that gesture: point with <point LOCATION>, "
+                f"LOCATION one of {', '.join(self.task.location_names)}.",
+                problem_kind=InputProblem.unusable,
+            )
         try:
             text, gold = self._words(words)
             pointing = self._gestures(gestures)
@@ -203,12 +262,16 @@ class Perception:
                 problem=f"Sorry, I didn't {what}. Could you say it again?",
                 problem_kind=kind,
             )
+        tokens = tokenize(text)
+        if pointing is not None and not any(t in self.known for t in tokens):
+            text = ""  # a gesture with noise around it (symbols, unknown words): the gesture
         kind = None if tracker.hel_ot is None else self.task.kind_of(tracker.hel_ot)
         ex = self.extractor.extract(text, pointing, kind_hint=kind)
         corrections = {c.heard: c.task_word for c in ex.corrections}
-        tokens = tokenize(text)
-        if tokens and ex.action.name == "none" and not any(t in self.known for t in tokens):
-            unknown = ", ".join(repr(t) for t in tokens[:3])
+        if text.strip() and ex.action.name == "none" and not any(t in self.known for t in tokens):
+            # no word of the task's language (unknown words, or none at all: symbols, emoji,
+            # another script): never a move
+            unknown = ", ".join(repr(t[:20]) for t in (tokens or text.split())[:3])
             return Heard(
                 text,
                 "none",
@@ -269,9 +332,7 @@ class Perception:
             if not words:
                 return "", None
             transcript = self.recognizer.transcribe_wav(Path(words).expanduser())
-            gold_file = Path(words).with_suffix(".txt")
-            gold = gold_file.read_text(encoding="utf-8").strip() if gold_file.exists() else None
-            return transcript.text, gold
+            return transcript.text, _gold_text(Path(words).expanduser().with_suffix(".txt"))
         return self.recognizer.listen().text, None
 
     def _gestures(self, gestures: Sequence[tuple[str, str]]) -> str | None:
@@ -347,6 +408,18 @@ class Perception:
         mass = sum(proba.get(d, 0.0) for d in das)
         confidence = proba.get(da, 0.0) / mass if mass > 0 else 0.0
         return owners[da][0], da, confidence
+
+
+def _gold_text(path: Path) -> str | None:
+    """A WAV file's gold transcript beside it, where there is a readable one (else None, with a
+    warning: the gold text is only for the log, never a reason to stop)."""
+    if not path.exists():
+        return None
+    try:
+        return path.read_text(encoding="utf-8").strip()
+    except (OSError, UnicodeDecodeError) as e:
+        log.warning("gold transcript %s not readable, ignored: %s", path, e)
+        return None
 
 
 def _best(proba: dict[str, float], allowed: Sequence[str]) -> str:

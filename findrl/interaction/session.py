@@ -116,6 +116,7 @@ class InputProblem(enum.StrEnum):
     unknown_words = "unknown_words"  # no word the robot knows
     unresolved_object = "unresolved_object"  # a colour without a kind ("the green one")
     unsure = "unsure"  # the DA classifier is below perception.da.min_confidence
+    too_long = "too_long"  # longer than perception's MAX_UTTERANCE_CHARS
 
 
 @dataclass(frozen=True)
@@ -164,7 +165,8 @@ class TrialResult:
     #: "success", "wrong_object" (ELD accepted an object that is not the target),
     #: "max_turns", "not_understood" (more than ``max_reprompts`` inputs in a row asked again:
     #: the trial stops, the session goes on), "gave_up" (the person typed ``give up``: the trial
-    #: stops as failed, the session goes on) or "quit" (the session stops).
+    #: stops as failed, the session goes on), "quit" (the session stops) or "interrupted"
+    #: (Ctrl-C during the trial: its moves so far are logged and it counts as not found).
     ended: str
 
 
@@ -179,7 +181,7 @@ class SessionResult:
         return sum(t.success for t in self.trials) / max(1, len(self.trials))
 
     def to_dict(self) -> dict[str, object]:
-        done = [t for t in self.trials if t.ended != "quit"] or self.trials
+        done = [t for t in self.trials if t.ended not in ("quit", "interrupted")] or self.trials
         return {
             "session/trials": len(self.trials),
             "session/success_rate": self.success_rate,
@@ -260,16 +262,23 @@ class InteractiveSession:
                 )
         self.results: list[TrialResult] = []
         self.survey: SurveyAnswers | None = None
+        #: The trial in progress as a result with a given ending (None between trials).
+        self._progress: Callable[[str], TrialResult] | None = None
 
     # -- the session ----------------------------------------------------------------------
     def run(self) -> SessionResult:
         """All trials, then the survey. The end of the input stops the session (the log has
         every move so far); a KeyboardInterrupt propagates, and :meth:`result` still holds
-        the finished trials."""
+        the finished trials and the one in progress (ended "interrupted")."""
         self.results, self.survey = [], None
         try:
             for i in range(self.cfg.trials):
-                self.results.append(self.run_trial(i))
+                try:
+                    self.results.append(self.run_trial(i))
+                except KeyboardInterrupt:
+                    if self._progress is not None:
+                        self.results.append(self._progress("interrupted"))
+                    raise
                 if self.results[-1].ended == "quit":
                     break
             if self.cfg.survey and self.results and self.results[-1].ended != "quit":
@@ -295,6 +304,9 @@ class InteractiveSession:
         )
         turns = reprompts = 0
         ended = "max_turns"
+        self._progress = lambda how: TrialResult(
+            trial.id, target, False, turns, len(trial.moves), reprompts, how
+        )
         while turns < self.cfg.max_turns:
             heard, asked = self._eld_turn(tracker)
             reprompts += asked
@@ -317,6 +329,7 @@ class InteractiveSession:
                 self.io.tell("HEL: Here you go!")
                 break
             self._hel_turn(tracker)
+        self._progress = None
         success = ended == "success"
         self.io.tell(
             f"--- Trial {index + 1}: {'found the ' + target if success else 'not found'} "
