@@ -117,10 +117,15 @@ def _debug() -> bool:
     return any(os.environ.get(v, "") not in ("", "0") for v in ("FINDRL_DEBUG", "HYDRA_FULL_ERROR"))
 
 
+#: Seconds between Hydra making the run folder and the entry point starting (its logging set-up;
+#: on a loaded machine more than a second): a folder that recent is this run's.
+_STARTUP_S = 30.0
+
+
 def _only_hydra_files(out: Path, since: float) -> bool:
     """Whether ``out`` was made by this run and holds only Hydra's config copy and log."""
     try:
-        if out.stat().st_mtime < since - 1 or not out.is_dir():
+        if out.stat().st_mtime < since - _STARTUP_S or not out.is_dir():
             return False
         return all(p.name == ".hydra" or p.suffix == ".log" for p in out.iterdir())
     except OSError:
@@ -168,7 +173,7 @@ def hydra_entry(prog: str) -> Callable[[Callable[[DictConfig, Path], T]], Callab
                 for parent in out.parents:
                     if parent == Path.cwd() or not parent.is_dir():
                         break
-                    if any(parent.iterdir()) or parent.stat().st_mtime < started - 1:
+                    if any(parent.iterdir()) or parent.stat().st_mtime < started - _STARTUP_S:
                         break
                     parent.rmdir()
 

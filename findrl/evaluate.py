@@ -17,11 +17,11 @@ import logging
 from pathlib import Path
 
 import hydra
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from torch import nn
 
 from findrl.config import register_schemas
+from findrl.entry import hydra_entry, task_of
 from findrl.evaluation import comparison_table
 from findrl.paths import CONF_DIR
 from findrl.policies.load import Baseline, load_policy
@@ -48,6 +48,11 @@ def run(cfg: DictConfig, out: Path) -> dict[str, float]:
     spec = cfg.get("policy")
     if not spec:
         raise ValueError("policy is missing: pass +policy=PATH or +policy=hbatn|expert|random")
+    if spec not in list(Baseline):
+        # the checkpoint's header and shapes before anything is trained: a wrong file fails
+        # in a second, not after the simulator
+        task = task_of(cfg)
+        load_policy(str(spec), task, list(task.hel_pairs))
     setup = prepare(cfg, out)
     name = spec if spec in list(Baseline) else Path(spec).stem
     result = evaluate_all(setup, {name: policy_of(setup, str(spec))}, int(cfg.seed) + 3)[name]
@@ -58,8 +63,9 @@ def run(cfg: DictConfig, out: Path) -> dict[str, float]:
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
-def main(cfg: DictConfig) -> None:
-    run(cfg, Path(HydraConfig.get().runtime.output_dir))
+@hydra_entry("findrl.evaluate")
+def main(cfg: DictConfig, out: Path) -> None:
+    run(cfg, out)
 
 
 if __name__ == "__main__":

@@ -496,6 +496,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     try:
         report = run(args.file, args.overrides, args.out)
+    except UnicodeDecodeError as e:  # a ValueError without the file's name
+        sys.stderr.write(f"error: {args.file}: not UTF-8 text ({e.reason} at byte {e.start})\n")
+        return 2
     except (AnnotationError, OSError, ValueError, HydraException, OmegaConfBaseException) as e:
         sys.stderr.write(f"error: {e}\n")
         return 2

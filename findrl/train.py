@@ -22,7 +22,6 @@ from pathlib import Path
 
 import hydra
 import torch
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
@@ -30,6 +29,7 @@ from findrl.build import build_corpus, build_env, train_simulator
 from findrl.config import AgentKind, PreconditionMode, group, register_schemas
 from findrl.corpus.expert_table import ExpertTable
 from findrl.corpus.schema import Trial
+from findrl.entry import hydra_entry
 from findrl.envs import EldOpening, FindEnvConfig
 from findrl.envs.observation import observation_dim
 from findrl.evaluation import EvalResult, comparison_table, evaluate_policy
@@ -273,8 +273,9 @@ def run(cfg: DictConfig, out: Path) -> dict[str, EvalResult]:
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
-def main(cfg: DictConfig) -> float:
-    results = run(cfg, Path(HydraConfig.get().runtime.output_dir))
+@hydra_entry("findrl.train")
+def main(cfg: DictConfig, out: Path) -> float:
+    results = run(cfg, out)
     return next(iter(results.values())).success_rate
 
 

@@ -25,12 +25,12 @@ from pathlib import Path
 
 import hydra
 import torch
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from findrl.build import build_corpus
 from findrl.config import group, register_schemas
 from findrl.corpus.io import load_trials
+from findrl.entry import hydra_entry
 from findrl.evaluation.user_study import (
     CORPUS_PARTICIPANT,
     StudyConfig,
@@ -162,8 +162,9 @@ def run(cfg: DictConfig, out: Path) -> UserStudyReport:
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
-def main(cfg: DictConfig) -> None:
-    run(cfg, Path(HydraConfig.get().runtime.output_dir))
+@hydra_entry("findrl.user_study")
+def main(cfg: DictConfig, out: Path) -> None:
+    run(cfg, out)
 
 
 __all__ = ["StudyConfig", "main", "run"]

@@ -96,9 +96,15 @@ def main(argv: list[str] | None = None) -> int:
         p.set_defaults(run=fn)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    if args.command == "generate" and args.seed < 0:
+        parser.error(f"--seed = {args.seed}: expected an integer >= 0")
     try:
         return args.run(args)
-    except (FileNotFoundError, ValueError) as e:
+    except OSError as e:  # a folder where a file should be, no permission, ...
+        where = e.filename if e.filename is not None else ""
+        sys.stderr.write(f"error: {where}: {e.strerror or e}\n")
+        return 2
+    except ValueError as e:
         sys.stderr.write(f"error: {e}\n")
         return 2
 
