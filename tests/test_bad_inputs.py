@@ -187,9 +187,9 @@ COMMON_OVERRIDES: list[tuple[tuple[str, ...], tuple[str, ...], int]] = [
     (("buffer.size=big",), ("buffer.size", "big"), 1),
 ]
 
-#: The fast suite runs every common override on train_simulator and train; the other apps'
-#: repeats of them are slow (the same validate_config, another main).
-FAST_APPS = ("train_simulator", "train")
+#: The fast suite runs every common override on train_simulator; the other apps' repeats of
+#: them are slow (the same validate_config, another main).
+FAST_APPS = ("train_simulator",)
 
 POLICY_CASES: list[tuple[tuple[str, ...], tuple[str, ...]]] = [
     (("+policy=/no/such.pt",), ("/no/such.pt", "neither a baseline")),
@@ -301,7 +301,7 @@ def all_cases() -> list[Case]:
             cases.append(Case(app, args, message, code, slow=app not in FAST_APPS))
     for app in ("evaluate", "interact", "user_study"):
         for args, message in POLICY_CASES:
-            cases.append(Case(app, args, message, slow=app == "user_study"))
+            cases.append(Case(app, args, message, slow=app != "evaluate"))
     cases += [
         Case("evaluate", (), ("policy is missing",)),
         Case("user_study", ("+policy=hbatn", "study.participants=0"), ("study.participants",)),
