@@ -25,7 +25,6 @@ from pathlib import Path
 
 import hydra
 import torch
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
@@ -41,7 +40,7 @@ from findrl.config import (
 )
 from findrl.corpus.expert_table import ExpertTable
 from findrl.corpus.schema import Trial
-from findrl.entry import task_of
+from findrl.entry import hydra_entry, task_of
 from findrl.envs import EldOpening, FindEnvConfig
 from findrl.envs.observation import observation_dim
 from findrl.evaluation import (
@@ -473,9 +472,10 @@ def run(cfg: DictConfig, out: Path) -> dict[str, EvalResult]:
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
-def main(cfg: DictConfig) -> float:
+@hydra_entry("findrl.train")
+def main(cfg: DictConfig, out: Path) -> float:
     """Returns the trained (first) policy's selection score, for Hydra sweepers."""
-    results = run(cfg, Path(HydraConfig.get().runtime.output_dir))
+    results = run(cfg, out)
     return next(iter(results.values())).score
 
 
