@@ -14,7 +14,7 @@ env            :class:`~findrl.envs.FindEnvConfig`    batch, M turns, observatio
 error          :class:`ErrorConfig`                   error injection per slot
 preconditions  :class:`PreconditionConfig`            penalty (paper), mask, or none
 reward         :class:`~findrl.envs.RewardConfig`     the reward function
-agent          :class:`AgentConfig`                   DQN (warm or cold), DAgger, a baseline
+agent          :class:`AgentConfig`                   DQN or PPO (warm or cold), DAgger, a baseline
 buffer         :class:`~findrl.trainers.dqn.BufferConfig`  DQN's FIFO memory: size, sampler
 trainer        :class:`TrainerConfig`                 resume, evaluation, logging
 perception     :class:`~findrl.interaction.perceive.PerceptionConfig`  speech channel, DA
@@ -55,6 +55,7 @@ from findrl.participants.config import option_schemas as participant_schemas
 from findrl.paths import CONF_DIR
 from findrl.trainers.dagger import DaggerConfig
 from findrl.trainers.dqn import BufferConfig, DqnConfig
+from findrl.trainers.ppo import PpoConfig
 from findrl.trainers.simulator_trainer import SimulatorTrainerConfig
 
 
@@ -124,6 +125,7 @@ class PreconditionConfig:
 class AgentKind(enum.StrEnum):
     dqn = "dqn"  # DAgger warm-up (unless warm_start is false), then DQN
     dagger = "dagger"  # DAgger only
+    ppo = "ppo"  # DAgger warm-up (unless warm_start is false), then PPO
     hbatn = "hbatn"  # the hand-crafted HBATN-style baseline (nothing to train)
     expert = "expert"  # the corpus expert (nothing to train)
 
@@ -133,11 +135,12 @@ class AgentConfig:
     """HEL's agent (the ``agent`` group)."""
 
     kind: AgentKind = AgentKind.dqn
-    #: Initialise DQN from the DAgger warm-up checkpoint (false: the cold ablation).
+    #: Initialise DQN (or PPO) from the DAgger warm-up checkpoint (false: the cold ablation).
     warm_start: bool = True
     network: HelQNetworkConfig = field(default_factory=HelQNetworkConfig)
     dagger: DaggerConfig = field(default_factory=DaggerConfig)
     dqn: DqnConfig = field(default_factory=DqnConfig)
+    ppo: PpoConfig = field(default_factory=PpoConfig)
 
     def __post_init__(self) -> None:
         self.kind = AgentKind(self.kind)
@@ -154,7 +157,10 @@ class TrainerConfig:
     #: The success criterion of the evaluation: within this many turns (the paper: 20).
     eval_max_turns: int = 20
     tensorboard: bool = True
-    threads: int = 2
+    #: torch's intra-op threads. 1, the one default (conf/trainer/default.yaml leaves it to
+    #: this): the networks are small, and 2 threads collapse when anything else uses the
+    #: cores (dqn_cold: 63 s with 1 thread, over 20 minutes with 2, identical results).
+    threads: int = 1
     #: The participants results.md evaluates every policy on (training stays on the
     #: ``participant`` group's): ``all`` (the neural simulator ``corpus`` and every persona),
     #: or a list of names (``[corpus, terse]``).

@@ -5,7 +5,8 @@ corpus → user simulator → DAgger warm-up → DQN → evaluation, into Hydra'
 * ``simulator.pt``, ``table1.md``: the user simulator and its Table 1,
 * ``dagger/iter_NN.pt``, ``warmup.pt``, ``dagger.csv``/``.png``: the warm-up (paper Fig. 3),
 * ``best.pt``, ``final.pt``, ``dqn_state.pt``, ``dqn.csv``/``.png``, ``tensorboard/``: DQN
-  (paper Fig. 4); ``dqn_state.pt`` lets ``trainer.resume=true`` continue an interrupted run,
+  (paper Fig. 4); ``dqn_state.pt`` lets ``trainer.resume=true`` continue an interrupted run;
+  with ``agent=ppo``, PPO instead (``ppo_state.pt``, ``ppo.csv``/``.png``, the same checkpoints),
 * ``results.md``, ``results.json``: the trained policy against HBATN, the corpus expert and a
   random policy on the same seeded episodes: on the training participant, then on every
   participant of ``trainer.eval_participants`` (the neural simulator ``corpus`` and the
@@ -54,6 +55,7 @@ from findrl.task import FindTask, task_from_dict
 from findrl.trainers import write_table1
 from findrl.trainers.dagger import DaggerTrainer, corpus_examples
 from findrl.trainers.dqn import DqnTrainer, make_actor
+from findrl.trainers.ppo import PpoTrainer
 from findrl.utils.atomic import atomic_write_text
 
 log = logging.getLogger("findrl.train")
@@ -246,6 +248,31 @@ def train_dqn(setup: Setup, net: HelQNetwork, seed: int) -> Path:
     return trainer.run()
 
 
+# -- stage 3 (agent.kind = ppo): PPO -------------------------------------------------------------
+def train_ppo(setup: Setup, net: HelQNetwork, seed: int) -> Path:
+    """PPO from ``net`` (DAgger's network for a warm start: its logits are the policy's)."""
+    agent, run = group(setup.cfg, "agent"), group(setup.cfg, "trainer")
+    env_cfg = group(setup.cfg, "env")
+    env = setup.env(env_cfg.batch_size, env_cfg.max_turns, seed)
+    torch.manual_seed(seed)  # the value network's weights, sampling and minibatch order
+    trainer = PpoTrainer(
+        env,
+        net,
+        agent.ppo,
+        setup.out,
+        task=setup.task,
+        pairs=setup.pairs,
+        masked=setup.masked,
+        warm_start=agent.warm_start,
+        evaluate=evaluator(setup, seed + 1),
+        tensorboard=run.tensorboard,
+    )
+    state = setup.out / "ppo_state.pt"
+    if run.resume and state.exists():
+        trainer.load_state(state)  # torch's stream too
+    return trainer.run()
+
+
 # -- stage 4: evaluation against the baselines -------------------------------------------------
 def evaluate_on(
     setup: Setup,
@@ -403,7 +430,7 @@ def write_results(
     :func:`results_markdown` and :func:`results_json`."""
     cfg = setup.cfg
     title = f"findrl run: agent {cfg.agent.kind}" + (
-        " (warm start)" if cfg.agent.kind == "dqn" and cfg.agent.warm_start else ""
+        " (warm start)" if cfg.agent.kind in ("dqn", "ppo") and cfg.agent.warm_start else ""
     )
     md = results_markdown(setup, results, cross, title, timings)
     atomic_write_text(setup.out / "results.md", md)
@@ -420,7 +447,7 @@ def run(cfg: DictConfig, out: Path) -> dict[str, EvalResult]:
     agent = group(cfg, "agent")
     obs_dim = observation_dim(len(setup.task.dialogue_acts))
     policies: dict[str, nn.Module] = {}
-    if agent.kind in (AgentKind.dqn, AgentKind.dagger):
+    if agent.kind in (AgentKind.dqn, AgentKind.dagger, AgentKind.ppo):
         torch.manual_seed(cfg.seed)  # the initial weights, whether the simulator was trained
         net = HelQNetwork(obs_dim, len(setup.pairs), agent.network)
         if agent.kind is AgentKind.dagger or agent.warm_start:
@@ -433,6 +460,11 @@ def run(cfg: DictConfig, out: Path) -> dict[str, EvalResult]:
             t = time.perf_counter()
             best = train_dqn(setup, net, cfg.seed * 1000 + 2)
             timings["dqn"] = time.perf_counter() - t
+            net, _ = load_qnet(best, setup.pairs, setup.task.name, obs_dim)
+        if agent.kind is AgentKind.ppo:  # best.pt holds the policy's logits: greedy = argmax
+            t = time.perf_counter()
+            best = train_ppo(setup, net, cfg.seed * 1000 + 2)
+            timings["ppo"] = time.perf_counter() - t
             net, _ = load_qnet(best, setup.pairs, setup.task.name, obs_dim)
         policies[str(agent.kind)] = make_actor(net.eval(), len(setup.pairs), setup.masked)
     policies["hbatn"] = HbatnPolicy(setup.task, setup.pairs)

@@ -6,6 +6,6 @@ resume: false
 eval_episodes: 1000
 eval_max_turns: 20
 tensorboard: true
-threads: 2
+# threads: torch's intra-op threads; its one default (1) is TrainerConfig.threads
 # results.md's cross-evaluation: all (the neural simulator and every persona) or a list
 eval_participants: all
