@@ -24,8 +24,8 @@ from .conftest import make_env
 from .test_agent import learning_failures
 from .test_pipeline import SMALL
 
-#: PPO's small budget in the tests: 32 envs x 16 moves a batch, 4 epochs of 4 minibatches.
-TINY = {"rollout_steps": 16, "epochs": 4, "minibatch_size": 128, "log_every": 100}
+#: PPO's small budget in the tests: 32 envs x 20 moves a batch, 4 epochs of 5 minibatches.
+TINY = {"rollout_steps": 20, "epochs": 4, "minibatch_size": 128, "log_every": 100}
 
 
 @pytest.fixture
@@ -142,7 +142,7 @@ def test_masked_ppo_never_draws_a_masked_pair(tmp_path, env_factory, pairs, stud
         trainer.learn(batch)
         if i == 3:
             break
-    assert drawn == 4 * 32 * 16
+    assert drawn == 4 * 32 * 20
 
 
 def test_warm_start_begins_as_dagger_and_stays_at_least_as_good(
@@ -162,22 +162,22 @@ def test_warm_start_begins_as_dagger_and_stays_at_least_as_good(
 
 
 def test_seeded_ppo_runs_repeat(tmp_path, env_factory, pairs, study_task):
-    a = _ppo(tmp_path / "a", env_factory, pairs, study_task, 150)
+    a = _ppo(tmp_path / "a", env_factory, pairs, study_task, 80)
     a.run()
-    b = _ppo(tmp_path / "b", env_factory, pairs, study_task, 150)
+    b = _ppo(tmp_path / "b", env_factory, pairs, study_task, 80)
     b.run()
     sa, sb = a.loss.state_dict(), b.loss.state_dict()
     assert a.updates > 0 and all(torch.equal(sa[k], sb[k]) for k in sa)
 
 
 def test_resumed_ppo_run_ends_with_the_same_policy(tmp_path, env_factory, pairs, study_task):
-    kw = {"eval_every": 100}
-    full = _ppo(tmp_path / "full", env_factory, pairs, study_task, 300, **kw)
+    kw = {"eval_every": 40}
+    full = _ppo(tmp_path / "full", env_factory, pairs, study_task, 120, **kw)
     full.run()
-    part = _ppo(tmp_path / "part", env_factory, pairs, study_task, 300, **kw)
-    part.run(stop_after_episodes=100)  # "interrupted" after the checkpoint at ~100 episodes
+    part = _ppo(tmp_path / "part", env_factory, pairs, study_task, 120, **kw)
+    part.run(stop_after_episodes=40)  # "interrupted" after the checkpoint at ~40 episodes
     assert part.episodes < full.episodes
-    resumed = _ppo(tmp_path / "part", env_factory, pairs, study_task, 300, seed=99, **kw)
+    resumed = _ppo(tmp_path / "part", env_factory, pairs, study_task, 120, seed=99, **kw)
     resumed.load_state(tmp_path / "part" / "ppo_state.pt")
     resumed.run()
     a, b = full.loss.state_dict(), resumed.loss.state_dict()
@@ -203,6 +203,8 @@ def test_bad_ppo_config_names_the_key():
 
 
 def test_foreign_resume_checkpoint_is_refused(tmp_path, env_factory, pairs, study_task):
+    with pytest.raises(ValueError, match=r"agent\.ppo\.rollout_steps = 10: expected >= env"):
+        _ppo(tmp_path, env_factory, pairs, study_task, 100, rollout_steps=10)
     trainer = _ppo(tmp_path, env_factory, pairs, study_task, 100)
     torch.save({"format": "findrl.dqn_state/1"}, tmp_path / "dqn_state.pt")
     with pytest.raises(ValueError, match=r"dqn_state\.pt: not a findrl PPO resume checkpoint"):
@@ -213,10 +215,11 @@ def test_foreign_resume_checkpoint_is_refused(tmp_path, env_factory, pairs, stud
 
 
 PPO_SMALL = [
-    "agent.ppo.episodes=400",
-    "agent.ppo.eval_every=200",
-    "agent.ppo.rollout_steps=16",
+    "agent.ppo.episodes=300",
+    "agent.ppo.eval_every=150",
+    "agent.ppo.rollout_steps=20",
     "agent.ppo.epochs=2",
+    "trainer.eval_participants=[corpus,terse]",
 ]
 
 
@@ -230,6 +233,15 @@ def test_ppo_warm_end_to_end(tmp_path):
         assert (run / name).exists(), name
     md = (run / "results.md").read_text()
     assert md.startswith("# findrl run: agent ppo (warm start)")
-    assert md.count("| ppo |") >= 2  # the training participant's table and the cross-evaluation
+    # the training participant's table, the cross-evaluation's two and the pooled one
+    assert md.count("| ppo |") == 4, md
     out = evaluate_entry.run(compose([*SMALL, f"+policy={run / 'best.pt'}"]), tmp_path / "eval")
     assert 0.0 <= out["eval/success_rate"] <= 1.0
+
+
+def test_one_torch_thread_is_the_default():
+    """trainer.threads defaults to 1 (TrainerConfig, the one place): 2 collapse under load."""
+    from findrl.config import TrainerConfig, group
+
+    assert TrainerConfig().threads == 1
+    assert group(compose([]), "trainer").threads == 1

@@ -9,7 +9,8 @@ selection. The loop, top to bottom (one iteration = one collected batch):
    the batched FindEnv. Each batch starts from fresh episodes (``reset_at_each_iter``): no
    episode carries over from one batch to the next, so the resume state is the networks,
    the optimiser and the random streams; the episodes cut at a batch's end are bootstrapped
-   from the value network.
+   from the value network (``rollout_steps`` >= the env's M turns, so every episode can end
+   within a batch).
 2. **Advantages**: GAE(γ, λ) from the value network.
 3. **Learn**: ``epochs`` passes of shuffled minibatches of the batch through ``ClipPPOLoss``
    (clipped surrogate, value loss, entropy bonus), plus, for a warm start, a penalty
@@ -185,6 +186,12 @@ class PpoTrainer:
         self.env, self.net, self.cfg = env, net.eval(), cfg
         self.out_dir, self.task, self.pairs = Path(out_dir), task, pairs
         self.masked, self.warm_start, self.evaluate = masked, warm_start, evaluate
+        max_turns = env.base_env.cfg.max_turns
+        if cfg.rollout_steps < max_turns:  # a batch starts fresh episodes (see the docstring)
+            raise ValueError(
+                f"agent.ppo.rollout_steps = {cfg.rollout_steps}: expected >= env.max_turns "
+                f"({max_turns}); each batch starts new episodes, so a longer one never ends"
+            )
         n = len(pairs)
         self.policy = make_policy(self.net, n, masked)
         self.value = make_value(net.obs_dim, cfg.value_hidden_sizes).eval()
