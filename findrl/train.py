@@ -26,7 +26,6 @@ from pathlib import Path
 
 import hydra
 import torch
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
@@ -34,6 +33,7 @@ from findrl.build import build_corpus, build_env, train_simulator
 from findrl.config import AgentKind, PreconditionMode, group, register_schemas
 from findrl.corpus.expert_table import ExpertTable
 from findrl.corpus.schema import Trial
+from findrl.entry import hydra_entry
 from findrl.envs import EldOpening, FindEnvConfig
 from findrl.envs.observation import observation_dim
 from findrl.evaluation import (
@@ -488,9 +488,10 @@ def run(cfg: DictConfig, out: Path) -> dict[str, EvalResult]:
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
-def main(cfg: DictConfig) -> float:
+@hydra_entry("findrl.train")  # the whole config is checked before the corpus is generated
+def main(cfg: DictConfig, out: Path) -> float:
     """Returns the trained (first) policy's selection score, for Hydra sweepers."""
-    results = run(cfg, Path(HydraConfig.get().runtime.output_dir))
+    results = run(cfg, out)
     return next(iter(results.values())).score
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import sys
 
 import pytest
 import torch
@@ -12,7 +13,7 @@ from findrl import evaluate as evaluate_entry
 from findrl import train
 from findrl.config import compose
 from findrl.corpus.expert_table import ExpertTable
-from findrl.entry import validate_config
+from findrl.entry import ExitCode, validate_config
 from findrl.evaluation import evaluate_policy, selection_score
 from findrl.modules.qnet import HelQNetwork, load_qnet
 from findrl.policies import CorpusExpertPolicy
@@ -245,3 +246,18 @@ def test_one_torch_thread_is_the_default():
 
     assert TrainerConfig().threads == 1
     assert group(compose([]), "trainer").threads == 1
+
+
+def test_bad_ppo_value_stops_findrl_train_before_any_work(tmp_path, monkeypatch, capsys):
+    """python -m findrl.train checks the whole config first: exit 2, one line naming the key,
+    and no run folder left (no simulator was trained)."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("HYDRA_FULL_ERROR", raising=False)
+    monkeypatch.delenv("FINDRL_DEBUG", raising=False)
+    monkeypatch.setattr(sys, "argv", ["findrl.train", "+experiment=ppo_warm", "agent.ppo.lr=-1"])
+    with pytest.raises(SystemExit) as e:
+        train.main()
+    err = capsys.readouterr().err
+    assert e.value.code == ExitCode.bad_input
+    assert err.startswith("findrl.train: error: agent.ppo.lr = -1.0: expected > 0"), err
+    assert list(tmp_path.iterdir()) == []
