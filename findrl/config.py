@@ -159,7 +159,8 @@ class TrainerConfig:
     tensorboard: bool = True
     #: torch's intra-op threads. 1, the one default (conf/trainer/default.yaml leaves it to
     #: this): the networks are small, and 2 threads collapse when anything else uses the
-    #: cores (dqn_cold: 63 s with 1 thread, over 20 minutes with 2, identical results).
+    #: cores (on 2 busy cores, +experiment=hbatn: 137 s with 1 thread, 858 s with 2; the
+    #: simulator's training 15 s against 474 s; identical results).
     threads: int = 1
     #: The participants results.md evaluates every policy on (training stays on the
     #: ``participant`` group's): ``all`` (the neural simulator ``corpus`` and every persona),
