@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import logging
 import sys
 
 import pytest
@@ -255,8 +256,14 @@ def test_bad_ppo_value_stops_findrl_train_before_any_work(tmp_path, monkeypatch,
     monkeypatch.delenv("HYDRA_FULL_ERROR", raising=False)
     monkeypatch.delenv("FINDRL_DEBUG", raising=False)
     monkeypatch.setattr(sys, "argv", ["findrl.train", "+experiment=ppo_warm", "agent.ppo.lr=-1"])
-    with pytest.raises(SystemExit) as e:
-        train.main()
+    root = logging.getLogger()
+    handlers, level = root.handlers[:], root.level
+    try:
+        with pytest.raises(SystemExit) as e:
+            train.main()
+    finally:  # Hydra's job logging wrote to the removed run folder: later tests must not
+        root.handlers[:] = handlers
+        root.setLevel(level)
     err = capsys.readouterr().err
     assert e.value.code == ExitCode.bad_input
     assert err.startswith("findrl.train: error: agent.ppo.lr = -1.0: expected > 0"), err
