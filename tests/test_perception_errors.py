@@ -38,10 +38,11 @@ from .conftest import make_env
 #: sha256 of a seeded rollout of the default path (error injection, no PerceptionErrors), per
 #: observation, measured on the code before FindEnv had its perception hook (commit 2c5d6f8):
 #: the hook leaves the default path bit-identical. A change to the fixtures' corpus or
-#: simulator changes these too.
+#: simulator changes these too (re-taken then: 2c5d6f8's env and today's give the same digests
+#: on one saved simulator).
 DEFAULT_PATH_DIGEST = {
-    "paper": "b2c21d7f31984436e9eeb78966c1afa60df47e74817952c84dd23571a9e8d042",
-    "realistic": "2a7b6d6456e46d11c492ba7f9cfe27af5814441472a244edbb05ebbeac81153d",
+    "paper": "9c2b4c5677dd760b5b83f200d0410eecdee8be884bfaf70f48fa077b0d2c574a",
+    "realistic": "0aae9f115cecd0ecb67dac127d73d2a6731c60025fa2dd16b8dde02944c354bc",
 }
 
 
@@ -245,8 +246,8 @@ def test_slots_are_substituted_and_deleted_at_the_profiles_rates(
     study_task, study_simulator, study_opening
 ):
     profile = noisy_profile(study_task)
-    env = perception_env(study_task, study_simulator, study_opening, profile, batch=1024)
-    td = env.rollout(40, RandomPolicy(env.base_env.n_pairs, seed=2), break_when_any_done=False)
+    env = perception_env(study_task, study_simulator, study_opening, profile, batch=2048)
+    td = env.rollout(52, RandomPolicy(env.base_env.n_pairs, seed=2), break_when_any_done=False)
     before, after = td["state"], td["next", "state"]
     action = after[..., Col.ELD_ACTION].long()
     da = after[..., Col.ELD_DA].long()

@@ -145,9 +145,10 @@ def test_a_wrong_type_fails_at_compose():
 # -- the env ------------------------------------------------------------------------------
 
 #: sha256 of a seeded rollout (batch 64, 100 steps, random policy, error 0.25, penalty) of the
-#: neural-simulator env, computed on the code before FindEnv had a user model (main, 2c5d6f8):
-#: the simulator path must stay bit-identical.
-SIMULATOR_DIGEST = "b22bfa6f68bd1a351979c96247050fb9ee0a87736830b3ac83eab9ca2ccf6e1d"
+#: neural-simulator env, computed on the code before FindEnv had a user model (2c5d6f8) with
+#: this suite's corpus and simulator (re-taken when they changed: the same digest from 2c5d6f8's
+#: env and today's on one saved simulator): the simulator path must stay bit-identical.
+SIMULATOR_DIGEST = "2f6109979e5ae192b9272f84771d0a23f87b1d396a7bae6e0e526df645d50f0d"
 
 
 def _persona_env(task, sim, opening, who, *, batch=512, p=0.0, mode="penalty", seed=0, turns=20):
