@@ -193,18 +193,21 @@ def read_run(path: Path) -> Run:
     composed = data.get("config_unresolved")
     if isinstance(composed, dict):
         rest = {k: v for k, v in composed.items() if k != "seed"}
-    else:  # an older results.json: values equal to the seed count as derived from it
-        rest = _without_seed(config, config["seed"])
+    else:  # an older results.json: which seeds were derived from the run's is unknown
+        rest = _without_seed(config)
     trained_on = str(data.get("training_participant", "corpus"))
     return Run(path, config["seed"], rest, participants, trained_on)
 
 
-def _without_seed(config: dict[str, Any], seed: int) -> dict[str, Any]:
+def _without_seed(config: dict[str, Any]) -> dict[str, Any]:
+    """The config without any ``seed``/``*_seed`` key: in a resolved config a seed equal to the
+    run's may be interpolated from it or set to the same number (with seed 0 the two look
+    alike), so seeds do not split groups of older results."""
     out: dict[str, Any] = {}
     for k, v in config.items():
         if isinstance(v, dict):
-            out[k] = _without_seed(v, seed)
-        elif not (k == "seed" or (k.endswith("seed") and v == seed)):
+            out[k] = _without_seed(v)
+        elif not (k == "seed" or k.endswith("_seed")):
             out[k] = v
     return out
 

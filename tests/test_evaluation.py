@@ -244,7 +244,10 @@ def test_tables_show_intervals_and_rank_by_the_selection_score(results):
     n_cols = lines[0].count("|")
     assert all(line.count("|") == n_cols for line in lines)
     ranks = {line.split("|")[1].strip(): int(line.split("|")[2]) for line in lines[2:]}
-    assert ranks["HBATN"] == 1 and ranks["random"] == 3
+    # rank 1 is the best score; (on the simulator without blind spots the corpus expert's
+    # repeated violations score below random)
+    assert ranks["HBATN"] == 1
+    assert sorted(ranks, key=ranks.get) == sorted(results, key=lambda k: -results[k].score)
     assert r.score == selection_score(r.to_dict()) > results["random"].score
     with pytest.raises(KeyError, match="eval/avg_return"):
         selection_score({"eval/success_rate": 1.0})

@@ -164,8 +164,8 @@ def test_report_of_a_real_two_seed_multirun(tmp_path):
 
 
 def test_older_results_without_the_composed_config_group_by_seed_keys(multirun, tmp_path):
-    """results.json written before ``config_unresolved``: keys ``*seed`` equal to the run's seed
-    are taken as interpolated from it, so the three seeds still make one group."""
+    """results.json written before ``config_unresolved``: seed keys are left out of the
+    comparison, so the three seeds still make one group."""
     for job in "012":
         data = json.loads((multirun / job / "results.json").read_text())
         del data["config_unresolved"]

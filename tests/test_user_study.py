@@ -361,7 +361,7 @@ def test_ssres_are_counted_from_real_recognition(study_task, study_corpus, parts
 
     rec = SpeechRecognizer(study_task, trials=study_corpus, config=SpeechConfig(channel="wav"))
     rates = []
-    for speed in (150, 320):  # espeak-ng's words per minute: fast speech is misrecognised
+    for speed in (150, 450):  # espeak-ng's words per minute: fast speech is misrecognised
         vp, _, logged = play(
             study_task,
             parts,
