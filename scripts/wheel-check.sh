@@ -65,7 +65,8 @@ bin="$work/venv/bin"
 "$bin/findrl-train" +experiment=hbatn trainer.eval_episodes=50 corpus.n_trials=30 \
     trainer.threads=1 hydra.run.dir=train-run > train.log 2>&1 ||
     { tail -n 40 train.log >&2; echo "wheel-check: findrl-train failed" >&2; exit 1; }
-grep -E "findrl.train.*(hbatn|expert|random): success" train.log
+grep -E "findrl.train.*(hbatn|expert|random): score .*success" train.log ||
+    { tail -n 20 train.log >&2; echo "wheel-check: no result line in train.log" >&2; exit 1; }
 for f in results.md results.json; do
     [ -s "train-run/$f" ] || { echo "wheel-check: findrl-train wrote no train-run/$f" >&2; exit 1; }
 done
