@@ -492,7 +492,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("file", help="the TSV (text, da, action, object, location[, after])")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides (task=..., perception...)")
     parser.add_argument("--out", help="the JSON report (default: FILE-STEM.perception.json)")
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)  # --out before, between or after the overrides
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     try:
         report = run(args.file, args.overrides, args.out)

@@ -177,6 +177,10 @@ def test_command_exits_2_with_the_message_and_no_traceback(tmp_path, capsys):
     assert "Traceback" not in err and not (tmp_path / "r.json").exists()
     assert main([str(tmp_path / "missing.tsv")]) == 2
     assert "missing.tsv" in capsys.readouterr().err
+    # --out may come before, between or after the Hydra overrides
+    for argv in (["--out", "r.json", str(p), "seed=1"], [str(p), "seed=1", "--out", "r.json"]):
+        assert main(argv) == 2  # the bad tag, not argparse
+        assert f"{p}:2: field 'da' = 'ack'" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("name", ["eld_utterances_independent.tsv", "eld_utterances_dev.tsv"])
