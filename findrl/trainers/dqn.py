@@ -140,6 +140,33 @@ class DqnConfig:
             )
 
 
+def keep_best(trainer: Any, res: dict[str, float], stage: str) -> float:
+    """The best selection score so far after evaluation ``res``; where ``res`` beats
+    ``trainer.best`` (None: nothing kept yet), ``trainer.net`` is written to ``best.pt`` with
+    the measures (shared by :class:`DqnTrainer` and :class:`~findrl.trainers.ppo.PpoTrainer`,
+    which have ``net``, ``pairs``, ``task``, ``out_dir``, ``episodes`` and ``best``)."""
+    score = selection_score(res)
+    if trainer.best is not None and score <= trainer.best:
+        return trainer.best
+    save_qnet(
+        trainer.out_dir / "best.pt",
+        trainer.net,
+        trainer.pairs,
+        trainer.task.name,
+        stage=stage,
+        episodes=trainer.episodes,
+        **{k.replace("/", "_"): v for k, v in res.items()},
+    )
+    log.info(
+        "%s: new best (score %.3f) at episode %d: %s",
+        stage,
+        score,
+        trainer.episodes,
+        fmt(res),
+    )
+    return score
+
+
 def make_actor(net: HelQNetwork, n_pairs: int, masked: bool) -> QValueActor:
     # a batched env with categorical actions: the actor takes the unbatched action spec
     return QValueActor(
@@ -349,21 +376,7 @@ class DqnTrainer:
         if self.evaluate is not None:
             res = self.evaluate(self.net)
             self.metrics.log(self.episodes, res)
-            score = selection_score(res)
-            if self.best is None or score > self.best:
-                self.best = score
-                save_qnet(
-                    self.out_dir / "best.pt",
-                    self.net,
-                    self.pairs,
-                    self.task.name,
-                    stage="dqn",
-                    episodes=self.episodes,
-                    **{k.replace("/", "_"): v for k, v in res.items()},
-                )
-                log.info(
-                    "dqn: new best (score %.3f) at episode %d: %s", score, self.episodes, fmt(res)
-                )
+            self.best = keep_best(self, res, "dqn")
         elif self.best is None:
             save_qnet(self.out_dir / "best.pt", self.net, self.pairs, self.task.name, stage="dqn")
         self.save_state(self.out_dir / "dqn_state.pt")

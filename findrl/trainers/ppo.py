@@ -63,9 +63,9 @@ from torchrl.modules import MLP, MaskedCategorical, ProbabilisticActor, ValueOpe
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from findrl.evaluation.evaluate import selection_score
 from findrl.modules.qnet import HelQNetwork, save_qnet
 from findrl.task import FindTask
+from findrl.trainers.dqn import keep_best
 from findrl.utils.atomic import atomic_write
 from findrl.utils.metrics import MetricsRecorder, fmt
 
@@ -385,21 +385,7 @@ class PpoTrainer:
             res = self.evaluate(self.net)
             self.net.eval()
             self.metrics.log(self.episodes, res)
-            score = selection_score(res)
-            if self.best is None or score > self.best:
-                self.best = score
-                save_qnet(
-                    self.out_dir / "best.pt",
-                    self.net,
-                    self.pairs,
-                    self.task.name,
-                    stage="ppo",
-                    episodes=self.episodes,
-                    **{k.replace("/", "_"): v for k, v in res.items()},
-                )
-                log.info(
-                    "ppo: new best (score %.3f) at episode %d: %s", score, self.episodes, fmt(res)
-                )
+            self.best = keep_best(self, res, "ppo")
         elif self.best is None:
             save_qnet(self.out_dir / "best.pt", self.net, self.pairs, self.task.name, stage="ppo")
             self.best = -math.inf
