@@ -32,7 +32,10 @@ import sys, zipfile
 from pathlib import Path
 names = set(zipfile.ZipFile(sys.argv[1]).namelist())
 need = ["findrl/conf/config.yaml", "findrl/conf/task/find_study.yaml",
-        "findrl/conf/experiment/hbatn.yaml", "findrl/data/perception_profile_find_study_text.json"]
+        "findrl/conf/experiment/hbatn.yaml", "findrl/data/perception_profile_find_study_text.json",
+        "findrl/data/grammar/eld.yaml", "findrl/data/grammar/hel.yaml",
+        "findrl/data/grammar/frames.yaml", "findrl/data/grammar/lexicon.yaml",
+        "findrl/data/persona_words.yaml"]
 missing = [n for n in need if n not in names]
 assert not missing, f"wheel lacks {missing}"
 assert not any(n.startswith("conf/") for n in names), "conf/ outside the package"

@@ -298,6 +298,12 @@ BAD_EDITS = [
     ),
     (
         "hel.yaml",
+        "    subject: [o, ot]\n",
+        "    subject: [o, l]\n",
+        r"subject\[1\] = 'l': unknown slot; allowed: ot, o$",
+    ),
+    (
+        "hel.yaml",
         "    optional_weight: 0.3\n",
         "    optional_weight: 1.3\n",
         r"optional_weight = '1\.3': expected a probability in \[0, 1\]",
@@ -405,3 +411,11 @@ def test_a_bad_phrase_file_names_its_line(tmp_path, old, new, message):
 def test_the_phrase_file_is_what_personas_say():
     assert load_phrases() == PHRASES
     assert PHRASES["terse"]["give_ot"]["instruct"] == ("{ot}.", "{ot}!", "{colour} {kind}.")
+
+
+def test_a_file_edited_after_loading_is_read_again(copy):
+    first = load_grammar(copy)
+    assert load_grammar(copy) is first  # unchanged files: not read again
+    edit(copy / "frames.yaml", "  - um,\n", "  - umm,\n")
+    again = load_grammar(copy)
+    assert again.fillers[0] == "umm, " and again.digest == grammar_digest(copy) != first.digest

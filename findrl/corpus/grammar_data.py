@@ -354,11 +354,14 @@ def _template(f: DataFile, node: yaml.Node, key: str) -> Template:
 
 
 def _slot_spec(f: DataFile, node: yaml.Node, key: str, alternatives: bool) -> str:
+    # requires: any slot, or alternatives "ot|o"; subject: a slot the ot-placeholders can speak
+    # of (the object type said, or the object shown)
     value = f.string(node, key)
     parts = value.split("|") if alternatives else [value]
-    if not all(p in _SLOTS for p in parts) or len(set(parts)) != len(parts):
+    allowed = _SLOTS if alternatives else ("ot", "o")
+    if not all(p in allowed for p in parts) or len(set(parts)) != len(parts):
         extra = " (or alternatives like 'ot|o')" if alternatives else ""
-        f.fail(node, key, f"unknown slot; allowed: {', '.join(_SLOTS)}{extra}")
+        f.fail(node, key, f"unknown slot; allowed: {', '.join(allowed)}{extra}")
     return value
 
 
@@ -485,6 +488,11 @@ def find_grammar_dir(environ: Mapping[str, str] | None = None) -> Traversable:
     env = (os.environ if environ is None else environ).get("FINDRL_GRAMMAR", "")
     if env:
         return Path(env)
+    return _package_dir()
+
+
+@functools.cache
+def _package_dir() -> Traversable:
     return resources.files("findrl") / "data" / "grammar"
 
 
@@ -534,8 +542,34 @@ def load_grammar(folder: Traversable | Path | str | None = None) -> GrammarData:
         GrammarDataError: naming file, line, key path and value, for a malformed file, a
             duplicate key, an unknown action, DA, option or placeholder, or a missing file.
     """
-    source, files = _read_files(folder)
-    return _parse(source, files)
+    root = find_grammar_dir() if folder is None else folder
+    # A folder on disk is read again only when a file's size or modification time changes
+    # (UtteranceGrammar is built per trial in places; reading the files costs ~0.3 ms).
+    stamp = _stamp(root)
+    if stamp is not None and stamp in _LOADED:
+        return _LOADED[stamp]
+    source, files = _read_files(root)
+    data = _parse(source, files)
+    if stamp is not None:
+        if len(_LOADED) >= 8:
+            _LOADED.clear()
+        _LOADED[stamp] = data
+    return data
+
+
+_LOADED: dict[tuple[Any, ...], GrammarData] = {}
+
+
+def _stamp(root: Traversable | Path | str) -> tuple[Any, ...] | None:
+    """(folder, its and each file's size, mtime and inode) for a folder on disk; None for
+    anything else (a zipped package: read every time)."""
+    if not isinstance(root, str | os.PathLike):
+        return None
+    try:
+        stats = [os.stat(root), *(os.stat(os.path.join(root, n)) for n in GRAMMAR_FILES)]
+    except OSError:
+        return None  # _read_files says what is missing
+    return (os.fspath(root), *((s.st_size, s.st_mtime_ns, s.st_ino) for s in stats))
 
 
 @functools.lru_cache(maxsize=8)

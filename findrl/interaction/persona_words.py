@@ -22,7 +22,7 @@ Example::
     >>> from findrl.task import load_task
     >>> words = PersonaWords(load_task("find_study"))
     >>> words.say("terse", "give_ot", "instruct", random.Random(0), ot="red_cup")
-    'Red cup.'
+    'Red cup!'
 """
 
 from __future__ import annotations
