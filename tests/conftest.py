@@ -82,6 +82,21 @@ def study_simulator(study_task, study_corpus):
     return trainer.model
 
 
+#: A find_study simulator trained once (SimulatorTrainer's defaults on ``study_corpus``) and
+#: shipped, for the tests that pin a seeded stream by digest: a simulator trained in the test
+#: session differs in its last bits from one CPU to another (AVX2 vs AVX-512 kernels), and so
+#: would every digest taken on it. Re-made with ``tests/data/README.md``'s command.
+SAVED_STUDY_SIMULATOR = Path(__file__).parent / "data" / "find_study_simulator.pt"
+
+
+@pytest.fixture(scope="session")
+def saved_study_simulator(study_task):
+    """The shipped find_study simulator (see :data:`SAVED_STUDY_SIMULATOR`)."""
+    from findrl.modules.user_simulator import UserSimulator
+
+    return UserSimulator.load_checkpoint(SAVED_STUDY_SIMULATOR, study_task)
+
+
 @pytest.fixture(scope="session")
 def study_opening(study_task, study_corpus):
     from findrl.envs import EldOpening

@@ -37,12 +37,12 @@ from .conftest import make_env
 
 #: sha256 of a seeded rollout of the default path (error injection, no PerceptionErrors), per
 #: observation, measured on the code before FindEnv had its perception hook (commit 2c5d6f8):
-#: the hook leaves the default path bit-identical. A change to the fixtures' corpus or
-#: simulator changes these too (re-taken then: 2c5d6f8's env and today's give the same digests
-#: on one saved simulator).
+#: the hook leaves the default path bit-identical. Taken on the shipped simulator
+#: (tests/data/find_study_simulator.pt; one trained in the session differs between CPUs) with
+#: 472596f's env, whose digests equal 2c5d6f8's on one saved simulator.
 DEFAULT_PATH_DIGEST = {
-    "paper": "9c2b4c5677dd760b5b83f200d0410eecdee8be884bfaf70f48fa077b0d2c574a",
-    "realistic": "0aae9f115cecd0ecb67dac127d73d2a6731c60025fa2dd16b8dde02944c354bc",
+    "paper": "0d2bc15ab2a9fa73e9c2c1ec0fa2cd944a5f89bab4a76bf2cb7a5cd63f3be36e",
+    "realistic": "1e82952e9b323a4c358698ee55426dd99bf3dc5ebaa71f6fb20334086f0f596f",
 }
 
 
@@ -341,8 +341,8 @@ def test_partial_resets_hear_the_opening_through_the_profile(
 
 
 @pytest.mark.parametrize("obs", ["paper", "realistic"])
-def test_default_path_is_bit_identical(study_task, study_simulator, study_opening, obs):
-    env = make_env(study_task, study_simulator, study_opening, batch=64, obs=obs, seed=5)
+def test_default_path_is_bit_identical(study_task, saved_study_simulator, study_opening, obs):
+    env = make_env(study_task, saved_study_simulator, study_opening, batch=64, obs=obs, seed=5)
     td = env.rollout(40, RandomPolicy(env.base_env.n_pairs, seed=5), break_when_any_done=False)
     assert _digest(td) == DEFAULT_PATH_DIGEST[obs]
 

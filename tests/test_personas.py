@@ -145,10 +145,10 @@ def test_a_wrong_type_fails_at_compose():
 # -- the env ------------------------------------------------------------------------------
 
 #: sha256 of a seeded rollout (batch 64, 100 steps, random policy, error 0.25, penalty) of the
-#: neural-simulator env, computed on the code before FindEnv had a user model (2c5d6f8) with
-#: this suite's corpus and simulator (re-taken when they changed: the same digest from 2c5d6f8's
-#: env and today's on one saved simulator): the simulator path must stay bit-identical.
-SIMULATOR_DIGEST = "2f6109979e5ae192b9272f84771d0a23f87b1d396a7bae6e0e526df645d50f0d"
+#: neural-simulator env on the shipped simulator (tests/data/find_study_simulator.pt: one
+#: trained in the session differs between CPUs). Taken on 472596f's env (its digest equals
+#: 2c5d6f8's, from before FindEnv had a user model): the simulator path must stay bit-identical.
+SIMULATOR_DIGEST = "bb1208677d16ddf694f19e2987ea1fdcfb466dafec020781435e0089f9c4febe"
 
 
 def _persona_env(task, sim, opening, who, *, batch=512, p=0.0, mode="penalty", seed=0, turns=20):
@@ -180,8 +180,8 @@ def _random(env, seed=0):
     return RandomPolicy(env.base_env.n_pairs, seed=seed)
 
 
-def test_the_simulator_path_is_bit_identical(study_task, study_simulator, study_opening):
-    env = make_env(study_task, study_simulator, study_opening, batch=64, seed=7)
+def test_the_simulator_path_is_bit_identical(study_task, saved_study_simulator, study_opening):
+    env = make_env(study_task, saved_study_simulator, study_opening, batch=64, seed=7)
     td = _rollout(env, RandomPolicy(env.base_env.n_pairs, seed=7), 100)
     h = hashlib.sha256()
     for k in ("state", "reward", "done", "observation"):
