@@ -53,6 +53,7 @@ from findrl.evaluation import (
     pool,
 )
 from findrl.evaluation.evaluate import CI_LEVEL, N_BOOTSTRAP
+from findrl.evaluation.regret import reference_of, regret_markdown
 from findrl.modules.qnet import HelQNetwork, load_qnet, logits_as_q_values
 from findrl.modules.user_simulator import UserSimulator
 from findrl.participants import PERSONAS, Persona, participants_of, persona
@@ -392,6 +393,12 @@ def results_markdown(
         lines += ["", "## Cross-evaluation"]
         for name, table in cross.items():
             lines += ["", _participant_heading(setup, name, held_out), "", participant_table(table)]
+    lines += [
+        "",
+        regret_markdown(
+            reference_of(setup, first.seed), cross or {setup.participant_name: results}
+        ),
+    ]
     if timings:
         lines += ["", "Timings (s): " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items())]
     if (setup.out / "table1.md").exists():
@@ -420,6 +427,7 @@ def results_json(
             "training_participant": setup.participant_name,
             "selection_criterion": SELECTION_CRITERION,
             "eval_seed": first.seed,
+            "regret_reference": reference_of(setup, first.seed).to_dict(),
             "timings_s": timings or {},
             "config": OmegaConf.to_container(setup.cfg, resolve=True),
             # as composed, interpolations kept: what python -m findrl.report groups runs by

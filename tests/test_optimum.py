@@ -280,3 +280,144 @@ def test_bad_settings_are_refused(tiny):
         solve(env, start_states(env, 2, seed=0))
     with pytest.raises(ValueError, match=r"n = 0: expected at least 1 start state"):
         start_states(env, 0, seed=0)
+
+
+# -- the hindsight bound (sample mode) ---------------------------------------------------------
+def _outcome_freq(x: torch.Tensor, nxt: TensorDict) -> dict[tuple, float]:
+    """(row, next state, reward, done) -> its frequency among the draws of each row."""
+    key = torch.cat(
+        [x.unsqueeze(1), nxt["state"].long(), nxt["reward"].long(), nxt["done"].long()], 1
+    )
+    uniq, counts = torch.unique(key, dim=0, return_counts=True)
+    n = x.numel() / (int(x.max()) + 1)
+    return {tuple(k.tolist()): c.item() / n for k, c in zip(uniq, counts, strict=True)}
+
+
+@pytest.mark.parametrize("mode", ["argmax", "sample"])
+def test_common_draws_give_a_step_the_env_s_own_law(tiny, mode):
+    """A step whose uniforms come from the hindsight bound's table (one row of uniforms per
+    episode and turn) draws each outcome as often as the env's own step does."""
+    from findrl.envs.find_env import MISHEAR
+    from findrl.evaluation.optimum import _CommonDraws
+
+    env = _env(tiny, batch=16, mode=mode)
+    states = _some_states(env)[:3]
+    model = _model(env)
+    allowed = model.base.observe(states)["action_mask"]
+    xs, pairs = allowed.nonzero(as_tuple=True)
+    n = 2000
+    rows = states[xs].repeat_interleave(n, 0)
+    x = torch.arange(xs.numel()).repeat_interleave(n)
+    big = make_env(*tiny[:3], batch=rows.shape[0], p=0.25, max_turns=4, seed=1)
+    big.base_env.cfg.simulator_mode = mode
+    base = big.base_env
+
+    def step(common: bool) -> TensorDict:
+        td = TensorDict(
+            {"state": rows.clone(), "action": pairs.repeat_interleave(n)},
+            batch_size=[rows.shape[0]],
+        )
+        td.set(MISHEAR, torch.tensor([0.25, 0.25]).expand(rows.shape[0], 2))
+        if not common:
+            return base._step(td)
+        draws = _CommonDraws(base, torch.zeros(0))
+        gen = torch.Generator().manual_seed(5)
+        draws.table = torch.rand(rows.shape[0], 4, draws.width, generator=gen)
+        draws.ep = torch.arange(rows.shape[0])
+        draws.turn = rows[:, Col.TURN].long()
+        with draws.patched():
+            out = base._step(td)
+        assert not any(k in vars(base) for k in ("_rand", "_look", "_mishear"))
+        return out
+
+    base.set_seed(3)
+    own, common = _outcome_freq(x, step(False)), _outcome_freq(x, step(True))
+    for k in own.keys() | common.keys():
+        p, q = own.get(k, 0.0), common.get(k, 0.0)
+        assert abs(p - q) <= 5 * math.sqrt(2 * max(p, q) * (1 - min(p, q)) / n) + 3e-3, (k, p, q)
+
+
+def test_hindsight_bound_is_above_the_exact_optimum(tiny):
+    """argmax mode, where the DP is exact: E[Z] >= V* (within the MC interval), and the
+    relaxation is not far above it on the tiny task."""
+    from findrl.evaluation.optimum import hindsight_bound
+
+    env = _env(tiny, batch=256, mode="argmax", max_turns=4)
+    exact = optimal_value(env, 256, seed=3, horizons=(4,))
+    assert exact.exact
+    b = hindsight_bound(env, 256, seed=3)
+    assert not b.open_.any() and b.depth <= 4
+    assert b.ci95()[1] >= exact.mean()[0]
+    # path by path: Z >= the exact value of the episode's own start state
+    assert bool((b.z >= exact.lo - 1e-5).float().mean() > 0.5)
+    assert b.mean() - exact.mean()[0] < 1.0
+
+
+def test_hindsight_value_is_the_best_action_sequence_under_known_draws(tiny):
+    """Each episode's Z is the best return over every allowed action sequence, stepped
+    without merging states, with the same draws (brute force, 3 turns, sample mode)."""
+    from findrl.envs.find_env import MISHEAR
+    from findrl.evaluation.optimum import _CommonDraws, hindsight_bound
+
+    env = _env(tiny, batch=8, mode="sample", max_turns=3)
+    b = hindsight_bound(env, 6, seed=4)
+    base = _model(env).base
+    draws = _CommonDraws(base, torch.zeros(0))
+    draws.table = torch.rand(6, 3, draws.width, generator=torch.Generator().manual_seed(4))
+    states, ep = start_states(env, 6, seed=4), torch.arange(6)
+    ret, best = torch.zeros(6), torch.full((6,), -torch.inf)
+    for _ in range(3):
+        xs, pairs = base.observe(states)["action_mask"].nonzero(as_tuple=True)
+        td = TensorDict(
+            {"state": states[xs].contiguous(), "action": pairs}, batch_size=[xs.numel()]
+        )
+        td.set(MISHEAR, torch.tensor([0.25, 0.25]).expand(xs.numel(), 2))
+        draws.ep, draws.turn = ep[xs], states[xs][:, Col.TURN].long()
+        with draws.patched():
+            out = base._step(td)
+        ret = ret[xs] + out["reward"].squeeze(1)
+        done = out["done"].squeeze(1)
+        best = best.scatter_reduce(0, draws.ep[done], ret[done], "amax")
+        states, ep, ret = out["state"][~done], draws.ep[~done], ret[~done]
+    assert not states.shape[0]
+    assert torch.equal(best, b.z), (best, b.z)
+
+
+def test_hindsight_bound_is_above_every_policy_in_sample_mode(tiny):
+    from findrl.evaluation.optimum import hindsight_bound
+    from findrl.policies.hbatn import HbatnPolicy
+    from findrl.policies.scripted import CorpusExpertPolicy, RandomPolicy
+
+    task, _, _, table = tiny
+    env = _env(tiny, batch=256, mode="sample", max_turns=6)
+    b = hindsight_bound(env, 512, seed=3)
+    assert b.depth >= 1 and b.nodes[0] == 512
+    pairs = list(task.hel_pairs)
+    policies = {
+        "hbatn": HbatnPolicy(task, pairs),
+        "expert": CorpusExpertPolicy(table, task, pairs),
+        "random": RandomPolicy(len(pairs), seed=0),
+    }
+    for name, policy in policies.items():
+        res = evaluate_policy(env, policy, 512, 6, seed=3)
+        assert res.intervals["return"][0] <= b.ci95()[1], (name, res.avg_return, b.mean())
+    # and above the DP's lower bound (short horizon, pruned answers at their worst)
+    lo, _ = solve(
+        env, start_states(env, 16, seed=3), OptimumConfig(eps=0.01, horizon=2)
+    ).mean_value()
+    assert b.ci95()[1] >= lo
+    # a cut search is still a bound: open episodes get the best return still possible
+    cut = hindsight_bound(env, 512, seed=3, depth=1)
+    assert bool((cut.z >= b.z - 1e-6).all()) and cut.mean() > b.mean()
+
+
+def test_hindsight_bound_refuses_what_it_does_not_cover(tiny):
+    from findrl.envs.rewards import RewardConfig
+    from findrl.evaluation.optimum import hindsight_bound
+
+    task, sim, opening, _ = tiny
+    env = make_env(task, sim, opening, batch=4, reward=RewardConfig(step=0.5))
+    with pytest.raises(ValueError, match=r"needs step <= 0 and success >= failure"):
+        hindsight_bound(env, 4, seed=0)
+    with pytest.raises(ValueError, match=r"depth = 0: expected >= 1 or None"):
+        hindsight_bound(_env(tiny), 4, seed=0, depth=0)

@@ -70,9 +70,11 @@ from findrl.task import EldAction, HelAction
 log = logging.getLogger(__name__)
 
 __all__ = [
+    "HindsightBound",
     "OptimumConfig",
     "OptimumEstimate",
     "OptimumSolution",
+    "hindsight_bound",
     "optimal_value",
     "solve",
     "start_states",
@@ -714,3 +716,242 @@ def optimal_value(
         if not todo.numel():
             break
     return OptimumEstimate(lo, hi, used, counts, time.perf_counter() - t0)
+
+
+# -- sample mode: the perfect-information (hindsight) bound ------------------------------------
+class _CommonDraws:
+    """Stands in for ``FindEnv._rand`` while :func:`hindsight_bound` steps: every uniform a
+    step draws for a row is taken from ``table[episode, turn, slot]`` of the row's episode and
+    turn, so that every node of one episode at one turn sees the same uniforms (common random
+    numbers), whatever HEL does there. A draw the table has no slot for raises."""
+
+    def __init__(self, env: FindEnv, table: torch.Tensor) -> None:
+        from findrl.modules.features import BELIEF_HEADS as heads
+
+        self.env, self.table = env, table
+        n_sim = len(heads) + 2 if env.cfg.simulator_mode == "sample" else 0
+        widths = {"loc": env.n_loc, "obj": env.n_obj, "sim": n_sim, "guess": env.n_loc}
+        widths["mishear"] = 4
+        self.slot: dict[str, tuple[int, int]] = {}
+        at = 0
+        for name, w in widths.items():
+            self.slot[name] = (at, w)
+            at += w
+        self.width = at
+        self.ep = self.turn = torch.zeros(0, dtype=torch.long)
+        self.where: str | None = None
+        self.rows: torch.Tensor | None = None
+
+    def uniforms(self, rows: torch.Tensor, name: str) -> torch.Tensor:
+        at, w = self.slot[name]
+        u = self.table[self.ep.index_select(0, rows), self.turn.index_select(0, rows)]
+        return u[:, at : at + w]
+
+    def rand(self, *shape: int) -> torch.Tensor:
+        if len(shape) != 2:
+            raise RuntimeError(f"optimum: unexpected draw of shape {shape} in FindEnv")
+        if self.where == "sim":  # (heads, rows): every row of the step, in order
+            all_rows = torch.arange(self.ep.numel())
+            if shape != (self.slot["sim"][1], all_rows.numel()):
+                raise RuntimeError(f"optimum: unexpected simulator draw of shape {shape}")
+            return self.uniforms(all_rows, "sim").T.contiguous()
+        rows = self.rows
+        if self.where not in ("loc", "obj", "guess", "mishear") or rows is None:
+            raise RuntimeError(f"optimum: FindEnv drew ({self.where}) where none was expected")
+        if shape != (rows.numel(), self.slot[self.where][1]):
+            raise RuntimeError(f"optimum: draw {self.where} of shape {shape}, expected rows {rows}")
+        return self.uniforms(rows, self.where)
+
+    @contextmanager
+    def patched(self) -> Iterator[_CommonDraws]:
+        env, names = self.env, ("_rand", "_look", "_take_out", "_draw_all", "_ground_eld")
+        names += ("_mishear",)
+        taken = [n for n in names if n in vars(env)]
+        if taken:
+            raise RuntimeError(f"optimum: FindEnv instance already overrides {taken}")
+        look, take_out, draw_all = env._look, env._take_out, env._draw_all
+        ground, mishear = env._ground_eld, env._mishear
+
+        def in_ctx(where: str, rows: torch.Tensor | None, f, *a, **k):
+            before = self.where, self.rows
+            self.where, self.rows = where, rows
+            try:
+                return f(*a, **k)
+            finally:
+                self.where, self.rows = before
+
+        def _look(state, rows, is_vo):
+            self.look_rows = rows
+            self.vo_rows = rows.index_select(0, is_vo.nonzero().squeeze(1))
+            return in_ctx("loc", rows, look, state, rows, is_vo)
+
+        def _take_out(sub, loc):
+            return in_ctx("obj", self.vo_rows, take_out, sub, loc)
+
+        def _draw_all(table, idx):
+            return in_ctx("sim", None, draw_all, table, idx)
+
+        def _ground_eld(state, action, *a, **k):
+            # the rows whose named location is a guess, as FindEnv._ground_eld finds them
+            c = state[:, : len(Col)]
+            intended = c[:, Col.INTENDED].long()
+            stale = (intended < 0) | (env._cells(state, env._elim_at, intended.clamp_min(0)) != 0)
+            rows = (env._gives_l.index_select(0, action) & stale).nonzero().squeeze(1)
+            return in_ctx("guess", rows, ground, state, action, *a, **k)
+
+        def _mishear(heard_ot, heard_l, *a, **k):
+            rows = (heard_ot | heard_l).nonzero().squeeze(1)
+            return in_ctx("mishear", rows, mishear, heard_ot, heard_l, *a, **k)
+
+        try:
+            env._rand = self.rand  # type: ignore[method-assign]
+            env._look, env._take_out, env._draw_all = _look, _take_out, _draw_all
+            env._ground_eld, env._mishear = _ground_eld, _mishear
+            yield self
+        finally:
+            for n in names:
+                vars(env).pop(n, None)
+
+
+@dataclass(frozen=True)
+class HindsightBound:
+    """:func:`hindsight_bound`'s result: each sampled episode's hindsight value ``Z``."""
+
+    z: torch.Tensor
+    #: the depth of each episode's first success (0: none found within ``depth``)
+    first_success: torch.Tensor
+    #: episodes the search left open at ``depth`` (their ``Z`` is the best return still
+    #: possible: success at the next move)
+    open_: torch.Tensor
+    depth: int
+    nodes: list[int]
+    seconds: float
+
+    def mean(self) -> float:
+        return self.z.mean().item()
+
+    def ci95(self) -> tuple[float, float]:
+        """Normal 95% interval of ``E[Z]`` over the sampled episodes (iid)."""
+        n = self.z.numel()
+        h = 1.96 * self.z.std().item() / math.sqrt(n) if n > 1 else 0.0
+        return self.mean() - h, self.mean() + h
+
+
+@torch.no_grad()
+def hindsight_bound(
+    env: EnvBase,
+    n_episodes: int,
+    seed: int,
+    depth: int | None = None,
+    chunk: int = 65_536,
+    max_rows: int = 2_000_000,
+) -> HindsightBound:
+    """An upper bound of every HEL policy's expected return from the env's start
+    distribution, for ``simulator_mode=sample`` where :func:`solve` is intractable: the
+    perfect-information relaxation (Brown, Smith & Sun 2010, with no penalty).
+
+    **The relaxation.** Write one turn of the env as ``s' = f(s, a, U_t)``: every uniform
+    the step draws (HEL's look and take-out, the simulator's belief/action/DA draws, ELD's
+    location guess, the mishearing) is a slot of one vector ``U_t`` per turn. Draw
+    ``ω = (U_1, ..., U_M)`` iid per episode. Any HEL policy π, whatever it observes and
+    remembers, uses each ``U_t`` once, at turn t, and only after it chose ``a_t``; so its
+    return ``R(π, ω)`` has the env's law, and ``R(π, ω) <= Z(ω) = max`` over action
+    sequences of the return with ``ω`` known in advance. Hence
+    ``V^π(s0) = E R(π, ω) <= E Z(ω)`` for every π: ``E[Z]`` is an upper bound of the optimum
+    of the simulated MDP, partially observed or not (it is loose: the oracle knows ELD's
+    draws, so it may pick the turn and the wording ELD will affirm).
+
+    **Computing Z.** For a fixed ``ω`` the env is deterministic; each depth's nodes (an
+    episode's distinct states, merged over :data:`UNREAD_COLS`; nodes of one episode at one
+    turn share ``U_t``, so merging keeps the relaxation) are expanded by every allowed pair,
+    through the env's own step with its draws taken from ``ω`` (:class:`_CommonDraws`).
+    Moves breaking a precondition are left out under the penalty (they do the no-op at a
+    reward ``-z`` no better, path by path) and the mask. With ``reward.step <= 0`` and
+    ``success >= failure`` the best path is the earliest success, so ``Z = (k-1)·step +
+    success`` at the first depth k where some path succeeds, ``(M-1)·step + failure`` if none
+    can by M, and, for an episode still open at ``depth``, ``depth·step + success`` (the
+    best return still possible): an upper bound in every case. ``depth`` None: up to the
+    env's M; a depth whose (node, pair) rows would pass ``max_rows`` is not expanded (its
+    episodes stay open). ``E[Z]`` is estimated on
+    ``n_episodes`` start states of the env's seeded reset (those :func:`start_states` gives)
+    with a normal 95% interval.
+
+    Raises:
+        ValueError: a reward config for which the earliest success is not the best return,
+            ``n_episodes`` or ``depth`` < 1.
+        TypeError: the env is not a FindEnv with only the transforms :func:`solve` knows.
+    """
+    if depth is not None and depth < 1:
+        raise ValueError(f"depth = {depth!r}: expected >= 1 or None")
+    model = _model(env)
+    base = model.base
+    r = base.reward_cfg
+    if r.step > 0 or r.success < r.failure:
+        raise ValueError(
+            f"reward (step {r.step}, success {r.success}, failure {r.failure}): the hindsight "
+            "bound needs step <= 0 and success >= failure (the earliest success is the best)"
+        )
+    if base.user is not None:
+        raise TypeError("optimum: the hindsight bound is for the simulator, not a user model")
+    M = base.cfg.max_turns
+    t0 = time.perf_counter()
+    starts = start_states(env, n_episodes, seed)
+    turn0 = int(starts[0, Col.TURN])
+    gen = torch.Generator().manual_seed(seed)
+    draws = _CommonDraws(base, torch.zeros(0))
+    draws.table = torch.rand(n_episodes, M, draws.width, generator=gen)
+    first = torch.zeros(n_episodes, dtype=torch.long)
+    states, ep = lumped(starts), torch.arange(n_episodes)
+    nodes: list[int] = []
+    mishear = torch.tensor([model.p_ot, model.p_l])
+    P = base.n_pairs
+    k = 0  # the depths searched
+    for d in range(1, min(depth or M, M - turn0) + 1):
+        if not states.shape[0]:
+            break
+        if model.preconditions:
+            allowed = base.observe(states)["action_mask"]
+        else:
+            allowed = torch.ones(states.shape[0], P, dtype=torch.bool)
+        xs, pairs = allowed.nonzero(as_tuple=True)
+        if xs.numel() > max_rows:
+            log.info("optimum: hindsight depth %d: %d rows, not expanded", d, xs.numel())
+            break
+        k = d
+        nodes.append(states.shape[0])
+        next_states, next_ep = [], []
+        for lo in range(0, xs.numel(), chunk):
+            x = xs[lo : lo + chunk]
+            st = states.index_select(0, x).contiguous()
+            n = st.shape[0]
+            td = TensorDict({"state": st, "action": pairs[lo : lo + chunk]}, batch_size=[n])
+            if model.p_ot or model.p_l:
+                td.set(MISHEAR, mishear.expand(n, 2))
+            draws.ep = ep.index_select(0, x)
+            draws.turn = st[:, Col.TURN].long()
+            with draws.patched():
+                out = base._step(td)
+            won = out.get("terminated").squeeze(1)
+            hit = draws.ep[won]
+            first[hit[first.index_select(0, hit) == 0]] = k
+            live = ~out.get("done").squeeze(1)
+            next_states.append(lumped(out.get("state")[live]))
+            next_ep.append(draws.ep[live])
+        st, e = torch.cat(next_states), torch.cat(next_ep)
+        keep = first.index_select(0, e) == 0  # an episode with a success is settled
+        both = torch.unique(torch.cat([e[keep].unsqueeze(1), st[keep].long()], 1), dim=0)
+        ep, states = both[:, 0], both[:, 1:].to(starts.dtype).contiguous()
+        log.info(
+            "optimum: hindsight depth %d: %d nodes, %d episodes settled (%.1f s)",
+            k,
+            nodes[-1],
+            int((first > 0).sum()),
+            time.perf_counter() - t0,
+        )
+    open_ = torch.zeros(n_episodes, dtype=torch.bool)
+    open_[ep] = True
+    open_ &= first == 0
+    z = torch.full((n_episodes,), (M - turn0 - 1) * r.step + r.failure)  # no success by M
+    z = torch.where(first > 0, (first - 1) * r.step + r.success, z)
+    z = torch.where(open_, k * r.step + r.success, z)
+    return HindsightBound(z, first, open_, k, nodes, time.perf_counter() - t0)
