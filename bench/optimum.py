@@ -7,9 +7,14 @@ expert, the random policy and any ``--checkpoint`` (e.g. a dqn_warm run's best.p
 same env, over ``--seeds`` evaluations of ``--episodes`` episodes (95% interval over the
 seeds), and the regret ``V* - return``. The env is the run's (``+experiment=dqn_warm`` and
 the given overrides) with the simulator's answers in ``--mode`` (argmax: the exact optimum is
-tractable; sample: only bounds are, see the module docstring of findrl.evaluation.optimum).
+tractable; sample, what training and evaluation use: the exact DP is not (some 500 outcomes
+per (state, move) in one turn), and the reference is the hindsight bound
+``findrl.evaluation.optimum.hindsight_bound`` on ``--bound-episodes`` episodes, an upper bound
+of the optimum, as in results.md).
 
     python bench/optimum.py --checkpoint outputs/RUN/best.pt [--errors 0 0.25] [--starts 64]
+    python bench/optimum.py --mode sample --errors 0.25 --checkpoint RUN/best.pt \
+        simulator.checkpoint=RUN/simulator.pt [task=kitchen]
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ import torch
 
 from findrl.config import compose
 from findrl.evaluation import evaluate_policy
-from findrl.evaluation.optimum import OptimumConfig, optimal_value
+from findrl.evaluation.optimum import OptimumConfig, hindsight_bound, optimal_value
 from findrl.policies.load import load_policy
 from findrl.train import prepare
 
@@ -44,6 +49,7 @@ def main() -> None:
     p.add_argument("--horizons", type=int, nargs="+", default=[4, 6, 8])
     p.add_argument("--eps", type=float, default=1e-4)
     p.add_argument("--episodes", type=int, default=1000)
+    p.add_argument("--bound-episodes", type=int, default=1024, help="sample mode's bound")
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--checkpoint", type=Path, action="append", default=[])
     p.add_argument("--out", type=Path, default=Path("outputs/bench_optimum"))
@@ -68,7 +74,18 @@ def main() -> None:
         t0 = time.perf_counter()
         print(f"\n## error {err}, simulator {args.mode}, M = {M}\n", flush=True)
         lo = hi = c_lo = c_hi = math.nan
-        if args.starts:
+        if args.mode == "sample":
+            b = hindsight_bound(env, args.bound_episodes, seed=3)
+            lo = hi = b.mean()
+            c_lo, c_hi = b.ci95()
+            print(
+                f"hindsight bound E[Z] over {args.bound_episodes} episodes (seed 3): {lo:.3f}, "
+                f"95% CI [{c_lo:.3f}, {c_hi:.3f}]; {int(b.open_.sum())} left open at depth "
+                f"{b.depth}; first success by depth {b.first_success.bincount().tolist()}; "
+                f"nodes per depth {b.nodes}; {b.seconds:.1f} s\n",
+                flush=True,
+            )
+        elif args.starts:
             est = optimal_value(
                 env, args.starts, seed=3, cfg=OptimumConfig(eps=args.eps), horizons=args.horizons
             )
@@ -84,7 +101,8 @@ def main() -> None:
                 flush=True,
             )
         specs = ["hbatn", "expert", "random", *map(str, args.checkpoint)]
-        print("| Policy | Mean return (95% CI) | Success | Regret V* - return (95% CI) |")
+        ref = "bound" if args.mode == "sample" else "V*"
+        print(f"| Policy | Mean return (95% CI) | Success | Regret {ref} - return (95% CI) |")
         print("|---|---|---|---|")
         for spec in specs:
             rets, succ = [], []

@@ -49,6 +49,10 @@ MEASURES: tuple[tuple[str, str, bool], ...] = (
 )
 
 
+#: The key of a policy's regret against its run's reference (where results.json has one).
+REGRET = "regret"
+
+
 class ReportError(ValueError):
     """A results.json that cannot be reported on (the message names the file)."""
 
@@ -190,6 +194,11 @@ def read_run(path: Path) -> Run:
                     f"{', '.join(k for k, _, _ in MEASURES[1:])}"
                 )
             participants[p][policy] = {**m, "score": selection_score(m)}
+    ref = data.get("regret_reference")  # the simulator's reference (findrl.evaluation.regret)
+    if isinstance(ref, dict) and isinstance(ref.get("value"), int | float):
+        for m in participants.get(str(ref.get("participant")), {}).values():
+            if math.isfinite(ref["value"]):
+                m[REGRET] = ref["value"] - m["eval/avg_return"]
     composed = data.get("config_unresolved")
     if isinstance(composed, dict):
         rest = {k: v for k, v in composed.items() if k != "seed"}
@@ -252,6 +261,8 @@ class Group:
                     key: SeedSummary.of([row[key] for row in rows], rate=pct)
                     for key, _, pct in MEASURES
                 }
+                if all(REGRET in row for row in rows):
+                    out[p][policy][REGRET] = SeedSummary.of([row[REGRET] for row in rows])
         return out
 
 
@@ -302,7 +313,9 @@ def report_markdown(groups: Sequence[Group]) -> str:
         f"Each cell: the mean over seeds [95% t-interval over seeds: mean ± t(0.975, n−1)·s/√n]; "
         f"shares clipped to [0, 1]; n/a with one seed; ⚠ where fewer than {MIN_SEEDS} seeds. "
         f"The per-run bootstrap intervals (over episodes) are not used. Ranked by the mean score "
-        f"({SELECTION_CRITERION}).",
+        f"({SELECTION_CRITERION}). Regret: each run's reference (the hindsight upper bound of "
+        "the optimum on the simulator, see results.md) minus the policy's mean return; n/a "
+        "for the personas.",
     ]
     for i, g in enumerate(groups, 1):
         label = ", ".join(f"{k}={v}" for k, v in g.label.items()) or "all runs"
@@ -323,12 +336,13 @@ def report_markdown(groups: Sequence[Group]) -> str:
                 else " (held out)"
             )
             ranked = sorted(table, key=lambda k: table[k]["score"].mean, reverse=True)
-            header = ["Policy", "Rank", "Seeds", *(col for _, col, _ in MEASURES)]
+            header = ["Policy", "Rank", "Seeds", *(col for _, col, _ in MEASURES), "Regret"]
             lines += ["", f"### {p}{role}", "", "| " + " | ".join(header) + " |"]
             lines.append("|" + "---|" * len(header))
             for policy, m in table.items():
                 cells = [policy, str(ranked.index(policy) + 1), _seeds_cell(m["score"].n)]
                 cells += [_cell(m[key], pct) for key, _, pct in MEASURES]
+                cells.append(_cell(m[REGRET], False) if REGRET in m else "n/a")
                 lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
