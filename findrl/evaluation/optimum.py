@@ -41,7 +41,18 @@ with a normal 95% interval over the sample.
 ``simulator_mode=argmax`` every start state is exact by horizon 6 (some 10^4-10^5 states a
 layer, 1-10 minutes for 40-48 start states); with ``sample`` ELD keeps some 50 answers a
 (state, pair) at eps = 1e-4 and the states grow about 6-fold a turn (1, 645, 6,662, 39,623,
-205,731 from one start state), so only a short horizon's bounds are within reach.
+205,731 from one start state; on the default dqn_warm simulator, 16 start states give
+119,467 outcomes in the first turn alone, some 500 per (state, move): ELD's three fed-back
+beliefs, its action and DA, the location it guesses and the mishearing multiply), so only a
+short horizon's bounds are within reach.
+
+**Sample mode: the hindsight bound.** :func:`hindsight_bound` is the reference there: the
+perfect-information relaxation (an oracle that knows every random draw of the episode in
+advance, the simulator's included), an upper bound of every HEL policy's expected return,
+estimated by Monte Carlo with a 95% interval. On find_study (error 0.25, the default
+simulator) every one of 1,024 episodes is settled by depth 6 in some 30 s on 2 loaded cores
+(256 episodes, results.md's, in a few seconds): E[Z] = -0.19 [-0.25, -0.14]; kitchen 0.10
+[0.03, 0.17] by depth 8 (``bench/optimum.py --mode sample``).
 
 Example::
 
