@@ -194,11 +194,12 @@ def read_run(path: Path) -> Run:
                     f"{', '.join(k for k, _, _ in MEASURES[1:])}"
                 )
             participants[p][policy] = {**m, "score": selection_score(m)}
-    ref = data.get("regret_reference")  # the simulator's reference (findrl.evaluation.regret)
-    if isinstance(ref, dict) and isinstance(ref.get("value"), int | float):
-        for m in participants.get(str(ref.get("participant")), {}).values():
-            if math.isfinite(ref["value"]):
-                m[REGRET] = ref["value"] - m["eval/avg_return"]
+    refs = data.get("regret_references")  # participant -> its reference (evaluation.regret)
+    for p, ref in refs.items() if isinstance(refs, dict) else ():
+        value = ref.get("value") if isinstance(ref, dict) else None
+        if isinstance(value, int | float) and math.isfinite(value):
+            for m in participants.get(p, {}).values():
+                m[REGRET] = value - m["eval/avg_return"]
     composed = data.get("config_unresolved")
     if isinstance(composed, dict):
         rest = {k: v for k, v in composed.items() if k != "seed"}
@@ -314,8 +315,8 @@ def report_markdown(groups: Sequence[Group]) -> str:
         f"shares clipped to [0, 1]; n/a with one seed; ⚠ where fewer than {MIN_SEEDS} seeds. "
         f"The per-run bootstrap intervals (over episodes) are not used. Ranked by the mean score "
         f"({SELECTION_CRITERION}). Regret: each run's reference (the hindsight upper bound of "
-        "the optimum on the simulator, see results.md) minus the policy's mean return; n/a "
-        "for the personas.",
+        "the optimum of the participant's MDP, see results.md) minus the policy's mean "
+        "return.",
     ]
     for i, g in enumerate(groups, 1):
         label = ", ".join(f"{k}={v}" for k, v in g.label.items()) or "all runs"

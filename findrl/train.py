@@ -53,7 +53,7 @@ from findrl.evaluation import (
     pool,
 )
 from findrl.evaluation.evaluate import CI_LEVEL, N_BOOTSTRAP
-from findrl.evaluation.regret import reference_of, regret_markdown
+from findrl.evaluation.regret import references, references_json, regret_markdown
 from findrl.modules.qnet import HelQNetwork, load_qnet, logits_as_q_values
 from findrl.modules.user_simulator import UserSimulator
 from findrl.participants import PERSONAS, Persona, participants_of, persona
@@ -393,12 +393,8 @@ def results_markdown(
         lines += ["", "## Cross-evaluation"]
         for name, table in cross.items():
             lines += ["", _participant_heading(setup, name, held_out), "", participant_table(table)]
-    lines += [
-        "",
-        regret_markdown(
-            reference_of(setup, first.seed), cross or {setup.participant_name: results}
-        ),
-    ]
+    tables = cross or {setup.participant_name: results}
+    lines += ["", regret_markdown(references(setup, first.seed, tables), tables)]
     if timings:
         lines += ["", "Timings (s): " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items())]
     if (setup.out / "table1.md").exists():
@@ -427,7 +423,9 @@ def results_json(
             "training_participant": setup.participant_name,
             "selection_criterion": SELECTION_CRITERION,
             "eval_seed": first.seed,
-            "regret_reference": reference_of(setup, first.seed).to_dict(),
+            "regret_references": references_json(
+                setup, first.seed, cross or {setup.participant_name: results}
+            ),
             "timings_s": timings or {},
             "config": OmegaConf.to_container(setup.cfg, resolve=True),
             # as composed, interpolations kept: what python -m findrl.report groups runs by

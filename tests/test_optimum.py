@@ -293,14 +293,30 @@ def _outcome_freq(x: torch.Tensor, nxt: TensorDict) -> dict[tuple, float]:
     return {tuple(k.tolist()): c.item() / n for k, c in zip(uniq, counts, strict=True)}
 
 
-@pytest.mark.parametrize("mode", ["argmax", "sample"])
-def test_common_draws_give_a_step_the_env_s_own_law(tiny, mode):
+def _persona_env(tiny, who: str, batch: int, seed: int):
+    """The tiny task's env with persona ``who`` as ELD (error 0.25, penalty, 4 turns)."""
+    from findrl.build import build_env
+    from findrl.config import ErrorConfig, PreconditionConfig
+    from findrl.envs import FindEnvConfig
+    from findrl.participants import persona
+
+    task, sim, opening, _ = tiny
+    cfg = FindEnvConfig(batch_size=batch, max_turns=4)
+    err, pre = ErrorConfig(p_ot=0.25, p_l=0.25), PreconditionConfig(mode="penalty")
+    return build_env(task, sim, opening, cfg, err, pre, None, seed=seed, participant=persona(who))
+
+
+@pytest.mark.parametrize(
+    ("mode", "who"), [("argmax", None), ("sample", None), ("sample", "changes_mind")]
+)
+def test_common_draws_give_a_step_the_env_s_own_law(tiny, mode, who):
     """A step whose uniforms come from the hindsight bound's table (one row of uniforms per
-    episode and turn) draws each outcome as often as the env's own step does."""
+    episode and turn) draws each outcome as often as the env's own step does (the simulator's
+    answers, or a persona's user model's)."""
     from findrl.envs.find_env import MISHEAR
     from findrl.evaluation.optimum import _CommonDraws
 
-    env = _env(tiny, batch=16, mode=mode)
+    env = _env(tiny, batch=16, mode=mode) if who is None else _persona_env(tiny, who, 16, 0)
     states = _some_states(env)[:3]
     model = _model(env)
     allowed = model.base.observe(states)["action_mask"]
@@ -308,7 +324,10 @@ def test_common_draws_give_a_step_the_env_s_own_law(tiny, mode):
     n = 2000
     rows = states[xs].repeat_interleave(n, 0)
     x = torch.arange(xs.numel()).repeat_interleave(n)
-    big = make_env(*tiny[:3], batch=rows.shape[0], p=0.25, max_turns=4, seed=1)
+    if who is None:
+        big = make_env(*tiny[:3], batch=rows.shape[0], p=0.25, max_turns=4, seed=1)
+    else:
+        big = _persona_env(tiny, who, rows.shape[0], 1)
     big.base_env.cfg.simulator_mode = mode
     base = big.base_env
 
@@ -328,6 +347,7 @@ def test_common_draws_give_a_step_the_env_s_own_law(tiny, mode):
         with draws.patched():
             out = base._step(td)
         assert not any(k in vars(base) for k in ("_rand", "_look", "_mishear"))
+        assert base.user is None or "respond" not in vars(base.user)
         return out
 
     base.set_seed(3)

@@ -87,7 +87,7 @@ def test_report_means_and_t_intervals_over_seeds(multirun, tmp_path):
     assert "## Group 2: error.p_l=0.0, error.p_ot=0.0" in md
     assert "### corpus (the training participant)" in md
     # the regret against each run's reference (results.json's regret_reference), over seeds
-    refs = [r["regret_reference"]["value"] for r in runs]
+    refs = [r["regret_references"]["corpus"]["value"] for r in runs]
     regret = data["groups"][0]["participants"]["corpus"]["random"]["regret"]
     assert regret["values"] == pytest.approx([f - v for f, v in zip(refs, values, strict=True)])
     assert md.count("| Regret |") == 2

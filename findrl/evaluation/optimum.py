@@ -743,6 +743,9 @@ class _CommonDraws:
         n_sim = len(heads) + 2 if env.cfg.simulator_mode == "sample" else 0
         widths = {"loc": env.n_loc, "obj": env.n_obj, "sim": n_sim, "guess": env.n_loc}
         widths["mishear"] = 4
+        # a user model's coins (findrl.participants.batched: its draws of one answer, in order)
+        self.user_widths = (6, env.n_obj, env.n_loc) if env.user is not None else ()
+        widths["user"] = sum(self.user_widths)
         self.slot: dict[str, tuple[int, int]] = {}
         at = 0
         for name, w in widths.items():
@@ -752,6 +755,7 @@ class _CommonDraws:
         self.ep = self.turn = torch.zeros(0, dtype=torch.long)
         self.where: str | None = None
         self.rows: torch.Tensor | None = None
+        self.user_calls = 0
 
     def uniforms(self, rows: torch.Tensor, name: str) -> torch.Tensor:
         at, w = self.slot[name]
@@ -766,6 +770,14 @@ class _CommonDraws:
             if shape != (self.slot["sim"][1], all_rows.numel()):
                 raise RuntimeError(f"optimum: unexpected simulator draw of shape {shape}")
             return self.uniforms(all_rows, "sim").T.contiguous()
+        if self.where == "user":  # the k-th draw of the user's answer, every row
+            k = self.user_calls
+            self.user_calls += 1
+            if k >= len(self.user_widths) or shape != (self.ep.numel(), self.user_widths[k]):
+                raise RuntimeError(f"optimum: unexpected user model draw {k} of shape {shape}")
+            at = sum(self.user_widths[:k])
+            u = self.uniforms(torch.arange(self.ep.numel()), "user")
+            return u[:, at : at + self.user_widths[k]].contiguous()
         rows = self.rows
         if self.where not in ("loc", "obj", "guess", "mishear") or rows is None:
             raise RuntimeError(f"optimum: FindEnv drew ({self.where}) where none was expected")
@@ -814,14 +826,26 @@ class _CommonDraws:
             rows = (heard_ot | heard_l).nonzero().squeeze(1)
             return in_ctx("mishear", rows, mishear, heard_ot, heard_l, *a, **k)
 
+        user = env.user
+        if user is not None and "respond" in vars(user):
+            raise RuntimeError("optimum: the user model already overrides respond")
+
+        def respond(*a, **k):
+            self.user_calls = 0
+            return in_ctx("user", None, type(user).respond, user, *a, **k)
+
         try:
             env._rand = self.rand  # type: ignore[method-assign]
             env._look, env._take_out, env._draw_all = _look, _take_out, _draw_all
             env._ground_eld, env._mishear = _ground_eld, _mishear
+            if user is not None:
+                user.respond = respond
             yield self
         finally:
             for n in names:
                 vars(env).pop(n, None)
+            if user is not None:
+                vars(user).pop("respond", None)
 
 
 @dataclass(frozen=True)
@@ -878,7 +902,8 @@ def hindsight_bound(
     through the env's own step with its draws taken from ``ω`` (:class:`_CommonDraws`).
     Moves breaking a precondition are left out under the penalty (they do the no-op at a
     reward ``-z`` no better, path by path) and the mask. With ``reward.step <= 0`` and
-    ``success >= failure`` the best path is the earliest success, so ``Z = (k-1)·step +
+    ``success >= failure`` the best path is the earliest success (a persona that gives up
+    ends the episode as a failure: no better), so ``Z = (k-1)·step +
     success`` at the first depth k where some path succeeds, ``(M-1)·step + failure`` if none
     can by M, and, for an episode still open at ``depth``, ``depth·step + success`` (the
     best return still possible): an upper bound in every case. ``depth`` None: up to the
@@ -902,8 +927,6 @@ def hindsight_bound(
             f"reward (step {r.step}, success {r.success}, failure {r.failure}): the hindsight "
             "bound needs step <= 0 and success >= failure (the earliest success is the best)"
         )
-    if base.user is not None:
-        raise TypeError("optimum: the hindsight bound is for the simulator, not a user model")
     M = base.cfg.max_turns
     t0 = time.perf_counter()
     starts = start_states(env, n_episodes, seed)
