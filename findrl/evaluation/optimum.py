@@ -52,7 +52,10 @@ advance, the simulator's included), an upper bound of every HEL policy's expecte
 estimated by Monte Carlo with a 95% interval. On find_study (error 0.25, the default
 simulator) every one of 1,024 episodes is settled by depth 6 in some 30 s on 2 loaded cores
 (256 episodes, results.md's, in a few seconds): E[Z] = -0.19 [-0.25, -0.14]; kitchen 0.10
-[0.03, 0.17] by depth 8 (``bench/optimum.py --mode sample``).
+[0.03, 0.17] by depth 8 (``bench/optimum.py --mode sample``). How loose it is can be seen
+where the DP is exact: with ``simulator_mode=argmax`` on the same 48 find_study start states,
+V* = -0.49 [-0.66, -0.32] (1,400 s) and E[Z] = -0.48 [-0.75, -0.21], a paired gap of
++0.01 ± 0.19: knowing the draws in advance is worth little there.
 
 Example::
 
