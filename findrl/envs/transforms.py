@@ -16,7 +16,9 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Categorical, Composite
 from torchrl.envs.transforms import Transform, TransformedEnv
 
-from findrl.envs.find_env import MISHEAR, FindEnv, merge_partial_reset
+from findrl.envs.find_env import FindEnv
+from findrl.envs.merge import CopyMerge
+from findrl.envs.state import MISHEAR
 
 
 def _find_env(transform: Transform) -> FindEnv:
@@ -39,7 +41,7 @@ class ErrorInjection(Transform):
 
     The env applies the errors as ELD speaks, before it computes HEL's observation, so that a
     step observes once: the transform asks for them in the input of each step and reset (the
-    entry :data:`~findrl.envs.find_env.MISHEAR`, ``(p_ot, p_l)``).
+    entry :data:`~findrl.envs.state.MISHEAR`, ``(p_ot, p_l)``).
     """
 
     def __init__(
@@ -128,14 +130,13 @@ class PreconditionPenalty(Transform):
         return input_spec
 
 
-class FindTransformedEnv(TransformedEnv):
+class FindTransformedEnv(CopyMerge, TransformedEnv):
     """A :class:`~torchrl.envs.TransformedEnv` whose partial resets (the auto-reset of
     ``step_and_maybe_reset`` and collectors) merge by copying the reset rows
-    (:func:`~findrl.envs.find_env.merge_partial_reset`), with TorchRL's result."""
+    (:func:`~findrl.envs.merge.merge_partial_reset`) where the base env's ``copy_merge`` is
+    on, with TorchRL's result."""
 
-    def _reset_proc_data(
-        self, tensordict: TensorDictBase | None, tensordict_reset: TensorDictBase
-    ) -> TensorDictBase:
-        self._reset_check_done(tensordict, tensordict_reset)
-        merged = merge_partial_reset(tensordict, tensordict_reset, self.reset_keys)
-        return super()._reset_proc_data(tensordict, tensordict_reset) if merged is None else merged
+    _complete_done_first = False
+
+    def _copy_merge(self) -> bool:
+        return self.base_env.cfg.copy_merge
