@@ -2,7 +2,7 @@
 ``bench/env_throughput.py`` (random policy, error injection, precondition penalty, auto-reset),
 one torch thread by default.
 
-    python bench/env_profile.py --mode time        # ms a step, median of repeats
+    python bench/env_profile.py --mode time        # ms a step (wall, CPU), median of repeats
     python bench/env_profile.py --mode cprofile    # Python functions by cumulative time
     python bench/env_profile.py --mode torch       # torch ops by self CPU time
 
@@ -65,16 +65,18 @@ def main() -> None:
     if args.mode == "steps":
         functools.reduce(step, range(args.steps), td)
     elif args.mode == "time":
-        times = []
+        times, cpu = [], []
         faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             td = functools.reduce(step, range(args.steps), td)
             times.append((time.perf_counter() - t0) / args.steps * 1e3)
+            cpu.append((time.process_time() - c0) / args.steps * 1e3)
         faults = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults) / len(times)
         print(
             f"batch {args.batch}: {statistics.median(times):.2f} ms a step (min {min(times):.2f}), "
-            f"{faults / args.steps:.0f} page faults a step"
+            f"{statistics.median(cpu):.2f} ms of process CPU time a step (steadier on a loaded "
+            f"machine), {faults / args.steps:.0f} page faults a step"
         )
     elif args.mode == "cprofile":
         prof = cProfile.Profile()

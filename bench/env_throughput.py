@@ -7,7 +7,14 @@ episodes) and, in the same process, a one-episode-at-a-time gymnasium loop of th
 one-at-a-time loop; then batch 8192 with a smaller simulator, hidden (64, 64), for comparison
 (``--no-small`` skips it).
 
+``--devices`` measures instead the speed devices of :class:`~findrl.envs.FindEnvConfig`
+(``draw_cache``, ``embedding_shortcut``, ``copy_merge``) at batch 64 and 8192: all on (the
+default), each one off, all off, the configurations taking turns within each repeat so that a
+load on the machine falls on all of them; it prints the median moves/s by wall clock and by the
+process' CPU time (steadier on a shared machine) and each one's ratio to the default.
+
     python bench/env_throughput.py [--repeats 5] [--threads 2] [--no-small]
+    python bench/env_throughput.py --devices [--repeats 7] [--threads 1]
 """
 
 from __future__ import annotations
@@ -29,16 +36,27 @@ from findrl.policies import RandomPolicy
 from findrl.task import load_task
 from findrl.trainers import SimulatorTrainer
 
+DEVICES = ("draw_cache", "embedding_shortcut", "copy_merge")
 
-def batched_rate(env, steps: int) -> float:
+
+def batched_rates(env, steps: int, td=None) -> tuple[float, float, object]:
+    """Moves/s by wall clock and by process CPU time over ``steps`` steps, and the last td
+    (pass it back in to go on from there)."""
     policy = RandomPolicy(env.base_env.n_pairs)
-    td = env.reset()
-    for _ in range(3):  # warm-up
-        _, td = env.step_and_maybe_reset(policy(td))
-    t0 = time.perf_counter()
+    if td is None:
+        td = env.reset()
+        for _ in range(3):  # warm-up
+            _, td = env.step_and_maybe_reset(policy(td))
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
         _, td = env.step_and_maybe_reset(policy(td))
-    return env.batch_size[0] * steps / (time.perf_counter() - t0)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    moves = env.batch_size[0] * steps
+    return moves / wall, moves / cpu, td
+
+
+def batched_rate(env, steps: int) -> float:
+    return batched_rates(env, steps)[0]
 
 
 def gym_rate(env: FindGymEnv, moves: int) -> float:
@@ -52,12 +70,12 @@ def gym_rate(env: FindGymEnv, moves: int) -> float:
     return moves / (time.perf_counter() - t0)
 
 
-def make_env(task, sim, opening, batch: int):
+def make_env(task, sim, opening, batch: int, **flags: bool):
     return build_env(
         task,
         sim,
         opening,
-        FindEnvConfig(batch_size=batch),
+        FindEnvConfig(batch_size=batch, **flags),
         ErrorConfig(),
         PreconditionConfig(),
         seed=0,
@@ -73,11 +91,40 @@ def report(label: str, env, batch: int, repeats: int, one: float) -> None:
     )
 
 
+def devices(task, sim, opening, repeats: int) -> None:
+    """Each speed device off against all on, at batch 64 and 8192, taking turns."""
+    configs = {"all on (default)": {}}
+    configs.update({f"{d}=False": {d: False} for d in DEVICES})
+    configs["all off"] = dict.fromkeys(DEVICES, False)
+    for batch in (64, 8192):
+        steps = 300 if batch == 64 else 40
+        envs = {k: make_env(task, sim, opening, batch, **f) for k, f in configs.items()}
+        tds = dict.fromkeys(configs)
+        for k, env in envs.items():  # past the first resets and the cache's first moves
+            *_, tds[k] = batched_rates(env, 4 * steps)
+        wall = {k: [] for k in configs}
+        cpu = {k: [] for k in configs}
+        for _ in range(repeats):
+            for k, env in envs.items():
+                w, c, tds[k] = batched_rates(env, steps, tds[k])
+                wall[k].append(w)
+                cpu[k].append(c)
+        base_w = statistics.median(wall["all on (default)"])
+        base_c = statistics.median(cpu["all on (default)"])
+        for k in configs:
+            w, c = statistics.median(wall[k]), statistics.median(cpu[k])
+            print(
+                f"batch {batch:5d} {k:28s} {w:12,.0f} moves/s wall ({w / base_w:5.2f}x)  "
+                f"{c:12,.0f} moves/s cpu ({c / base_c:5.2f}x)"
+            )
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--no-small", action="store_true", help="skip the hidden (64, 64) line")
+    p.add_argument("--devices", action="store_true", help="each speed device on and off")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     logging.basicConfig(level=logging.WARNING)
@@ -87,6 +134,10 @@ def main() -> None:
     trainer.fit()
     sim, opening = trainer.model, EldOpening.from_trials(trials, task)
     hidden = sim.cfg.hidden_sizes
+    if args.devices:
+        print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, hidden {hidden}")
+        devices(task, sim, opening, args.repeats)
+        return
     print(
         f"torch {torch.__version__}, {torch.get_num_threads()} threads, simulator hidden {hidden}, "
         f"random policy, error 0.25, precondition penalty; median of {args.repeats}"
