@@ -86,6 +86,31 @@ def test_argmax_mode_devices_on_and_off(study_task, study_simulator, study_openi
     _assert_same(on, off)
 
 
+def test_the_embedding_shortcut_gives_the_bits_of_the_one_hot_matmul(
+    study_task, study_simulator, study_opening
+):
+    """On as many moves as the uncached path or the optimum's expanded batches meet (the
+    cached path's misses are below SHORTCUT_FROM and never take the shortcut)."""
+    from findrl.envs.sampler import SHORTCUT_FROM
+
+    env = FindEnv(FindEnvConfig(batch_size=8), study_simulator, study_task, study_opening)
+    sizes = torch.tensor([s for _, s in env.features.blocks])
+    g = torch.Generator().manual_seed(0)
+    for m in (SHORTCUT_FROM, 3000):
+        codes = (torch.rand(m, len(sizes), generator=g) * sizes).long()
+        with torch.no_grad():
+            env.cfg.embedding_shortcut = True
+            fast = env._logits(codes)
+            env.cfg.embedding_shortcut = False
+            slow = env._logits(codes)
+        assert torch.equal(fast, slow)
+    uncached = {"draw_cache": False}
+    on = _trace(_env(study_task, study_simulator, study_opening, 2048, **uncached), 20, 5)
+    flags = {**uncached, "embedding_shortcut": False}
+    off = _trace(_env(study_task, study_simulator, study_opening, 2048, **flags), 20, 5)
+    _assert_same(on, off)
+
+
 def test_the_copy_merge_matches_torchrl_merge_on_a_reset_input(
     study_task, study_simulator, study_opening
 ):

@@ -96,7 +96,8 @@ class FindEnvConfig:
     simulator_mode: SimulatorMode = SimulatorMode.sample
     #: Keep the simulator's draw tables by move across steps (:mod:`findrl.envs.draw_cache`).
     draw_cache: bool = True
-    #: The simulator's first layer as an embedding bag over the codes, not a one-hot matmul.
+    #: The simulator's first layer as an embedding bag over the codes (from 512 moves at
+    #: once), not a one-hot matmul.
     embedding_shortcut: bool = True
     #: Merge partial resets by copying the reset rows (:mod:`findrl.envs.merge`).
     copy_merge: bool = True

@@ -11,8 +11,11 @@ tables were computed. Two speed devices, each behind a flag of
 * ``draw_cache``: the tables are kept by move across steps (:mod:`findrl.envs.draw_cache`);
   the network sees only moves not met before. Off: the network sees each step's distinct
   moves (the batch's rows below :data:`DEDUP_FROM`).
-* ``embedding_shortcut``: the one-hot input times the first layer is an embedding bag (a sum
-  of weight columns), without the one-hot matrix. Off: the simulator's own ``logits``.
+* ``embedding_shortcut``: for :data:`SHORTCUT_FROM` moves or more, the one-hot input times
+  the first layer is an embedding bag (a sum of weight columns), without the one-hot matrix
+  (1.3x faster at 2,048 moves, slower below 256: the cached path's misses are fewer, the
+  uncached path and :mod:`findrl.evaluation.optimum` meet more). Off: the simulator's own
+  ``logits`` always. Both give the same bits.
 """
 
 from __future__ import annotations
@@ -35,6 +38,9 @@ from findrl.task import EldAction
 DEDUP_FROM = 256
 #: The fewest rows the simulator's network sees at once (see :meth:`_move_tables`).
 NET_ROWS = 64
+#: The fewest moves for which ``embedding_shortcut`` computes the logits (measured: one-hot
+#: 0.20 ms vs 0.27 at 64 moves, about even at 256, 0.73 vs 0.68 at 512, 2.9 vs 2.2 at 2,048).
+SHORTCUT_FROM = 512
 
 
 class SimulatorSampler:
@@ -166,12 +172,14 @@ class SimulatorSampler:
         return action, da, beliefs
 
     def _logits(self, codes: torch.Tensor) -> torch.Tensor:
-        """The simulator's logits for feature codes. With ``embedding_shortcut`` (and a
-        simulator whose first layer is linear), the one-hot input times the first layer is a
-        sum of weight columns: an embedding bag, without the one-hot matrix."""
+        """The simulator's logits for feature codes. With ``embedding_shortcut`` (from
+        :data:`SHORTCUT_FROM` codes, and a simulator whose first layer is linear), the one-hot
+        input times the first layer is a sum of weight columns: an embedding bag, without the
+        one-hot matrix."""
         sim, net = self.simulator, self.simulator.net
         if (
             not self.cfg.embedding_shortcut
+            or codes.shape[0] < SHORTCUT_FROM
             or type(sim).logits is not UserSimulator.logits
             or not isinstance(net[0], torch.nn.Linear)
         ):
