@@ -1,0 +1,695 @@
+"""findrl's agents against Stable-Baselines3 DQN and PPO on the same env and the same evaluation.
+
+    pip install -e .[bench]        # stable-baselines3
+    python bench/vs_sb3.py [--seeds 0 1 2] [--budget 20000] [--out outputs/bench_vs_sb3] [--quick]
+
+The same task for everyone: the ``find_study`` task, the default user simulator (trained on the
+default synthetic corpus, cached), error 0.25, the precondition penalty, the paper's reward and
+20 turns. findrl's agents (``+experiment=dqn_warm``, ``ppo_warm``) train on the batched FindEnv
+through findrl's own trainers (DAgger, then DqnTrainer / PpoTrainer); SB3's learn on
+``gymnasium.make("findrl/Find-v0")`` (the same FindEnv logic, one episode at a time, with the
+very same simulator object).
+
+The same evaluation for everyone: findrl's ``evaluate_policy`` on the batched env, greedy, on
+fixed seeded episodes (the same for every agent and seed):
+
+* **periodic** (``--eval-episodes`` episodes, seed ``PERIODIC_EVAL_SEED``): findrl's trainers
+  call it at their own boundaries (every ``agent.dqn.eval_every`` episodes), SB3 through a
+  callback whenever ``--eval-interval`` seconds of training time have passed since its last
+  evaluation (and at the end). Each agent keeps the evaluated policy with the best
+  :func:`~findrl.evaluation.selection_score` (findrl's best.pt rule, applied to SB3 too).
+* **final** (the same number of episodes, seed ``FINAL_EVAL_SEED``, not the periodic one):
+  the kept policy. Its mean return, success, turns and non-eligible moves per episode
+  (findrl's eligibility rules) are the table's figures.
+
+Time to ``--target`` success (0.96): the agent's training wall time (from its first line of
+training: DAgger included for findrl; env construction and the simulator excluded for all)
+at the first periodic evaluation that reaches it. The time spent evaluating is **excluded**
+for every agent (the clock stops while the evaluation runs). Its resolution is the spacing of
+the evaluations, reported per agent (``eval spacing``).
+
+Over seeds: mean ± 95% t-interval. ``SB3/findrl`` is the mean SB3 time over the best findrl
+agent's (the findrl agent with the highest mean final return). A seed that never reaches the
+target counts its whole training time, as a lower bound (the cell says ``≥``).
+
+One torch thread; agents run one at a time in this process. Writes ``vs_sb3.md`` and
+``vs_sb3.json`` (atomically) under ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import itertools
+import json
+import logging
+import math
+import statistics
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import torch
+from omegaconf import DictConfig
+from torch import nn
+
+from findrl.build import build_corpus, build_env, default_simulator
+from findrl.config import AgentKind, compose, group, logger_of
+from findrl.corpus.expert_table import ExpertTable
+from findrl.envs import EldOpening, FindEnvConfig
+from findrl.envs.observation import observation_dim
+from findrl.envs.rewards import RewardConfig
+from findrl.evaluation import EvalResult, evaluate_policy, selection_score
+from findrl.modules.qnet import HelQNetwork, load_qnet, logits_as_q_values
+from findrl.policies import CorpusExpertPolicy
+from findrl.task import load_task
+from findrl.trainers.dagger import DaggerTrainer, corpus_examples
+from findrl.trainers.dqn import DqnTrainer, make_actor
+from findrl.trainers.ppo import PpoTrainer
+from findrl.utils.atomic import atomic_write_text
+
+log = logging.getLogger("bench.vs_sb3")
+
+FindrlAgent = Literal["dqn_warm", "ppo_warm", "dqn_cold", "ppo_cold"]
+Sb3Agent = Literal["sb3_dqn", "sb3_ppo"]
+FINDRL_AGENTS: tuple[str, ...] = ("dqn_warm", "ppo_warm", "dqn_cold", "ppo_cold")
+SB3_AGENTS: tuple[str, ...] = ("sb3_dqn", "sb3_ppo")
+DEFAULT_AGENTS = ("dqn_warm", "ppo_warm", "sb3_dqn", "sb3_ppo")
+
+TASK = "find_study"
+ERROR = 0.25
+MAX_TURNS = 20
+PERIODIC_EVAL_SEED = 10_001
+FINAL_EVAL_SEED = 10_003
+#: --quick: small budgets everywhere (a smoke run of a minute or two).
+QUICK_FINDRL = [
+    "agent.dagger.iterations=2",
+    "agent.dagger.warmup_iteration=2",
+    "agent.dqn.episodes=300",
+    "agent.dqn.eval_every=100",
+    "agent.dqn.learning_starts=256",
+    "agent.dqn.eps_decay_episodes=150",
+    "agent.ppo.episodes=300",
+    "agent.ppo.eval_every=100",
+]
+QUICK_BUDGET = 1500
+
+SB3_MISSING = (
+    "bench/vs_sb3.py needs stable-baselines3: install findrl's `bench` extra "
+    "(pip install -e .[bench])"
+)
+
+
+def sb3_available() -> bool:
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+# -- the shared world ------------------------------------------------------------------------------
+@dataclass
+class World:
+    """The task, corpus, simulator and evaluation env every agent shares."""
+
+    cfg: DictConfig  # the composed root config (defaults); the env groups come from it
+    task: Any
+    trials: list
+    simulator: Any
+    opening: EldOpening
+    eval_env: Any
+    eval_episodes: int
+
+    def env(self, cfg: DictConfig, batch_size: int, max_turns: int, seed: int):
+        env_cfg = group(cfg, "env")
+        return build_env(
+            self.task,
+            self.simulator,
+            self.opening,
+            FindEnvConfig(
+                batch_size=batch_size,
+                max_turns=max_turns,
+                observation=env_cfg.observation,
+                simulator_mode=env_cfg.simulator_mode,
+            ),
+            group(cfg, "error"),
+            group(cfg, "preconditions"),
+            group(cfg, "reward"),
+            seed=seed,
+        )
+
+
+def make_world(eval_episodes: int, simulator: Any = None) -> World:
+    """The shared world; ``simulator`` (default: findrl's default one, cached) for tests."""
+    cfg = compose([])
+    _check_same_task(cfg)
+    task = load_task(TASK)
+    corpus_cfg = group(cfg, "corpus")
+    trials = build_corpus(task, corpus_cfg)
+    sim = simulator or default_simulator(task, corpus_cfg, group(cfg, "simulator"), trials=trials)
+    opening = EldOpening.from_trials(trials, task)
+    w = World(cfg, task, trials, sim, opening, None, eval_episodes)
+    w.eval_env = w.env(cfg, min(eval_episodes, 1000), MAX_TURNS, 0)
+    return w
+
+
+def _check_same_task(cfg: DictConfig) -> None:
+    """findrl's default config is the gym env's: same task, error, preconditions, reward."""
+    err, pre = group(cfg, "error"), group(cfg, "preconditions")
+    checks = {
+        "task": (cfg.task.name, TASK),
+        "error.p_ot": (err.p_ot, ERROR),
+        "error.p_l": (err.p_l, ERROR),
+        "preconditions.mode": (str(pre.mode), "penalty"),
+        "reward": (group(cfg, "reward"), RewardConfig()),
+        "env.max_turns": (cfg.env.max_turns, MAX_TURNS),
+        "trainer.eval_max_turns": (cfg.trainer.eval_max_turns, MAX_TURNS),
+        "env.observation": (cfg.env.observation, "paper"),
+    }
+    bad = {k: v for k, v in checks.items() if v[0] != v[1]}
+    if bad:
+        raise RuntimeError(f"findrl's defaults differ from the gym env's: {bad}")
+
+
+# -- the clock and the evaluations -------------------------------------------------------------
+class Clock:
+    """Training wall time: the evaluations are excluded (``paused``)."""
+
+    def __init__(self) -> None:
+        self.t0 = time.perf_counter()
+        self.excluded = 0.0
+
+    def train_time(self) -> float:
+        return time.perf_counter() - self.t0 - self.excluded
+
+    def paused(self):
+        clock = self
+
+        class _Pause:
+            def __enter__(self):
+                self.t = time.perf_counter()
+
+            def __exit__(self, *exc):
+                clock.excluded += time.perf_counter() - self.t
+
+        return _Pause()
+
+
+@dataclass
+class Point:
+    train_s: float
+    success: float
+    avg_return: float
+    avg_turns: float
+    score: float
+
+
+@dataclass
+class RunResult:
+    agent: str
+    seed: int
+    train_s: float  # whole training time, evaluations excluded
+    eval_s: float  # time spent in the periodic evaluations
+    time_to_target: float | None
+    points: list[Point] = field(default_factory=list)
+    final: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def eval_spacing(self) -> float:
+        ts = [p.train_s for p in self.points]
+        gaps = [b - a for a, b in itertools.pairwise(ts)]
+        return statistics.median(gaps) if gaps else math.nan
+
+
+class Tracker:
+    """The periodic evaluation of one run: records points, time to target, keeps the best."""
+
+    def __init__(self, world: World, clock: Clock, target: float) -> None:
+        self.world, self.clock, self.target = world, clock, target
+        self.points: list[Point] = []
+        self.time_to_target: float | None = None
+        self.best_score: float | None = None
+        self.best_state: dict[str, torch.Tensor] | None = None
+
+    def evaluate(self, policy: Callable, state: Callable[[], dict] | None = None) -> dict:
+        t = self.clock.train_time()
+        with self.clock.paused():
+            res = evaluate_policy(
+                self.world.eval_env,
+                policy,
+                self.world.eval_episodes,
+                MAX_TURNS,
+                seed=PERIODIC_EVAL_SEED,
+                n_resamples=0,
+            ).to_dict()
+            score = selection_score(res)
+            self.points.append(
+                Point(
+                    t,
+                    res["eval/success_rate"],
+                    res["eval/avg_return"],
+                    res["eval/avg_turns"],
+                    score,
+                )
+            )
+            if self.time_to_target is None and res["eval/success_rate"] >= self.target:
+                self.time_to_target = t
+            if state is not None and (self.best_score is None or score > self.best_score):
+                self.best_score, self.best_state = score, copy.deepcopy(state())
+        return res
+
+
+def final_figures(world: World, policy: Callable) -> dict[str, float]:
+    r: EvalResult = evaluate_policy(
+        world.eval_env,
+        policy,
+        world.eval_episodes,
+        MAX_TURNS,
+        seed=FINAL_EVAL_SEED,
+        n_resamples=0,
+    )
+    return {
+        "return": r.avg_return,
+        "success": r.success_rate,
+        "turns": r.avg_turns,
+        "non_eligible_per_episode": r.non_eligible * r.avg_turns,
+        "precondition_violations_per_episode": r.precondition_violations * r.avg_turns,
+        "score": r.score,
+    }
+
+
+# -- findrl ------------------------------------------------------------------------------------
+def run_findrl(
+    world: World,
+    experiment: str,
+    seed: int,
+    out: Path,
+    target: float,
+    overrides: Sequence[str] = (),
+) -> RunResult:
+    """``+experiment=<experiment>`` through findrl's trainers (train.py's stages, with the
+    periodic evaluation timed and recorded here instead of findrl.train's evaluator)."""
+    cfg = compose(
+        [f"+experiment={experiment}", f"seed={seed}", "trainer.tensorboard=false", *overrides]
+    )
+    agent = group(cfg, "agent")
+    masked = str(cfg.preconditions.mode) == "mask"
+    task, pairs = world.task, list(world.task.hel_pairs)
+    out.mkdir(parents=True, exist_ok=True)
+    obs_dim = observation_dim(len(task.dialogue_acts))
+    torch.manual_seed(seed)
+    clock = Clock()  # from the first line of training
+    tracker = Tracker(world, clock, target)
+
+    def evaluate(net: nn.Module) -> dict[str, float]:
+        net.eval()
+        return tracker.evaluate(make_actor(net, len(pairs), masked))
+
+    net = HelQNetwork(obs_dim, len(pairs), agent.network)
+    if agent.warm_start:
+        d = agent.dagger
+        s = seed * 1000 + 1
+        expert_table = ExpertTable.from_trials(world.trials, task)
+        dagger = DaggerTrainer(
+            world.env(cfg, d.episodes_per_iteration, d.max_turns, s),
+            net,
+            CorpusExpertPolicy(expert_table, task, pairs),
+            d,
+            out,
+            task=task,
+            pairs=pairs,
+            initial=corpus_examples(expert_table, task, pairs) if d.corpus_data else None,
+            evaluate=None,  # only logging in the pipeline; warmup.pt is a fixed iteration
+            seed=s,
+            logger=logger_of(cfg),
+        )
+        dagger.run()
+        net, _ = load_qnet(out / "warmup.pt", pairs, task.name, obs_dim)
+    s = seed * 1000 + 2
+    env = world.env(cfg, cfg.env.batch_size, cfg.env.max_turns, s)
+    if agent.kind is AgentKind.dqn:
+        if agent.warm_start:
+            logits_as_q_values(net, agent.dqn.warm_q_scale, agent.dqn.warm_q_offset)
+        trainer: Any = DqnTrainer(
+            env,
+            net,
+            agent.dqn,
+            group(cfg, "buffer"),
+            out,
+            task=task,
+            pairs=pairs,
+            masked=masked,
+            evaluate=evaluate,
+            tensorboard=False,
+            logger=logger_of(cfg),
+        )
+        torch.manual_seed(s)
+    elif agent.kind is AgentKind.ppo:
+        torch.manual_seed(s)
+        trainer = PpoTrainer(
+            env,
+            net,
+            agent.ppo,
+            out,
+            task=task,
+            pairs=pairs,
+            masked=masked,
+            warm_start=agent.warm_start,
+            evaluate=evaluate,
+            tensorboard=False,
+        )
+    else:
+        raise ValueError(f"experiment {experiment!r}: agent.kind {agent.kind} is not dqn or ppo")
+    best = trainer.run()
+    train_s = clock.train_time()
+    kept, _ = load_qnet(best, pairs, task.name, obs_dim)
+    final = final_figures(world, make_actor(kept.eval(), len(pairs), masked))
+    return RunResult(
+        experiment, seed, train_s, clock.excluded, tracker.time_to_target, tracker.points, final
+    )
+
+
+# -- SB3 ---------------------------------------------------------------------------------------
+class Sb3Policy:
+    """An SB3 model as a findrl policy (greedy): reads ``observation``, writes ``action``."""
+
+    def __init__(self, model: Any) -> None:
+        self.model = model
+
+    def __call__(self, td):
+        pol = self.model.policy
+        was = pol.training
+        pol.set_training_mode(False)
+        with torch.no_grad():
+            a = pol._predict(td.get("observation").float(), deterministic=True)
+        pol.set_training_mode(was)
+        td.set("action", a.reshape(td.batch_size).long())
+        return td
+
+
+#: SB3's hyper-parameters: its defaults, but for DQN's schedule, which a 1M-step default
+#: (target copy every 10,000 steps, ε over 10% of the budget) would not fit in this budget.
+SB3_KWARGS: dict[str, dict[str, Any]] = {
+    "sb3_dqn": {
+        "learning_starts": 1000,
+        "target_update_interval": 500,
+        "exploration_fraction": 0.3,
+        "buffer_size": 50_000,
+    },
+    "sb3_ppo": {},
+}
+
+
+def run_sb3(
+    world: World,
+    agent: str,
+    seed: int,
+    budget: int,
+    target: float,
+    eval_interval: float,
+    kwargs: dict[str, Any] | None = None,
+) -> RunResult:
+    import gymnasium
+    from stable_baselines3 import DQN, PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    env = gymnasium.make("findrl/Find-v0", simulator=world.simulator, error=ERROR)
+    cls = {"sb3_dqn": DQN, "sb3_ppo": PPO}[agent]
+    clock = Clock()
+    tracker = Tracker(world, clock, target)
+    kw = {**SB3_KWARGS[agent], **(kwargs or {})}
+    model = cls("MlpPolicy", env, seed=seed, verbose=0, device="cpu", **kw)
+    policy = Sb3Policy(model)
+
+    def evaluate() -> None:
+        tracker.evaluate(policy, model.policy.state_dict)
+
+    class Periodic(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.last = 0.0
+
+        def _on_step(self) -> bool:
+            if clock.train_time() - self.last >= eval_interval:
+                evaluate()
+                self.last = clock.train_time()
+            return True
+
+    model.learn(total_timesteps=budget, callback=Periodic())
+    evaluate()  # the end of training, as findrl's trainers do
+    train_s = clock.train_time()
+    model.policy.load_state_dict(tracker.best_state)
+    final = final_figures(world, policy)
+    env.close()
+    return RunResult(
+        agent, seed, train_s, clock.excluded, tracker.time_to_target, tracker.points, final
+    )
+
+
+# -- the table ---------------------------------------------------------------------------------
+_T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306}
+_T975 |= {9: 2.262, 10: 2.228, 15: 2.131, 20: 2.086, 30: 2.042}
+
+
+def mean_ci(xs: Sequence[float]) -> tuple[float, float]:
+    """Mean and the half-width of its 95% t-interval (nan with one value)."""
+    m = statistics.fmean(xs)
+    if len(xs) < 2:
+        return m, math.nan
+    df = len(xs) - 1
+    t = 1.96 if df > 30 else _T975[max(k for k in _T975 if k <= df)]
+    return m, t * statistics.stdev(xs) / math.sqrt(len(xs))
+
+
+def summarise(runs: Sequence[RunResult], target: float) -> dict[str, Any]:
+    """Per agent: the seeds' figures, mean and 95% half-width, time to target (censored)."""
+    agents: dict[str, list[RunResult]] = {}
+    for r in runs:
+        agents.setdefault(r.agent, []).append(r)
+    out: dict[str, Any] = {}
+    for name, rs in agents.items():
+        times = [r.time_to_target if r.time_to_target is not None else r.train_s for r in rs]
+        row: dict[str, Any] = {
+            "seeds": [r.seed for r in rs],
+            "reached": sum(r.time_to_target is not None for r in rs),
+            "time_to_target_s": mean_ci(times),
+            "time_to_target_per_seed": [r.time_to_target for r in rs],
+            "train_s": mean_ci([r.train_s for r in rs]),
+            "eval_spacing_s": statistics.median(r.eval_spacing for r in rs),
+        }
+        for k in rs[0].final:
+            row[k] = mean_ci([r.final[k] for r in rs])
+            row[f"{k}_per_seed"] = [r.final[k] for r in rs]
+        out[name] = row
+    findrl = [a for a in out if a in FINDRL_AGENTS]
+    best = max(findrl, key=lambda a: out[a]["return"][0]) if findrl else None
+    for name, row in out.items():
+        row["ratio_vs_best_findrl"] = (
+            row["time_to_target_s"][0] / out[best]["time_to_target_s"][0]
+            if best and name in SB3_AGENTS
+            else None
+        )
+    sb3 = [a for a in out if a in SB3_AGENTS]
+    verdict = None
+    if best and sb3:
+        verdict = {
+            "best_findrl": best,
+            "higher_return_than_every_sb3": all(
+                out[best]["return"][0] > out[a]["return"][0] for a in sb3
+            ),
+            "at_least_5x_faster_than_every_sb3": all(
+                out[best]["reached"] == len(out[best]["seeds"])
+                and (out[a]["ratio_vs_best_findrl"] or 0) >= 5.0
+                for a in sb3
+            ),
+        }
+    return {"target": target, "agents": out, "verdict": verdict}
+
+
+def markdown(summary: dict[str, Any], runs: Sequence[RunResult], meta: dict[str, Any]) -> str:
+    tgt = summary["target"]
+    agents = summary["agents"]
+    n = len(next(iter(agents.values()))["seeds"]) if agents else 0
+    lines = [
+        f"# findrl vs Stable-Baselines3 on findrl/Find-v0 ({n} seeds)",
+        "",
+        f"Task {TASK}, error {ERROR}, preconditions penalty, paper reward, {MAX_TURNS} turns. "
+        f"Final figures: the kept policy (best periodic selection score) on "
+        f"{meta['eval_episodes']} fixed episodes (seed {FINAL_EVAL_SEED}); periodic evaluation "
+        f"on {meta['eval_episodes']} other fixed episodes (seed {PERIODIC_EVAL_SEED}). "
+        f"Cells: mean ± 95% t-interval over seeds. Times are training wall time, evaluation "
+        f"excluded for every agent; `≥`: a seed did not reach {tgt} (its whole training time "
+        f"counts). SB3 budget {meta['budget']} steps; findrl: the experiment's own budget. "
+        f"torch threads 1, agents one at a time.",
+        "",
+        f"| Agent | Time to {tgt} (s) | reached | SB3/findrl | Return | Success | Turns | "
+        "Non-elig./ep. | Train (s) | Eval spacing (s) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name, row in agents.items():
+        ratio = row["ratio_vs_best_findrl"]
+        censored = row["reached"] < len(row["seeds"])
+        lines.append(
+            "| "
+            + " | ".join(
+                [
+                    name,
+                    ("≥ " if censored else "") + _pm_t(row["time_to_target_s"], 1),
+                    f"{row['reached']}/{len(row['seeds'])}",
+                    "–" if ratio is None else (("≥ " if censored else "") + f"{ratio:.2f}×"),
+                    _pm_t(row["return"], 2),
+                    _pm_t(row["success"], 1, pct=True),
+                    _pm_t(row["turns"], 2),
+                    _pm_t(row["non_eligible_per_episode"], 2),
+                    _pm_t(row["train_s"], 1),
+                    f"{row['eval_spacing_s']:.1f}",
+                ]
+            )
+            + " |"
+        )
+    v = summary["verdict"]
+    if v:
+        lines += [
+            "",
+            f"Best findrl agent (highest mean final return): {v['best_findrl']}. "
+            f"Higher final mean return than every SB3 agent: "
+            f"{'yes' if v['higher_return_than_every_sb3'] else 'no'}; "
+            f"≥ 5× faster to {tgt} than every SB3 agent: "
+            f"{'yes' if v['at_least_5x_faster_than_every_sb3'] else 'no'}.",
+        ]
+    lines += ["", "Per seed: time to target (s) / final return / success", ""]
+    for r in runs:
+        t = "not reached" if r.time_to_target is None else f"{r.time_to_target:.1f}"
+        lines.append(
+            f"- {r.agent} seed {r.seed}: {t} / {r.final['return']:.3f} / "
+            f"{100 * r.final['success']:.1f}% (train {r.train_s:.1f} s, {len(r.points)} evals)"
+        )
+    lines += ["", f"Command: `{meta['command']}`; wall time {meta['wall_s']:.0f} s."]
+    return "\n".join(lines) + "\n"
+
+
+def _pm_t(mc: tuple[float, float], digits: int, pct: bool = False) -> str:
+    m, h = mc
+    f = 100.0 if pct else 1.0
+    s = f"{f * m:.{digits}f}"
+    if not math.isnan(h):
+        s += f" ± {f * h:.{digits}f}"
+    return s + ("%" if pct else "")
+
+
+# -- the run -----------------------------------------------------------------------------------
+def run_all(
+    agents: Sequence[str],
+    seeds: Sequence[int],
+    budget: int,
+    out: Path,
+    *,
+    target: float = 0.96,
+    eval_episodes: int = 1000,
+    eval_interval: float = 2.0,
+    findrl_overrides: Sequence[str] = (),
+    sb3_kwargs: dict[str, dict[str, Any]] | None = None,
+    world: World | None = None,
+) -> tuple[dict[str, Any], list[RunResult]]:
+    """Every agent on every seed, one at a time; the summary (see :func:`summarise`).
+
+    ``sb3_kwargs``: per SB3 agent, keyword arguments over :data:`SB3_KWARGS`; ``world``:
+    a prepared :func:`make_world` (default: built here with ``eval_episodes``).
+    """
+    for a in agents:
+        if a not in FINDRL_AGENTS + SB3_AGENTS:
+            raise ValueError(f"agent {a!r}: expected one of {FINDRL_AGENTS + SB3_AGENTS}")
+    if any(a in SB3_AGENTS for a in agents) and not sb3_available():
+        raise ImportError(SB3_MISSING)
+    if budget < 1 or eval_episodes < 1 or eval_interval <= 0:
+        raise ValueError(
+            f"budget={budget}, eval_episodes={eval_episodes}, eval_interval={eval_interval}: "
+            "expected >= 1, >= 1, > 0"
+        )
+    torch.set_num_threads(1)
+    world = world or make_world(eval_episodes)
+    runs: list[RunResult] = []
+    for seed in seeds:
+        for a in agents:
+            if a in FINDRL_AGENTS:
+                r = run_findrl(
+                    world, a, seed, out / "runs" / f"{a}-seed{seed}", target, findrl_overrides
+                )
+            else:
+                r = run_sb3(
+                    world, a, seed, budget, target, eval_interval, (sb3_kwargs or {}).get(a)
+                )
+            runs.append(r)
+            t = "not reached" if r.time_to_target is None else f"{r.time_to_target:.1f} s"
+            log.warning(
+                "%s seed %d: to %.2f %s, return %.3f, success %.3f, turns %.2f, train %.1f s",
+                a,
+                seed,
+                target,
+                t,
+                r.final["return"],
+                r.final["success"],
+                r.final["turns"],
+                r.train_s,
+            )
+    return summarise(runs, target), runs
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--budget", type=int, default=None, help="SB3 timesteps (default 20000)")
+    p.add_argument("--agents", nargs="+", default=list(DEFAULT_AGENTS))
+    p.add_argument("--target", type=float, default=0.96)
+    p.add_argument("--eval-episodes", type=int, default=1000)
+    p.add_argument("--eval-interval", type=float, default=2.0, help="SB3: s of training time")
+    p.add_argument(
+        "--findrl-override", action="append", default=[], help="a Hydra override for findrl"
+    )
+    p.add_argument("--quick", action="store_true", help="small budgets: a smoke run")
+    p.add_argument("--out", type=Path, default=Path("outputs/bench_vs_sb3"))
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")
+    if any(a in SB3_AGENTS for a in args.agents) and not sb3_available():
+        print(SB3_MISSING, file=sys.stderr)
+        return 2
+    budget = args.budget or (QUICK_BUDGET if args.quick else 20_000)
+    overrides = [*(QUICK_FINDRL if args.quick else []), *args.findrl_override]
+    t0 = time.perf_counter()
+    summary, runs = run_all(
+        args.agents,
+        args.seeds,
+        budget,
+        args.out,
+        target=args.target,
+        eval_episodes=args.eval_episodes,
+        eval_interval=args.eval_interval,
+        findrl_overrides=overrides,
+    )
+    meta = {
+        "command": "python bench/vs_sb3.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "wall_s": time.perf_counter() - t0,
+        "budget": budget,
+        "eval_episodes": args.eval_episodes,
+        "eval_interval_s": args.eval_interval,
+        "findrl_overrides": overrides,
+        "sb3_kwargs": SB3_KWARGS,
+        "periodic_eval_seed": PERIODIC_EVAL_SEED,
+        "final_eval_seed": FINAL_EVAL_SEED,
+        "torch_threads": torch.get_num_threads(),
+    }
+    md = markdown(summary, runs, meta)
+    print(md)
+    args.out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.out / "vs_sb3.md", md)
+    doc = {"meta": meta, "summary": summary, "runs": [asdict(r) for r in runs]}
+    atomic_write_text(args.out / "vs_sb3.json", json.dumps(doc, indent=2, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
