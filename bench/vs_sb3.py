@@ -15,25 +15,30 @@ fixed seeded episodes (the same for every agent and seed):
 
 * **periodic** (``--eval-episodes`` episodes, seed ``PERIODIC_EVAL_SEED``): findrl's trainers
   call it at their own boundaries (every ``agent.dqn.eval_every`` episodes), SB3 through a
-  callback whenever ``--eval-interval`` seconds of training time have passed since its last
-  evaluation (and at the end). Each agent keeps the evaluated policy with the best
+  callback whenever ``--eval-interval`` seconds of training CPU time have passed since its
+  last evaluation (and at the end): about findrl's spacing, on a quiet or a loaded machine.
+  Each agent keeps the evaluated policy with the best
   :func:`~findrl.evaluation.selection_score` (findrl's best.pt rule, applied to SB3 too).
 * **final** (the same number of episodes, seed ``FINAL_EVAL_SEED``, not the periodic one):
   the kept policy. Its mean return, success, turns and non-eligible moves per episode
   (findrl's eligibility rules) are the table's figures.
 
-Time to ``--target`` success (0.96): the agent's training wall time (from its first line of
+Time to ``--target`` success (0.96): the agent's training time (from its first line of
 training: DAgger included for findrl; env construction and the simulator excluded for all)
-at the first periodic evaluation that reaches it. The time spent evaluating is **excluded**
-for every agent (the clock stops while the evaluation runs). Its resolution is the spacing of
-the evaluations, reported per agent (``eval spacing``).
+at the first periodic evaluation that reaches it, as wall time and as this process's CPU time
+(one torch thread: the CPU time is what a quiet machine's wall time would be, so compare that
+one when other processes share the cores). The time spent evaluating is **excluded** for
+every agent (both clocks stop while the evaluation runs). Its resolution is the spacing of the
+evaluations, reported per agent (``eval spacing``, CPU s).
 
 Over seeds: mean ± 95% t-interval. ``SB3/findrl`` is the mean SB3 time over the best findrl
-agent's (the findrl agent with the highest mean final return). A seed that never reaches the
-target counts its whole training time, as a lower bound (the cell says ``≥``).
+agent's (the findrl agent with the highest mean final return), by wall and by CPU time. A
+seed that never reaches the target counts its whole training time, as a lower bound (the cell
+says ``≥``).
 
 One torch thread; agents run one at a time in this process. Writes ``vs_sb3.md`` and
-``vs_sb3.json`` (atomically) under ``--out``.
+``vs_sb3.json`` (atomically, after every run, so an interrupted one keeps what it did) under
+``--out``.
 """
 
 from __future__ import annotations
@@ -64,6 +69,7 @@ from findrl.envs.observation import observation_dim
 from findrl.envs.rewards import RewardConfig
 from findrl.evaluation import EvalResult, evaluate_policy, selection_score
 from findrl.modules.qnet import HelQNetwork, load_qnet, logits_as_q_values
+from findrl.paths import CONF_DIR
 from findrl.policies import CorpusExpertPolicy
 from findrl.task import load_task
 from findrl.trainers.dagger import DaggerTrainer, corpus_examples
@@ -73,11 +79,9 @@ from findrl.utils.atomic import atomic_write_text
 
 log = logging.getLogger("bench.vs_sb3")
 
-FindrlAgent = Literal["dqn_warm", "ppo_warm", "dqn_cold", "ppo_cold"]
 Sb3Agent = Literal["sb3_dqn", "sb3_ppo"]
-FINDRL_AGENTS: tuple[str, ...] = ("dqn_warm", "ppo_warm", "dqn_cold", "ppo_cold")
 SB3_AGENTS: tuple[str, ...] = ("sb3_dqn", "sb3_ppo")
-DEFAULT_AGENTS = ("dqn_warm", "ppo_warm", "sb3_dqn", "sb3_ppo")
+DEFAULT_AGENTS = ("dqn_warm_fast", "ppo_warm", "sb3_dqn", "sb3_ppo")
 
 TASK = "find_study"
 ERROR = 0.25
@@ -101,6 +105,17 @@ SB3_MISSING = (
     "bench/vs_sb3.py needs stable-baselines3: install findrl's `bench` extra "
     "(pip install -e .[bench])"
 )
+
+
+def findrl_agents() -> tuple[str, ...]:
+    """findrl's agents: the DQN and PPO experiments of conf/experiment/ (+experiment=NAME)."""
+    return tuple(
+        sorted(
+            p.stem
+            for p in (CONF_DIR / "experiment").glob("*.yaml")
+            if p.stem.startswith(("dqn_", "ppo_")) and p.stem != "dqn_perception"
+        )
+    )
 
 
 def sb3_available() -> bool:
@@ -177,24 +192,30 @@ def _check_same_task(cfg: DictConfig) -> None:
 
 # -- the clock and the evaluations -------------------------------------------------------------
 class Clock:
-    """Training wall time: the evaluations are excluded (``paused``)."""
+    """Training wall time and this process's CPU time: the evaluations are excluded
+    (``paused``). With one torch thread the CPU time is the wall time a quiet machine would
+    show, so it is the figure to compare when other processes share the cores."""
 
     def __init__(self) -> None:
-        self.t0 = time.perf_counter()
-        self.excluded = 0.0
+        self.t0, self.c0 = time.perf_counter(), time.process_time()
+        self.excluded = self.cpu_excluded = 0.0
 
     def train_time(self) -> float:
         return time.perf_counter() - self.t0 - self.excluded
+
+    def cpu_time(self) -> float:
+        return time.process_time() - self.c0 - self.cpu_excluded
 
     def paused(self):
         clock = self
 
         class _Pause:
             def __enter__(self):
-                self.t = time.perf_counter()
+                self.t, self.c = time.perf_counter(), time.process_time()
 
             def __exit__(self, *exc):
                 clock.excluded += time.perf_counter() - self.t
+                clock.cpu_excluded += time.process_time() - self.c
 
         return _Pause()
 
@@ -202,6 +223,7 @@ class Clock:
 @dataclass
 class Point:
     train_s: float
+    cpu_s: float
     success: float
     avg_return: float
     avg_turns: float
@@ -215,12 +237,14 @@ class RunResult:
     train_s: float  # whole training time, evaluations excluded
     eval_s: float  # time spent in the periodic evaluations
     time_to_target: float | None
+    cpu_s: float = math.nan  # whole training CPU time, evaluations excluded
+    cpu_to_target: float | None = None
     points: list[Point] = field(default_factory=list)
     final: dict[str, float] = field(default_factory=dict)
 
     @property
     def eval_spacing(self) -> float:
-        ts = [p.train_s for p in self.points]
+        ts = [p.cpu_s for p in self.points]  # CPU s between evaluations
         gaps = [b - a for a, b in itertools.pairwise(ts)]
         return statistics.median(gaps) if gaps else math.nan
 
@@ -232,11 +256,12 @@ class Tracker:
         self.world, self.clock, self.target = world, clock, target
         self.points: list[Point] = []
         self.time_to_target: float | None = None
+        self.cpu_to_target: float | None = None
         self.best_score: float | None = None
         self.best_state: dict[str, torch.Tensor] | None = None
 
     def evaluate(self, policy: Callable, state: Callable[[], dict] | None = None) -> dict:
-        t = self.clock.train_time()
+        t, c = self.clock.train_time(), self.clock.cpu_time()
         with self.clock.paused():
             res = evaluate_policy(
                 self.world.eval_env,
@@ -250,6 +275,7 @@ class Tracker:
             self.points.append(
                 Point(
                     t,
+                    c,
                     res["eval/success_rate"],
                     res["eval/avg_return"],
                     res["eval/avg_turns"],
@@ -257,7 +283,15 @@ class Tracker:
                 )
             )
             if self.time_to_target is None and res["eval/success_rate"] >= self.target:
-                self.time_to_target = t
+                self.time_to_target, self.cpu_to_target = t, c
+            log.info(
+                "eval at %.1f s (CPU %.1f s) of training: success %.3f, return %.3f, turns %.2f",
+                t,
+                c,
+                res["eval/success_rate"],
+                res["eval/avg_return"],
+                res["eval/avg_turns"],
+            )
             if state is not None and (self.best_score is None or score > self.best_score):
                 self.best_score, self.best_state = score, copy.deepcopy(state())
         return res
@@ -365,11 +399,19 @@ def run_findrl(
     else:
         raise ValueError(f"experiment {experiment!r}: agent.kind {agent.kind} is not dqn or ppo")
     best = trainer.run()
-    train_s = clock.train_time()
+    train_s, cpu_s = clock.train_time(), clock.cpu_time()
     kept, _ = load_qnet(best, pairs, task.name, obs_dim)
     final = final_figures(world, make_actor(kept.eval(), len(pairs), masked))
     return RunResult(
-        experiment, seed, train_s, clock.excluded, tracker.time_to_target, tracker.points, final
+        experiment,
+        seed,
+        train_s,
+        clock.excluded,
+        tracker.time_to_target,
+        cpu_s,
+        tracker.cpu_to_target,
+        tracker.points,
+        final,
     )
 
 
@@ -434,19 +476,27 @@ def run_sb3(
             self.last = 0.0
 
         def _on_step(self) -> bool:
-            if clock.train_time() - self.last >= eval_interval:
+            if clock.cpu_time() - self.last >= eval_interval:
                 evaluate()
-                self.last = clock.train_time()
+                self.last = clock.cpu_time()
             return True
 
     model.learn(total_timesteps=budget, callback=Periodic())
     evaluate()  # the end of training, as findrl's trainers do
-    train_s = clock.train_time()
+    train_s, cpu_s = clock.train_time(), clock.cpu_time()
     model.policy.load_state_dict(tracker.best_state)
     final = final_figures(world, policy)
     env.close()
     return RunResult(
-        agent, seed, train_s, clock.excluded, tracker.time_to_target, tracker.points, final
+        agent,
+        seed,
+        train_s,
+        clock.excluded,
+        tracker.time_to_target,
+        cpu_s,
+        tracker.cpu_to_target,
+        tracker.points,
+        final,
     )
 
 
@@ -473,11 +523,15 @@ def summarise(runs: Sequence[RunResult], target: float) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for name, rs in agents.items():
         times = [r.time_to_target if r.time_to_target is not None else r.train_s for r in rs]
+        cpus = [r.cpu_to_target if r.cpu_to_target is not None else r.cpu_s for r in rs]
         row: dict[str, Any] = {
             "seeds": [r.seed for r in rs],
             "reached": sum(r.time_to_target is not None for r in rs),
             "time_to_target_s": mean_ci(times),
             "time_to_target_per_seed": [r.time_to_target for r in rs],
+            "cpu_to_target_s": mean_ci(cpus),
+            "cpu_to_target_per_seed": [r.cpu_to_target for r in rs],
+            "cpu_s": mean_ci([r.cpu_s for r in rs]),
             "train_s": mean_ci([r.train_s for r in rs]),
             "eval_spacing_s": statistics.median(r.eval_spacing for r in rs),
         }
@@ -485,14 +539,15 @@ def summarise(runs: Sequence[RunResult], target: float) -> dict[str, Any]:
             row[k] = mean_ci([r.final[k] for r in rs])
             row[f"{k}_per_seed"] = [r.final[k] for r in rs]
         out[name] = row
-    findrl = [a for a in out if a in FINDRL_AGENTS]
+    findrl = [a for a in out if a not in SB3_AGENTS]
     best = max(findrl, key=lambda a: out[a]["return"][0]) if findrl else None
     for name, row in out.items():
-        row["ratio_vs_best_findrl"] = (
-            row["time_to_target_s"][0] / out[best]["time_to_target_s"][0]
-            if best and name in SB3_AGENTS
-            else None
-        )
+        for key, clock in (("ratio_vs_best_findrl", "time"), ("cpu_ratio_vs_best_findrl", "cpu")):
+            row[key] = (
+                row[f"{clock}_to_target_s"][0] / out[best][f"{clock}_to_target_s"][0]
+                if best and name in SB3_AGENTS
+                else None
+            )
     sb3 = [a for a in out if a in SB3_AGENTS]
     verdict = None
     if best and sb3:
@@ -504,6 +559,7 @@ def summarise(runs: Sequence[RunResult], target: float) -> dict[str, Any]:
             "at_least_5x_faster_than_every_sb3": all(
                 out[best]["reached"] == len(out[best]["seeds"])
                 and (out[a]["ratio_vs_best_findrl"] or 0) >= 5.0
+                and (out[a]["cpu_ratio_vs_best_findrl"] or 0) >= 5.0
                 for a in sb3
             ),
         }
@@ -521,26 +577,34 @@ def markdown(summary: dict[str, Any], runs: Sequence[RunResult], meta: dict[str,
         f"Final figures: the kept policy (best periodic selection score) on "
         f"{meta['eval_episodes']} fixed episodes (seed {FINAL_EVAL_SEED}); periodic evaluation "
         f"on {meta['eval_episodes']} other fixed episodes (seed {PERIODIC_EVAL_SEED}). "
-        f"Cells: mean ± 95% t-interval over seeds. Times are training wall time, evaluation "
-        f"excluded for every agent; `≥`: a seed did not reach {tgt} (its whole training time "
-        f"counts). SB3 budget {meta['budget']} steps; findrl: the experiment's own budget. "
+        f"Cells: mean ± 95% t-interval over seeds. Times are training time (wall, and this "
+        f"process's CPU: the one to compare on a loaded machine), evaluation excluded for every "
+        f"agent; `≥`: a seed did not reach {tgt} (its whole training time counts). "
+        f"SB3 budget {meta['budget']} steps; findrl: the experiment's own budget. "
         f"torch threads 1, agents one at a time.",
         "",
-        f"| Agent | Time to {tgt} (s) | reached | SB3/findrl | Return | Success | Turns | "
-        "Non-elig./ep. | Train (s) | Eval spacing (s) |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        f"| Agent | Time to {tgt} (s) | CPU to {tgt} (s) | reached | SB3/findrl | "
+        "SB3/findrl (CPU) | Return | Success | Turns | Non-elig./ep. | Train (s) | "
+        "Eval spacing (CPU s) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for name, row in agents.items():
-        ratio = row["ratio_vs_best_findrl"]
         censored = row["reached"] < len(row["seeds"])
+
+        def ratio(key: str, censored: bool = censored, row: dict = row) -> str:
+            r = row[key]
+            return "–" if r is None else ("≥ " if censored else "") + f"{r:.2f}×"
+
         lines.append(
             "| "
             + " | ".join(
                 [
                     name,
                     ("≥ " if censored else "") + _pm_t(row["time_to_target_s"], 1),
+                    ("≥ " if censored else "") + _pm_t(row["cpu_to_target_s"], 1),
                     f"{row['reached']}/{len(row['seeds'])}",
-                    "–" if ratio is None else (("≥ " if censored else "") + f"{ratio:.2f}×"),
+                    ratio("ratio_vs_best_findrl"),
+                    ratio("cpu_ratio_vs_best_findrl"),
                     _pm_t(row["return"], 2),
                     _pm_t(row["success"], 1, pct=True),
                     _pm_t(row["turns"], 2),
@@ -561,9 +625,13 @@ def markdown(summary: dict[str, Any], runs: Sequence[RunResult], meta: dict[str,
             f"≥ 5× faster to {tgt} than every SB3 agent: "
             f"{'yes' if v['at_least_5x_faster_than_every_sb3'] else 'no'}.",
         ]
-    lines += ["", "Per seed: time to target (s) / final return / success", ""]
+    lines += ["", "Per seed: time to target (s, CPU s) / final return / success", ""]
     for r in runs:
-        t = "not reached" if r.time_to_target is None else f"{r.time_to_target:.1f}"
+        t = (
+            "not reached"
+            if r.time_to_target is None
+            else f"{r.time_to_target:.1f} ({r.cpu_to_target:.1f} CPU)"
+        )
         lines.append(
             f"- {r.agent} seed {r.seed}: {t} / {r.final['return']:.3f} / "
             f"{100 * r.final['success']:.1f}% (train {r.train_s:.1f} s, {len(r.points)} evals)"
@@ -594,15 +662,19 @@ def run_all(
     findrl_overrides: Sequence[str] = (),
     sb3_kwargs: dict[str, dict[str, Any]] | None = None,
     world: World | None = None,
+    on_run: Callable[[list[RunResult]], None] | None = None,
 ) -> tuple[dict[str, Any], list[RunResult]]:
     """Every agent on every seed, one at a time; the summary (see :func:`summarise`).
 
     ``sb3_kwargs``: per SB3 agent, keyword arguments over :data:`SB3_KWARGS`; ``world``:
-    a prepared :func:`make_world` (default: built here with ``eval_episodes``).
+    a prepared :func:`make_world` (default: built here with ``eval_episodes``); ``on_run``:
+    called with the runs so far after each one (the script writes its files there, so an
+    interrupted run keeps what it did).
     """
+    known = findrl_agents() + SB3_AGENTS
     for a in agents:
-        if a not in FINDRL_AGENTS + SB3_AGENTS:
-            raise ValueError(f"agent {a!r}: expected one of {FINDRL_AGENTS + SB3_AGENTS}")
+        if a not in known:
+            raise ValueError(f"agent {a!r}: expected one of {known}")
     if any(a in SB3_AGENTS for a in agents) and not sb3_available():
         raise ImportError(SB3_MISSING)
     if budget < 1 or eval_episodes < 1 or eval_interval <= 0:
@@ -615,7 +687,7 @@ def run_all(
     runs: list[RunResult] = []
     for seed in seeds:
         for a in agents:
-            if a in FINDRL_AGENTS:
+            if a not in SB3_AGENTS:
                 r = run_findrl(
                     world, a, seed, out / "runs" / f"{a}-seed{seed}", target, findrl_overrides
                 )
@@ -624,6 +696,8 @@ def run_all(
                     world, a, seed, budget, target, eval_interval, (sb3_kwargs or {}).get(a)
                 )
             runs.append(r)
+            if on_run is not None:
+                on_run(runs)
             t = "not reached" if r.time_to_target is None else f"{r.time_to_target:.1f} s"
             log.warning(
                 "%s seed %d: to %.2f %s, return %.3f, success %.3f, turns %.2f, train %.1f s",
@@ -646,21 +720,46 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--agents", nargs="+", default=list(DEFAULT_AGENTS))
     p.add_argument("--target", type=float, default=0.96)
     p.add_argument("--eval-episodes", type=int, default=1000)
-    p.add_argument("--eval-interval", type=float, default=2.0, help="SB3: s of training time")
+    p.add_argument("--eval-interval", type=float, default=2.0, help="SB3: CPU s of training")
     p.add_argument(
         "--findrl-override", action="append", default=[], help="a Hydra override for findrl"
     )
     p.add_argument("--quick", action="store_true", help="small budgets: a smoke run")
     p.add_argument("--out", type=Path, default=Path("outputs/bench_vs_sb3"))
     args = p.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s: %(message)s")
+    log.setLevel(logging.INFO)
     if any(a in SB3_AGENTS for a in args.agents) and not sb3_available():
         print(SB3_MISSING, file=sys.stderr)
         return 2
     budget = args.budget or (QUICK_BUDGET if args.quick else 20_000)
     overrides = [*(QUICK_FINDRL if args.quick else []), *args.findrl_override]
     t0 = time.perf_counter()
-    summary, runs = run_all(
+    meta = {
+        "command": "python bench/vs_sb3.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "wall_s": math.nan,
+        "budget": budget,
+        "eval_episodes": args.eval_episodes,
+        "eval_interval_s": args.eval_interval,
+        "findrl_overrides": overrides,
+        "sb3_kwargs": SB3_KWARGS,
+        "periodic_eval_seed": PERIODIC_EVAL_SEED,
+        "final_eval_seed": FINAL_EVAL_SEED,
+        "torch_threads": 1,
+    }
+
+    def write(runs: list[RunResult], done: bool = False) -> str:
+        meta["wall_s"] = time.perf_counter() - t0
+        meta["complete"] = done
+        md = markdown(summarise(runs, args.target), runs, meta)
+        args.out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(args.out / "vs_sb3.md", md)
+        doc = {"meta": meta, "summary": summarise(runs, args.target)}
+        doc["runs"] = [asdict(r) for r in runs]
+        atomic_write_text(args.out / "vs_sb3.json", json.dumps(doc, indent=2, default=str))
+        return md
+
+    _, runs = run_all(
         args.agents,
         args.seeds,
         budget,
@@ -669,25 +768,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         eval_episodes=args.eval_episodes,
         eval_interval=args.eval_interval,
         findrl_overrides=overrides,
+        on_run=write,
     )
-    meta = {
-        "command": "python bench/vs_sb3.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-        "wall_s": time.perf_counter() - t0,
-        "budget": budget,
-        "eval_episodes": args.eval_episodes,
-        "eval_interval_s": args.eval_interval,
-        "findrl_overrides": overrides,
-        "sb3_kwargs": SB3_KWARGS,
-        "periodic_eval_seed": PERIODIC_EVAL_SEED,
-        "final_eval_seed": FINAL_EVAL_SEED,
-        "torch_threads": torch.get_num_threads(),
-    }
-    md = markdown(summary, runs, meta)
-    print(md)
-    args.out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.out / "vs_sb3.md", md)
-    doc = {"meta": meta, "summary": summary, "runs": [asdict(r) for r in runs]}
-    atomic_write_text(args.out / "vs_sb3.json", json.dumps(doc, indent=2, default=str))
+    print(write(runs, done=True))
     return 0
 
 
