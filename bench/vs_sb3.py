@@ -5,8 +5,10 @@
 
 The same task for everyone: the ``find_study`` task, the default user simulator (trained on the
 default synthetic corpus, cached), error 0.25, the precondition penalty, the paper's reward and
-20 turns. findrl's agents (``+experiment=dqn_warm``, ``ppo_warm``) train on the batched FindEnv
-through findrl's own trainers (DAgger, then DqnTrainer / PpoTrainer); SB3's learn on
+20 turns. findrl's agents (``--agents``: any DQN/PPO experiment of conf/experiment/; by default
+``dqn_warm_fast``, dqn_warm's very policy with DAgger stopped at its warm-up checkpoint, and
+``ppo_warm``) train on the batched FindEnv through findrl's own trainers (DAgger, then
+DqnTrainer / PpoTrainer); SB3's learn on
 ``gymnasium.make("findrl/Find-v0")`` (the same FindEnv logic, one episode at a time, with the
 very same simulator object).
 
