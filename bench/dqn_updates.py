@@ -1,9 +1,15 @@
 """DQN update throughput: TorchRL DQNLoss updates per second (sample + loss + backward + Adam).
 
 Runs the real DqnTrainer.update on a replay buffer filled from FindEnv, for batch sizes 64, 128
-(the default) and 256; prints the median over repeats and the ratio to batch 128.
+(the default) and 256 and each ``agent.dqn.update`` implementation (``torchrl``: the replay
+buffer's sample() and DQNLoss.forward; ``fused``: the same ops without tensordicts, see
+findrl.trainers.dqn_update), in one process with the implementations' repeats interleaved (so
+a loaded machine slows both alike). Prints, per batch and implementation, the median and the
+best repeat (wall clock, and process CPU time, which a busy machine inflates less), and the
+fused/torchrl ratio of the medians.
 
-    python bench/dqn_updates.py [--repeats 5] [--updates 300] [--threads 2]
+    python bench/dqn_updates.py [--repeats 7] [--updates 200] [--threads 1]
+        [--update torchrl fused] [--batches 64 128 256]
 """
 
 from __future__ import annotations
@@ -23,14 +29,18 @@ from findrl.modules.qnet import HelQNetwork
 from findrl.policies import RandomPolicy
 from findrl.task import load_task
 from findrl.trainers import SimulatorTrainer
-from findrl.trainers.dqn import BufferConfig, DqnConfig, DqnTrainer
+from findrl.trainers.dqn import BufferConfig, DqnConfig, DqnTrainer, UpdateImpl
 
 
 def main() -> None:
     p = argparse.ArgumentParser()
-    p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--updates", type=int, default=300)
-    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--repeats", type=int, default=7)
+    p.add_argument("--updates", type=int, default=200)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument(
+        "--update", nargs="+", default=[u.value for u in UpdateImpl], choices=list(UpdateImpl)
+    )
+    p.add_argument("--batches", type=int, nargs="+", default=[64, 128, 256])
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     logging.basicConfig(level=logging.WARNING)
@@ -48,40 +58,58 @@ def main() -> None:
         PreconditionConfig(),
     )
     pairs = env.base_env.pairs
-    rates = {}
+    impls = [UpdateImpl(u) for u in args.update]
     print(
-        f"torch {torch.__version__}, {torch.get_num_threads()} threads, Q-network hidden "
-        f"(64, 64), double DQN, MSE; median of {args.repeats} x {args.updates} updates"
+        f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), Q-network hidden "
+        f"(64, 64), dropout 0.1, double DQN, MSE, Adam, grad clipping; {args.repeats} repeats x "
+        f"{args.updates} updates, interleaved; updates/s: median (best) of the repeats"
     )
-    for batch in (64, 128, 256):
+    medians: dict[tuple[int, UpdateImpl], float] = {}
+    for batch in args.batches:
         with tempfile.TemporaryDirectory() as out:
-            trainer = DqnTrainer(
-                env,
-                HelQNetwork(env.base_env.obs_dim, len(pairs)),
-                DqnConfig(),
-                BufferConfig(batch_size=batch),
-                out,
-                task=task,
-                pairs=pairs,
-                masked=False,
-                tensorboard=False,
-            )
+            trainers = {}
             policy, td = RandomPolicy(len(pairs)), env.reset()
+            steps = []
             for _ in range(40):  # 10,240 transitions
                 out_td, td = env.step_and_maybe_reset(policy(td))
-                trainer.rb.extend(out_td.select(*trainer.keys).clone())
-            for _ in range(20):  # the first samples of a new buffer are slow
-                trainer.update()
-            times = []
-            for _ in range(args.repeats):
-                t0 = time.perf_counter()
-                for _ in range(args.updates):
+                steps.append(out_td)
+            for impl in impls:
+                trainer = DqnTrainer(
+                    env,
+                    HelQNetwork(env.base_env.obs_dim, len(pairs)),
+                    DqnConfig(update=impl),
+                    BufferConfig(batch_size=batch),
+                    f"{out}/{impl}",
+                    task=task,
+                    pairs=pairs,
+                    masked=False,
+                    tensorboard=False,
+                )
+                for o in steps:
+                    trainer.rb.extend(o.select(*trainer.keys).clone())
+                for _ in range(20):  # the first samples of a new buffer are slow
                     trainer.update()
-                times.append((time.perf_counter() - t0) / args.updates)
-            rates[batch] = 1.0 / statistics.median(times)
-        ms = 1e3 / rates[batch]
-        print(f"batch {batch:4d}: {rates[batch]:8.0f} updates/s ({ms:.2f} ms/update)")
-    print(f"ratio batch 256 / batch 128 (updates/s): {rates[256] / rates[128]:.2f}")
+                trainers[impl] = trainer
+            wall: dict[UpdateImpl, list[float]] = {i: [] for i in impls}
+            cpu: dict[UpdateImpl, list[float]] = {i: [] for i in impls}
+            for _ in range(args.repeats):
+                for impl, trainer in trainers.items():
+                    t0, c0 = time.perf_counter(), time.process_time()
+                    for _ in range(args.updates):
+                        trainer.update()
+                    wall[impl].append(args.updates / (time.perf_counter() - t0))
+                    cpu[impl].append(args.updates / max(time.process_time() - c0, 1e-9))
+        for impl in impls:
+            medians[batch, impl] = statistics.median(wall[impl])
+            print(
+                f"batch {batch:4d} {impl:8s}: {medians[batch, impl]:7.0f} ({max(wall[impl]):.0f})"
+                f" updates/s wall, {1e3 / medians[batch, impl]:.2f} ms/update; CPU time "
+                f"{statistics.median(cpu[impl]):7.0f} ({max(cpu[impl]):.0f}) updates/s"
+            )
+    if UpdateImpl.torchrl in impls and UpdateImpl.fused in impls:
+        for batch in args.batches:
+            r = medians[batch, UpdateImpl.fused] / medians[batch, UpdateImpl.torchrl]
+            print(f"batch {batch:4d}: fused / torchrl (median updates/s) {r:.2f}")
 
 
 if __name__ == "__main__":

@@ -42,3 +42,6 @@ dqn:
   warm_q_offset: -5.0
   eval_every: 500
   log_every: 100
+  # how an update runs TorchRL's DQNLoss: fused (plain tensors, ~2x faster) | torchrl (its
+  # tensordict path); the same parameters bit for bit (findrl/trainers/dqn_update.py)
+  update: fused

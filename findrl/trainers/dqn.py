@@ -48,6 +48,7 @@ from torchrl.objectives import DQNLoss, HardUpdate
 from findrl.evaluation.evaluate import selection_score
 from findrl.modules.qnet import HelQNetwork, save_qnet
 from findrl.task import FindTask
+from findrl.trainers.dqn_update import FusedDqnUpdate
 from findrl.utils.atomic import atomic_write
 from findrl.utils.metrics import LoggerConfig, MetricsRecorder, fmt
 from findrl.utils.progress import progress_bar
@@ -61,6 +62,16 @@ STATE_FORMAT = "findrl.dqn_state/1"
 class Schedule(enum.StrEnum):
     paper = "paper"
     online = "online"
+
+
+class UpdateImpl(enum.StrEnum):
+    """How :meth:`DqnTrainer.update` runs TorchRL's DQNLoss (``agent.dqn.update``)."""
+
+    #: ``rb.sample()`` and ``DQNLoss.forward`` on its tensordict (the reference; ~2 ms)
+    torchrl = "torchrl"
+    #: the same ops on the loss module's parameters and the storage's tensors, without
+    #: tensordicts (findrl.trainers.dqn_update; bit-identical to ``torchrl`` on CPU)
+    fused = "fused"
 
 
 class BufferSampler(enum.StrEnum):
@@ -110,9 +121,19 @@ class DqnConfig:
     warm_q_offset: float = -5.0
     eval_every: int = 500
     log_every: int = 100
+    #: how an update runs DQNLoss: fused (the default) or torchrl; both give the same
+    #: parameters (findrl.trainers.dqn_update)
+    update: UpdateImpl = UpdateImpl.fused
 
     def __post_init__(self) -> None:
         self.schedule = Schedule(self.schedule)
+        try:
+            self.update = UpdateImpl(self.update)
+        except ValueError:
+            raise ValueError(
+                f"agent.dqn.update = {self.update!r}: expected one of "
+                f"{[u.value for u in UpdateImpl]}"
+            ) from None
         for name in (
             "episodes",
             "optimise_every",
@@ -220,7 +241,10 @@ class DqnTrainer:
         )
         self.loss.make_value_estimator(gamma=cfg.gamma)
         self.target_copy = HardUpdate(self.loss, value_network_update_interval=1)
-        self.opt = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
+        # foreach (multi-tensor) Adam for the fused update: the same arithmetic in fewer calls
+        self.opt = torch.optim.Adam(
+            self.loss.parameters(), lr=cfg.lr, foreach=cfg.update is UpdateImpl.fused
+        )
         sampler = (
             RandomSampler()
             if buffer.sampler is BufferSampler.uniform
@@ -239,6 +263,17 @@ class DqnTrainer:
         ]
         if masked:
             self.keys += ["action_mask", ("next", "action_mask")]
+        self.fused: FusedDqnUpdate | None = None
+        if cfg.update is UpdateImpl.fused:
+            self.fused = FusedDqnUpdate(
+                self.loss,
+                net.net,
+                self.rb,
+                self.opt,
+                batch_size=buffer.batch_size,
+                max_grad_norm=cfg.max_grad_norm,
+                masked=masked,
+            )
         self.metrics = MetricsRecorder(self.out_dir, "dqn", tensorboard=tensorboard, logger=logger)
         B = env.batch_size[0]
         # the loop's state (all of it goes into the resume checkpoint)
@@ -251,12 +286,16 @@ class DqnTrainer:
 
     # -- learning ---------------------------------------------------------------------------
     def update(self) -> float:
-        batch = self.rb.sample()
-        loss = self.loss(batch)["loss"]
-        self.opt.zero_grad()
-        loss.backward()
-        nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)
-        self.opt.step()
+        """One minibatch update of the online network; returns its loss."""
+        if self.fused is not None:
+            loss = self.fused()
+        else:
+            batch = self.rb.sample()
+            loss = self.loss(batch)["loss"]
+            self.opt.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm)
+            self.opt.step()
         self.updates += 1
         return loss.item()
 
