@@ -2,9 +2,9 @@
 
 :meth:`DqnTrainer.update <findrl.trainers.dqn.DqnTrainer.update>` with ``update: torchrl``
 calls the replay buffer's ``sample()`` and ``DQNLoss.forward`` on the tensordict it returns;
-about nine tenths of its 2 ms (batch 128, a 64×64 network) are tensordict bookkeeping
-(cloning the batch, swapping parameters into the module three times, ``step_mdp``, the value
-estimator's key lookups), not arithmetic.
+about half of its time (2.1–2.4 ms at batch 128 with a 64×64 network, unloaded) is tensordict
+bookkeeping (cloning the batch, swapping parameters into the module three times,
+``step_mdp``, the value estimator's key lookups), not arithmetic.
 
 :class:`FusedDqnUpdate` runs the same update with plain tensors and the same ops in the same
 order, on what the loss module owns:
@@ -28,6 +28,14 @@ on CPU, ends with exactly the parameters the TorchRL path does
 with and without double DQN, with and without an action mask): the default training stream
 is unchanged. ``DqnTrainer`` checks at construction that the loss module is one this update
 reproduces (categorical actions, l2, mean reduction, TD(0), no prioritised sampler).
+
+What is left is arithmetic: three passes of the network (the online one on the next
+observation too, for double DQN, with dropout on as DQNLoss runs it), three dropout masks
+(``bernoulli_`` of 128×64), the backward pass, clipping and Adam. ``torch.compile`` (inductor
+works on this CPU: a C compiler is there) was measured on both paths and gave no gain over this
+one (fused: 357 against 349 updates/s of CPU time, after 25 s of compiling; DQNLoss itself:
+~1.7× its eager speed after 75–95 s), and it draws dropout from its own generator, which
+would change the seeded stream; so there is no compile flag.
 """
 
 from __future__ import annotations
