@@ -148,6 +148,25 @@ def report_and_exit(prog: str, error: BaseException, cleanup: Callable[[], None]
     sys.exit(ExitCode.bad_input)
 
 
+def _drop_file_handlers(folder: Path) -> None:
+    """Close and detach every log handler that writes into ``folder``.
+
+    Closing is not enough (``logging.shutdown``): a closed ``FileHandler`` that is still attached
+    opens its file again on the next record, and raises once the folder is gone.
+    """
+    folder = folder.resolve()
+    loggers = [logging.getLogger()] + [
+        lg for lg in logging.Logger.manager.loggerDict.values() if isinstance(lg, logging.Logger)
+    ]
+    for lg in loggers:
+        for h in list(lg.handlers):
+            if isinstance(h, logging.FileHandler) and Path(h.baseFilename).resolve().is_relative_to(
+                folder
+            ):
+                lg.removeHandler(h)
+                h.close()
+
+
 def hydra_entry(prog: str) -> Callable[[Callable[[DictConfig, Path], T]], Callable[..., T]]:
     """Wrap ``run(cfg, out)`` for ``@hydra.main``: validate, run, and end cleanly on bad input.
 
@@ -167,7 +186,7 @@ def hydra_entry(prog: str) -> Callable[[Callable[[DictConfig, Path], T]], Callab
             def cleanup() -> None:
                 if not _only_hydra_files(out, started):
                     return
-                logging.shutdown()  # the log file is closed before its folder goes
+                _drop_file_handlers(out)  # the log file is closed before its folder goes
                 shutil.rmtree(out, ignore_errors=True)
                 # the day's folder and outputs/, where this run made them and left them empty
                 for parent in out.parents:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import sys
 
 import pytest
@@ -47,6 +48,13 @@ def test_bad_config_is_one_line_exit_2_and_no_files(
     assert err.startswith("findrl.train_simulator: error: ") and message in err, err
     assert "Traceback" not in err
     assert list(tmp_path.iterdir()) == []  # the run folder Hydra made is gone
+    # and no log handler still writes there (a closed one would reopen the file and raise)
+    assert not [
+        h
+        for h in logging.getLogger().handlers
+        if isinstance(h, logging.FileHandler) and h.baseFilename.startswith(str(tmp_path))
+    ]
+    logging.getLogger("findrl.test").warning("logged after the run folder went")
 
 
 def test_bad_corpus_line_names_the_file_and_line(tmp_path, monkeypatch, capsys):
