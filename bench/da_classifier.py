@@ -40,8 +40,8 @@ import torch
 from findrl.corpus.generator import SyntheticCorpusConfig, generate_corpus
 from findrl.interaction.perceive import VERIFICATIONS
 from findrl.perception.da_classifier import DaClassifierConfig
+from findrl.perception.da_trainer import DaReport, train_da_classifier
 from findrl.task import load_task
-from findrl.trainers.da_trainer import DaReport, train_da_classifier
 
 
 def _range(xs: list[float], scale: float = 100.0, digits: int = 1) -> str:
@@ -117,10 +117,10 @@ def files_table(args: argparse.Namespace) -> None:
     and threshold (one classifier per context)."""
     from omegaconf import OmegaConf
 
-    from findrl.build import build_corpus
+    from findrl.cli.evaluate_perception import evaluate_lines, read_annotations
     from findrl.config import compose, group
-    from findrl.evaluate_perception import evaluate_lines, read_annotations
-    from findrl.interaction.build import build_perception
+    from findrl.corpus.source import build_corpus
+    from findrl.interaction.assemble import build_perception
     from findrl.task import task_from_dict
 
     print(

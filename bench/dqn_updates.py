@@ -16,9 +16,9 @@ import time
 
 import torch
 
-from findrl.build import build_corpus, build_env
-from findrl.config import CorpusConfig, ErrorConfig, PreconditionConfig
+from findrl.corpus.source import CorpusConfig, build_corpus
 from findrl.envs import EldOpening, FindEnvConfig
+from findrl.envs.make import ErrorConfig, PreconditionConfig, build_env
 from findrl.modules.qnet import HelQNetwork
 from findrl.policies import RandomPolicy
 from findrl.task import load_task

@@ -13,7 +13,8 @@ the measured steps count (they run inside ``functools.reduce``)::
         --callgrind-out-file=/tmp/cg.out python bench/env_profile.py --mode steps --steps 5
 
 (the total is the ``Collected`` line of ``callgrind_annotate /tmp/cg.out``). The simulator is
-the cached default one (:func:`findrl.build.default_simulator`; the first run trains it).
+the cached default one (:func:`findrl.trainers.simulator.default_simulator`; the first run
+trains it).
 """
 
 from __future__ import annotations
@@ -29,11 +30,12 @@ import time
 
 import torch
 
-from findrl.build import build_corpus, build_env, default_simulator
-from findrl.config import CorpusConfig, ErrorConfig, PreconditionConfig
+from findrl.corpus.source import CorpusConfig, build_corpus
 from findrl.envs import EldOpening, FindEnvConfig
+from findrl.envs.make import ErrorConfig, PreconditionConfig, build_env
 from findrl.policies import RandomPolicy
 from findrl.task import load_task
+from findrl.trainers.simulator import default_simulator
 
 
 def main() -> None:

@@ -20,10 +20,10 @@ import time
 import numpy as np
 import torch
 
-from findrl.build import build_corpus, build_env
-from findrl.config import CorpusConfig, ErrorConfig, PreconditionConfig
+from findrl.corpus.source import CorpusConfig, build_corpus
 from findrl.envs import EldOpening, FindEnvConfig
-from findrl.envs.gym_env import FindGymEnv
+from findrl.envs.make import ErrorConfig, PreconditionConfig, build_env
+from findrl.experiment.gym_env import FindGymEnv
 from findrl.modules.user_simulator import UserSimulatorConfig
 from findrl.policies import RandomPolicy
 from findrl.task import load_task

@@ -26,8 +26,8 @@ import torch
 from findrl.config import compose
 from findrl.evaluation import evaluate_policy
 from findrl.evaluation.optimum import OptimumConfig, optimal_value
+from findrl.experiment import Experiment
 from findrl.policies.load import load_policy
-from findrl.train import prepare
 
 
 def _ci(xs: list[float]) -> tuple[float, float]:
@@ -62,7 +62,7 @@ def main() -> None:
                 *args.overrides,
             ]
         )
-        setup = prepare(cfg, args.out)
+        setup = Experiment.prepare(cfg, args.out)
         M = int(cfg.env.max_turns)
         env = setup.env(64, M, 0)
         t0 = time.perf_counter()

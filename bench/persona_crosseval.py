@@ -22,13 +22,13 @@ from pathlib import Path
 
 import torch
 
-from findrl.build import build_env
 from findrl.config import compose, group
 from findrl.envs import FindEnvConfig
+from findrl.envs.make import build_env
 from findrl.evaluation import evaluate_policy
+from findrl.experiment import Experiment
 from findrl.participants import participants_of
 from findrl.policies.load import load_policy
-from findrl.train import prepare
 
 
 def main() -> None:
@@ -47,7 +47,7 @@ def main() -> None:
     run, env_cfg = group(cfg, "trainer"), group(cfg, "env")
     seed = int(cfg.seed) + 3
     with tempfile.TemporaryDirectory() as out:
-        setup = prepare(cfg, Path(out))
+        setup = Experiment.prepare(cfg, Path(out))
     print(
         f"task {setup.task.name}, error p_ot={cfg.error.p_ot} p_l={cfg.error.p_l}, "
         f"preconditions {cfg.preconditions.mode}, observation {env_cfg.observation}; "

@@ -17,9 +17,9 @@ import statistics
 import torch
 from env_throughput import batched_rate  # bench/ is the script's folder
 
-from findrl.build import build_corpus, build_env
-from findrl.config import CorpusConfig, ErrorConfig, PreconditionConfig
+from findrl.corpus.source import CorpusConfig, build_corpus
 from findrl.envs import EldOpening, FindEnvConfig
+from findrl.envs.make import ErrorConfig, PreconditionConfig, build_env
 from findrl.participants import PERSONAS, Persona
 from findrl.task import load_task
 from findrl.trainers import SimulatorTrainer

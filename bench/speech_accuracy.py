@@ -7,7 +7,7 @@ LM's corpus does not have, split (seeded, ``--split-seed``) into ``--n-tune`` tu
 and the test sentences. Each voice of :data:`findrl.perception.voices.VOICE_SET` speaks the
 test sentences; the held-out voice (flite ``slt``, marked) is never used to tune anything.
 "before" is the decoder as session 2 left it (no dither, pocketsphinx's default language
-weight, its 1-best); "after" the :class:`~findrl.perception.speech.SpeechConfig` defaults (the
+weight, its 1-best); "after" the :class:`~findrl.perception.recognition.SpeechConfig` defaults (the
 tuned dither and LM weight, N-best rescoring with the task lexicon and HEL's last action as
 context where tuning kept it). Noise (``--noise`` white or
 babble, made from the tuning sentences spoken by the other voices) is mixed at ``--snr`` dB,
@@ -34,7 +34,7 @@ import torch
 from findrl.perception.action_extractor import ActionExtractor
 from findrl.perception.language_model import words
 from findrl.perception.phonetic import PhoneticLexicon, corpus_vocabulary
-from findrl.perception.speech import SpeechConfig, SpeechRecognizer
+from findrl.perception.recognition import SpeechConfig, SpeechRecognizer
 from findrl.perception.speech_eval import (
     choose,
     decode,

@@ -17,7 +17,7 @@ import statistics
 import time
 from pathlib import Path
 
-from findrl import train
+from findrl.cli import train
 from findrl.config import compose
 
 

@@ -15,7 +15,7 @@ def _register_gymnasium() -> None:
     except ImportError:  # gymnasium is a dependency, but the rest of findrl works without it
         return
     if "findrl/Find-v0" not in gymnasium.registry:
-        gymnasium.register(id="findrl/Find-v0", entry_point="findrl.envs.gym_env:FindGymEnv")
+        gymnasium.register(id="findrl/Find-v0", entry_point="findrl.experiment.gym_env:FindGymEnv")
 
 
 _register_gymnasium()

@@ -39,9 +39,8 @@ def make_env(
     max_turns=20,
 ):
     """FindEnv with its transforms, as the tests build it (error p on both slots)."""
-    from findrl.build import build_env
-    from findrl.config import ErrorConfig, PreconditionConfig
     from findrl.envs import FindEnvConfig
+    from findrl.envs.make import ErrorConfig, PreconditionConfig, build_env
 
     return build_env(
         task,
@@ -107,7 +106,7 @@ def _cache_in_tmp(tmp_path_factory):
 def study_da_folder(study_task, study_corpus, tmp_path_factory):
     """A small DA classifier trained here on the default corpus and saved (seconds, one core)."""
     from findrl.perception.da_classifier import DaClassifierConfig
-    from findrl.trainers.da_trainer import train_da_classifier
+    from findrl.perception.da_trainer import train_da_classifier
 
     cfg = DaClassifierConfig(epochs=6, n_aug=0, synonyms="none", lr=3e-3, patience=None)
     classifier, _ = train_da_classifier(study_task, study_corpus, cfg)

@@ -431,7 +431,7 @@ def wav_perception(study_task, study_corpus):
     from findrl.interaction.perceive import Perception, PerceptionConfig, default_calibration
     from findrl.perception import ActionExtractor, PointingRecognizer
     from findrl.perception.phonetic import corpus_vocabulary
-    from findrl.perception.speech import SpeechConfig, SpeechRecognizer
+    from findrl.perception.recognition import SpeechConfig, SpeechRecognizer
 
     class _Fixed:
         def predict_proba(self, text):

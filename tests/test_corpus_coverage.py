@@ -10,12 +10,11 @@ from collections import Counter
 
 import pytest
 
-from findrl.build import build_corpus
-from findrl.config import CorpusConfig
+from findrl.cli.evaluate_perception import DATA_DIR
 from findrl.corpus.calibration import ELD_DA_SHARES, ELD_DA_SHARES_AFTER
 from findrl.corpus.generator import SyntheticCorpusConfig, generate_corpus
 from findrl.corpus.grammar import UtteranceGrammar
-from findrl.evaluate_perception import DATA_DIR
+from findrl.corpus.source import CorpusConfig, build_corpus
 from findrl.task import Speaker
 
 #: Stated bound: per ELD action, the total-variation distance between the DA shares of a large

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from findrl.corpus.__main__ import main as corpus_cli
+from findrl.cli.corpus import main as corpus_cli
 from findrl.corpus.generator import SyntheticCorpusConfig, generate_corpus
 from findrl.corpus.io import (
     CorpusError,

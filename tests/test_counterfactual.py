@@ -6,15 +6,15 @@ import pytest
 import torch
 from tensordict import TensorDictBase
 
-from findrl.corpus.counterfactual import (
+from findrl.envs.find_env import Col
+from findrl.evaluation import evaluate_policy
+from findrl.modules import SimulatorFeatures, examples_from_trials
+from findrl.modules.counterfactual import (
     COUNTERFACTUAL_RULES,
     LOOKS,
     counterfactual_examples,
     previous_hel_actions,
 )
-from findrl.envs.find_env import Col
-from findrl.evaluation import evaluate_policy
-from findrl.modules import SimulatorFeatures, examples_from_trials
 from findrl.policies import HbatnPolicy
 from findrl.task import EldAction, HelAction
 from findrl.trainers import SimulatorTrainer, SimulatorTrainerConfig

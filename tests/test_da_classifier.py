@@ -32,6 +32,15 @@ from findrl.perception.da_classifier import (
     context_token,
     train_tokenizer,
 )
+from findrl.perception.da_trainer import (
+    DaReport,
+    calibration_error,
+    fit_temperature,
+    negative_log_likelihood,
+    score_predictions,
+    sentences_from_trials,
+    train_da_classifier,
+)
 from findrl.perception.synonyms import (
     DEFAULT_WORDNET_ROOT,
     CombinedSynonyms,
@@ -41,15 +50,6 @@ from findrl.perception.synonyms import (
     make_synonym_source,
 )
 from findrl.task import Speaker, load_task, task_from_dict
-from findrl.trainers.da_trainer import (
-    DaReport,
-    calibration_error,
-    fit_temperature,
-    negative_log_likelihood,
-    score_predictions,
-    sentences_from_trials,
-    train_da_classifier,
-)
 
 SENTENCES = [
     "I need the yellow ball, please.",

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from findrl.entry import ExitCode
+from findrl.cli.entry import ExitCode
 
 BAD_OVERRIDES = [
     (["error.p_ot=2"], "error.p_ot = 2.0: expected a probability in [0, 1]"),
@@ -34,7 +34,7 @@ BAD_OVERRIDES = [
 def test_bad_config_is_one_line_exit_2_and_no_files(
     tmp_path, monkeypatch, capsys, overrides, message
 ):
-    from findrl import train_simulator
+    from findrl.cli import train_simulator
 
     monkeypatch.chdir(tmp_path)
     monkeypatch.delenv("HYDRA_FULL_ERROR", raising=False)
@@ -50,7 +50,7 @@ def test_bad_config_is_one_line_exit_2_and_no_files(
 
 
 def test_bad_corpus_line_names_the_file_and_line(tmp_path, monkeypatch, capsys):
-    from findrl import train_simulator
+    from findrl.cli import train_simulator
 
     corpus = tmp_path / "c.jsonl"
     corpus.write_text('{"id": "x"}\n')
@@ -68,7 +68,7 @@ def test_bad_corpus_line_names_the_file_and_line(tmp_path, monkeypatch, capsys):
 
 
 def test_debug_switch_gives_the_traceback(tmp_path, monkeypatch, capsys):
-    from findrl import train_simulator
+    from findrl.cli import train_simulator
 
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("FINDRL_DEBUG", "1")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from findrl.evaluate_perception import (
+from findrl.cli.evaluate_perception import (
     DATA_DIR,
     AnnotationError,
     evaluate_lines,

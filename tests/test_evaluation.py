@@ -257,13 +257,13 @@ def test_cross_evaluation_writes_a_table_per_participant_and_a_pooled_one(
     tmp_path, study_task, study_corpus, study_simulator, study_opening
 ):
     from findrl.config import compose
+    from findrl.experiment import POOLED, Experiment
     from findrl.participants import persona
-    from findrl.train import POOLED, Setup, cross_evaluate, write_results
 
     cfg = compose(["trainer.eval_episodes=120", "trainer.eval_participants=[corpus,terse]"])
     pairs = list(study_task.hel_pairs)
     table = ExpertTable.from_trials(study_corpus, study_task)
-    setup = Setup(
+    exp = Experiment(
         cfg, tmp_path, study_task, study_corpus, study_simulator, study_opening, table, pairs
     )
 
@@ -271,15 +271,15 @@ def test_cross_evaluation_writes_a_table_per_participant_and_a_pooled_one(
         return {"hbatn": HbatnPolicy(study_task, pairs), "random": RandomPolicy(len(pairs), seed=4)}
 
     who = {"corpus": None, "terse": persona("terse"), "impatient": persona("impatient")}
-    cross = cross_evaluate(setup, policies(), 3, who)
+    cross = exp.cross_evaluate(policies(), 3, who)
     assert list(cross) == ["corpus", "terse", "impatient", POOLED]
     # the same seeded episodes whatever else was evaluated before (random's generator too)
-    alone = cross_evaluate(setup, policies(), 3, {"impatient": who["impatient"]})
+    alone = exp.cross_evaluate(policies(), 3, {"impatient": who["impatient"]})
     assert alone["impatient"] == cross["impatient"]
     pooled = cross[POOLED]["random"]
     assert pooled.n_episodes == 240 and pooled.episodes.strata == (120, 120)
     assert pooled == pool([cross["terse"]["random"], cross["impatient"]["random"]])
-    write_results(setup, cross["corpus"], {"evaluation": 1.0}, cross)
+    exp.write_results(cross["corpus"], {"evaluation": 1.0}, cross)
     md = (tmp_path / "results.md").read_text()
     assert "mean return − 1 × non-eligible moves per episode" in md
     assert "### corpus (the neural user simulator, trained on the corpus): the training" in md
@@ -295,8 +295,8 @@ def test_cross_evaluation_writes_a_table_per_participant_and_a_pooled_one(
 
 def test_eval_participants_option():
     from findrl.config import compose, group
+    from findrl.experiment import eval_participants, training_participant
     from findrl.participants import PERSONAS
-    from findrl.train import eval_participants, training_participant
 
     every = eval_participants(compose([]))
     assert list(every) == ["corpus", *PERSONAS] and every["corpus"] is None

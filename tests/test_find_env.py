@@ -6,9 +6,9 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from findrl.config import ErrorConfig, PreconditionMode
 from findrl.corpus.expert_table import ExpertTable
 from findrl.envs import Col, FindEnv, FindEnvConfig, RewardConfig
+from findrl.envs.make import ErrorConfig, PreconditionMode
 from findrl.policies import CorpusExpertPolicy, RandomPolicy, expert_lookup
 from findrl.task import EldAction, HelAction
 

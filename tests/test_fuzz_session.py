@@ -36,7 +36,7 @@ from findrl.interaction.session import (
 from findrl.interaction.tracker import TrialTracker
 from findrl.perception import ActionExtractor, PointingRecognizer
 from findrl.perception.phonetic import corpus_vocabulary, tokenize
-from findrl.perception.speech import SpeechConfig
+from findrl.perception.recognition import SpeechConfig
 from findrl.policies import load_policy
 from findrl.task import load_task
 

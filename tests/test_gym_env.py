@@ -6,7 +6,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import findrl  # noqa: F401 - registers findrl/Find-v0
-from findrl.envs.gym_env import FindGymEnv
+from findrl.experiment.gym_env import FindGymEnv
 
 
 @pytest.fixture(scope="module")

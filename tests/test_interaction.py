@@ -210,7 +210,7 @@ def test_bad_gestures_and_audio_make_the_robot_ask_again(study_task, rules, tmp_
 def test_the_wav_channel_recognises_speech_and_keeps_the_gold_text(
     study_task, study_corpus, tmp_path
 ):
-    from findrl.perception.speech import SpeechConfig, SpeechRecognizer
+    from findrl.perception.recognition import SpeechConfig, SpeechRecognizer
 
     wav = tmp_path / "turn1.wav"
     subprocess.run(["espeak-ng", "-w", str(wav), "I need the red cup"], check=True)
@@ -308,7 +308,7 @@ def _task():
 
 
 def test_train_da_classifier_entry_point_writes_a_loadable_classifier(study_task, tmp_path):
-    from findrl import train_da_classifier
+    from findrl.cli import train_da_classifier
     from findrl.config import compose
 
     cfg = compose(

@@ -7,8 +7,8 @@ import csv
 import pytest
 from hydra.errors import MissingConfigException
 
+from findrl.cli.entry import validate_config
 from findrl.config import compose, group
-from findrl.entry import validate_config
 from findrl.utils import metrics
 from findrl.utils.metrics import LoggerBackend, LoggerConfig, MetricsRecorder
 

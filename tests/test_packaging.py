@@ -19,16 +19,16 @@ from findrl.utils.progress import progress_disabled
 ROOT = Path(__file__).resolve().parents[1]
 
 SCRIPTS = {
-    "findrl-train": "findrl.train:main",
-    "findrl-evaluate": "findrl.evaluate:main",
-    "findrl-interact": "findrl.interact:main",
-    "findrl-user-study": "findrl.user_study:main",
-    "findrl-train-simulator": "findrl.train_simulator:main",
-    "findrl-train-da-classifier": "findrl.train_da_classifier:main",
-    "findrl-corpus": "findrl.corpus.__main__:main",
-    "findrl-report": "findrl.report:main",
-    "findrl-evaluate-perception": "findrl.evaluate_perception:main",
-    "findrl-calibrate-errors": "findrl.calibrate_errors:main",
+    "findrl-train": "findrl.cli.train:main",
+    "findrl-evaluate": "findrl.cli.evaluate:main",
+    "findrl-interact": "findrl.cli.interact:main",
+    "findrl-user-study": "findrl.cli.user_study:main",
+    "findrl-train-simulator": "findrl.cli.train_simulator:main",
+    "findrl-train-da-classifier": "findrl.cli.train_da_classifier:main",
+    "findrl-corpus": "findrl.cli.corpus:main",
+    "findrl-report": "findrl.cli.report:main",
+    "findrl-evaluate-perception": "findrl.cli.evaluate_perception:main",
+    "findrl-calibrate-errors": "findrl.cli.calibrate_errors:main",
 }
 #: the Hydra apps: `--cfg job` composes the config from CONF_DIR and prints it
 HYDRA_APPS = ["findrl-train", "findrl-evaluate", "findrl-interact", "findrl-user-study",
@@ -88,6 +88,26 @@ def test_console_script_targets_import(script):
     assert callable(getattr(importlib.import_module(module), func))
 
 
+#: `python -m findrl.X` -> the findrl.cli module it runs (README, Makefile, scripts use them)
+SHIMS = {
+    "findrl.corpus.__main__": "findrl.cli.corpus",
+    **{
+        f"findrl.{t[len('findrl.cli.') : -len(':main')]}": t[: -len(":main")]
+        for t in SCRIPTS.values()
+    },
+}
+SHIMS.pop("findrl.corpus")
+
+
+@pytest.mark.parametrize("shim", sorted(SHIMS))
+def test_python_m_shims_run_the_cli_main(shim):
+    # findrl/train.py etc.: a few lines that import findrl.cli's main and run it
+    cli = importlib.import_module(SHIMS[shim])
+    assert importlib.import_module(shim).main is cli.main
+    source = (ROOT / f"{shim.replace('.', '/')}.py").read_text()
+    assert len([line for line in source.splitlines() if line.strip()]) <= 8, shim
+
+
 @pytest.mark.parametrize("script", HYDRA_APPS)
 def test_hydra_apps_run_without_arguments(script, monkeypatch, capsys):
     # a console script calls main() with no arguments: Hydra reads sys.argv itself
@@ -105,7 +125,7 @@ def test_hydra_apps_run_without_arguments(script, monkeypatch, capsys):
 
 
 def test_corpus_script_returns_an_exit_code(tmp_path):
-    from findrl.corpus.__main__ import main
+    from findrl.cli.corpus import main
 
     out = tmp_path / "x.jsonl"
     assert main(["generate", "--trials", "3", "--out", str(out)]) == 0

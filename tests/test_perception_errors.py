@@ -10,11 +10,11 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from findrl import calibrate_errors
-from findrl.build import build_env
-from findrl.calibrate_errors import GoldInput, Tally, read_annotated
-from findrl.config import ErrorConfig, ErrorKind, PreconditionConfig, compose, group
+from findrl.cli import calibrate_errors
+from findrl.cli.calibrate_errors import GoldInput, Tally, read_annotated
+from findrl.config import compose, group
 from findrl.envs import Col, FindEnvConfig
+from findrl.envs.make import ErrorConfig, ErrorKind, PreconditionConfig, build_env
 from findrl.envs.perception_errors import (
     Confusion,
     HeardMoves,
@@ -374,7 +374,7 @@ def test_a_bad_error_profile_fails_when_the_group_is_built(tmp_path):
 
 
 def test_experiment_dqn_perception_uses_perception_errors_and_the_realistic_observation(tmp_path):
-    from findrl import train
+    from findrl.cli import train
 
     from .test_pipeline import SMALL
 
@@ -391,7 +391,7 @@ def test_experiment_dqn_perception_uses_perception_errors_and_the_realistic_obse
 
 @pytest.mark.slow
 def test_experiment_dqn_perception_trains(tmp_path):
-    from findrl import train
+    from findrl.cli import train
 
     from .test_pipeline import SMALL
 

@@ -152,9 +152,8 @@ SIMULATOR_DIGEST = "2f6109979e5ae192b9272f84771d0a23f87b1d396a7bae6e0e526df645d5
 
 
 def _persona_env(task, sim, opening, who, *, batch=512, p=0.0, mode="penalty", seed=0, turns=20):
-    from findrl.build import build_env
-    from findrl.config import ErrorConfig, PreconditionConfig
     from findrl.envs import FindEnvConfig
+    from findrl.envs.make import ErrorConfig, PreconditionConfig, build_env
 
     return build_env(
         task,

@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from findrl import evaluate as evaluate_entry
-from findrl import train
+from findrl.cli import evaluate as evaluate_entry
+from findrl.cli import train
 from findrl.config import compose
 
 #: Small but real: the whole pipeline in a few seconds.

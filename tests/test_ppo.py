@@ -10,11 +10,11 @@ import pytest
 import torch
 from hydra.errors import MissingConfigException
 
-from findrl import evaluate as evaluate_entry
-from findrl import train
+from findrl.cli import evaluate as evaluate_entry
+from findrl.cli import train
+from findrl.cli.entry import ExitCode, validate_config
 from findrl.config import compose
 from findrl.corpus.expert_table import ExpertTable
-from findrl.entry import ExitCode, validate_config
 from findrl.evaluation import evaluate_policy, selection_score
 from findrl.modules.qnet import HelQNetwork, load_qnet
 from findrl.policies import CorpusExpertPolicy
@@ -243,7 +243,8 @@ def test_ppo_warm_end_to_end(tmp_path):
 
 def test_one_torch_thread_is_the_default():
     """trainer.threads defaults to 1 (TrainerConfig, the one place): 2 collapse under load."""
-    from findrl.config import TrainerConfig, group
+    from findrl.config import group
+    from findrl.experiment.config import TrainerConfig
 
     assert TrainerConfig().threads == 1
     assert group(compose([]), "trainer").threads == 1

@@ -10,11 +10,8 @@ import sys
 
 import pytest
 
-from findrl import report as report_mod
-from findrl.config import compose
-from findrl.corpus.expert_table import ExpertTable
-from findrl.policies import HbatnPolicy, RandomPolicy
-from findrl.report import (
+from findrl.cli import report as report_mod
+from findrl.cli.report import (
     MIN_SEEDS,
     ReportError,
     SeedSummary,
@@ -23,7 +20,10 @@ from findrl.report import (
     report,
     t_quantile,
 )
-from findrl.train import Setup, cross_evaluate, write_results
+from findrl.config import compose
+from findrl.corpus.expert_table import ExpertTable
+from findrl.experiment import Experiment
+from findrl.policies import HbatnPolicy, RandomPolicy
 
 from .test_pipeline import SMALL
 
@@ -53,15 +53,15 @@ def multirun(tmp_path_factory, study_task, study_corpus, study_simulator, study_
                 *extra,
             ]
         )
-        setup = Setup(
+        exp = Experiment(
             cfg, root / job, study_task, study_corpus, study_simulator, study_opening, table, pairs
         )
         policies = {
             "hbatn": HbatnPolicy(study_task, pairs),
             "random": RandomPolicy(len(pairs), seed=seed),
         }
-        cross = cross_evaluate(setup, policies, seed + 3, {"corpus": None})
-        write_results(setup, cross["corpus"], {"evaluation": 0.1}, cross)
+        cross = exp.cross_evaluate(policies, seed + 3, {"corpus": None})
+        exp.write_results(cross["corpus"], {"evaluation": 0.1}, cross)
     return root
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from findrl import train
+from findrl.cli import train
 from findrl.config import compose
 from findrl.trainers.dagger import DaggerTrainer
 from findrl.trainers.dqn import DqnTrainer

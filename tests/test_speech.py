@@ -39,14 +39,7 @@ from findrl.perception.language_model import (
     words,
 )
 from findrl.perception.phonetic import PhoneticLexicon
-from findrl.perception.rescoring import (
-    Expect,
-    RescoreConfig,
-    Rescorer,
-    context_models,
-    expectation,
-)
-from findrl.perception.speech import (
+from findrl.perception.recognition import (
     AudioError,
     SpeechConfig,
     SpeechModelFiles,
@@ -58,6 +51,13 @@ from findrl.perception.speech import (
     read_wav,
     resample,
     word_errors,
+)
+from findrl.perception.rescoring import (
+    Expect,
+    RescoreConfig,
+    Rescorer,
+    context_models,
+    expectation,
 )
 from findrl.perception.voices import (
     HELD_OUT,
@@ -449,7 +449,7 @@ def test_word_errors_counts_each_kind():
 # -- text-to-speech --------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def tts():
-    from findrl.execution.speech import TextToSpeech, TtsConfig
+    from findrl.execution.synthesis import TextToSpeech, TtsConfig
 
     if ESPEAK is None:
         pytest.skip("espeak-ng is not installed")
@@ -473,9 +473,9 @@ def test_tts_save_wav_is_atomic_and_recognised(tts, recognizer, tmp_path):
 
 @needs_espeak
 def test_say_plays_through_the_player_and_never_raises(caplog):
-    from findrl.execution.speech import TextToSpeech, TtsConfig
+    from findrl.execution.synthesis import TextToSpeech, TtsConfig
 
-    with caplog.at_level(logging.WARNING, logger="findrl.execution.speech"):
+    with caplog.at_level(logging.WARNING, logger="findrl.execution.synthesis"):
         TextToSpeech(TtsConfig(voice=VOICE, player=("true",))).say("Is it this one?")
         assert caplog.text == ""
         TextToSpeech(TtsConfig(voice=VOICE, player=("false",))).say("Is it this one?")
@@ -489,7 +489,7 @@ def test_say_plays_through_the_player_and_never_raises(caplog):
 
 @needs_espeak
 def test_unknown_voice_and_bad_tts_config_raise():
-    from findrl.execution.speech import TextToSpeech, TtsConfig
+    from findrl.execution.synthesis import TextToSpeech, TtsConfig
 
     with pytest.raises(ValueError, match=r"tts.voice = 'no-such-voice'.*allowed: .*gmw/en-us"):
         TextToSpeech(TtsConfig(voice="no-such-voice"))
@@ -500,11 +500,11 @@ def test_unknown_voice_and_bad_tts_config_raise():
 
 
 def test_silent_speech_records_what_would_be_said(caplog):
-    from findrl.execution.speech import SilentSpeech, TtsConfig, make_speech
+    from findrl.execution.synthesis import SilentSpeech, TtsConfig, make_speech
 
     speech = make_speech(TtsConfig(backend="silent"))
     assert isinstance(speech, SilentSpeech)
-    with caplog.at_level(logging.INFO, logger="findrl.execution.speech"):
+    with caplog.at_level(logging.INFO, logger="findrl.execution.synthesis"):
         speech.say("Should I look in the drawer?")
         speech.say("Is it this cup?")
     assert speech.said == ["Should I look in the drawer?", "Is it this cup?"]
@@ -514,7 +514,7 @@ def test_silent_speech_records_what_would_be_said(caplog):
 def test_make_speech_falls_back_to_silent_where_espeak_cannot_start(monkeypatch, caplog):
     import pyttsx3
 
-    from findrl.execution.speech import SilentSpeech, SpeechOutputError, TtsConfig, make_speech
+    from findrl.execution.synthesis import SilentSpeech, SpeechOutputError, TtsConfig, make_speech
 
     def broken(*args, **kwargs):
         raise RuntimeError("could not initialize espeak")
@@ -522,7 +522,7 @@ def test_make_speech_falls_back_to_silent_where_espeak_cannot_start(monkeypatch,
     monkeypatch.setattr(pyttsx3, "init", broken)
     with pytest.raises(SpeechOutputError, match=r"could not initialize espeak.*tts.backend=silent"):
         make_speech(TtsConfig(), fallback_silent=False)
-    with caplog.at_level(logging.WARNING, logger="findrl.execution.speech"):
+    with caplog.at_level(logging.WARNING, logger="findrl.execution.synthesis"):
         speech = make_speech(TtsConfig())
     assert isinstance(speech, SilentSpeech) and "only logged" in caplog.text
 

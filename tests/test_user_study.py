@@ -13,11 +13,11 @@ import pytest
 
 from findrl.corpus.io import load_trials
 from findrl.corpus.schema import Move, Trial, TrialSource
-from findrl.evaluation.user_study import UserStudyReport, judge_input, measure_session
 from findrl.execution import LoggingRobot, RobotConfig, SilentSpeech, TextGenerator
 from findrl.interaction.execute import MoveExecutor
 from findrl.interaction.perceive import Perception, PerceptionConfig, default_calibration
 from findrl.interaction.session import InteractionConfig, InteractiveSession, parse_gestures
+from findrl.interaction.study import UserStudyReport, judge_input, measure_session
 from findrl.interaction.virtual import (
     Channel,
     GoldInput,
@@ -357,7 +357,7 @@ def test_the_entry_point_writes_the_table(study_da_folder, tmp_path):
 
 @pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
 def test_ssres_are_counted_from_real_recognition(study_task, study_corpus, parts, tmp_path):
-    from findrl.perception.speech import SpeechConfig, SpeechRecognizer
+    from findrl.perception.recognition import SpeechConfig, SpeechRecognizer
 
     rec = SpeechRecognizer(study_task, trials=study_corpus, config=SpeechConfig(channel="wav"))
     rates = []

@@ -16,12 +16,12 @@ from torch import nn
 from findrl.config import compose, group
 from findrl.corpus.io import load_trials
 from findrl.corpus.schema import Move
-from findrl.evaluation.user_study import StudyConfig, UserStudyReport, measure_session
 from findrl.execution import LoggingRobot, RobotConfig, SilentSpeech, TextGenerator
 from findrl.interaction.execute import MoveExecutor
 from findrl.interaction.perceive import Perception, PerceptionConfig, default_calibration
 from findrl.interaction.persona_words import PHRASES
 from findrl.interaction.session import GIVE_UP, InteractionConfig, InteractiveSession
+from findrl.interaction.study import StudyConfig, UserStudyReport, measure_session
 from findrl.interaction.virtual import ParticipantConfig, VirtualParticipant
 from findrl.participants import PERSONAS, persona
 from findrl.perception import ActionExtractor, PhoneticLexicon, PointingRecognizer
@@ -296,7 +296,7 @@ def test_every_persona_plays_a_session_with_the_gold_kept(study_task, parts, tmp
 
 
 def test_the_study_mixes_personas_by_default(study_da_folder, tmp_path):
-    from findrl.user_study import run
+    from findrl.cli.user_study import run
 
     study = StudyConfig()
     assert study.personas == ["corpus", *PERSONAS]

@@ -4,7 +4,7 @@
         [held_out_seed=1000] [held_out_trials=100] [speech_moves=150] [gestures=200]
         [seed=0] [OTHER HYDRA OVERRIDES...]
 
-The perception stack is the one a session uses (:func:`findrl.interaction.build.build_perception`
+The perception stack is the one a session uses (:func:`findrl.interaction.assemble.build_perception`
 from the composed ``perception`` group: the DA classifier trained on the run's corpus, the
 action extractor with its phonetic dictionary, the pointing recogniser; for ``perception=wav``
 the speech recogniser). It is scored on inputs whose truth is known and that it was not
@@ -47,10 +47,10 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-from findrl.build import build_corpus
-from findrl.config import CorpusSource, compose, group
+from findrl.config import compose, group
 from findrl.corpus.generator import SyntheticCorpusConfig, generate_corpus
 from findrl.corpus.schema import Trial
+from findrl.corpus.source import CorpusSource, build_corpus
 from findrl.envs.perception_errors import (
     Confusion,
     PerceptionErrorProfile,
@@ -61,7 +61,7 @@ from findrl.envs.perception_errors import (
     eld_moves,
     profile_table,
 )
-from findrl.interaction.build import build_perception
+from findrl.interaction.assemble import build_perception
 from findrl.interaction.perceive import Perception
 from findrl.interaction.session import Heard
 from findrl.interaction.tracker import TrialTracker

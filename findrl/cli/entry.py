@@ -30,12 +30,12 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from omegaconf.errors import OmegaConfBaseException
 
 from findrl.config import SCHEMAS, group
-from findrl.paths import CONF_DIR
-from findrl.task import FindTask, task_from_dict
+from findrl.participants import participants_of
+from findrl.task.config import task_of
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -70,16 +70,6 @@ EXPECTED: tuple[type[BaseException], ...] = (
 )
 
 
-def task_of(cfg: DictConfig) -> FindTask:
-    """The task of a composed config; its errors name the task's YAML file."""
-    source = "task"
-    if HydraConfig.initialized():
-        choice = HydraConfig.get().runtime.choices.get("task")
-        if choice:
-            source = str(CONF_DIR / "task" / f"{choice}.yaml")
-    return task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), source=source)
-
-
 def validate_config(cfg: DictConfig) -> dict[str, Any]:
     """Check the whole config before any work; returns each group's dataclass.
 
@@ -102,8 +92,6 @@ def validate_config(cfg: DictConfig) -> dict[str, Any]:
     if "task" in cfg:
         task_of(cfg)
     if "participant" in cfg:  # its options have their own schemas (findrl.participants)
-        from findrl.participants import participants_of
-
         groups["participant"] = participants_of(cfg)
     buffer = groups.get("buffer")
     if buffer is not None and buffer.batch_size > buffer.size:

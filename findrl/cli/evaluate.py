@@ -27,26 +27,20 @@ import hydra
 from omegaconf import DictConfig
 from torch import nn
 
+from findrl.cli.entry import hydra_entry, task_of
 from findrl.config import register_schemas
-from findrl.entry import hydra_entry, task_of
+from findrl.experiment import Experiment
 from findrl.participants import Persona, participants_of
+from findrl.participants.config import CORPUS
 from findrl.paths import CONF_DIR
 from findrl.policies.load import Baseline, load_policy
-from findrl.train import (
-    CORPUS,
-    Setup,
-    cross_evaluate,
-    prepare,
-    results_json,
-    results_markdown,
-)
 from findrl.utils.atomic import atomic_write_text
 
 log = logging.getLogger("findrl.evaluate")
 register_schemas()
 
 
-def policy_of(setup: Setup, spec: str) -> nn.Module:
+def policy_of(setup: Experiment, spec: str) -> nn.Module:
     """A baseline by name, or a HEL policy checkpoint by path, for this run's setup."""
     return load_policy(
         spec,
@@ -73,16 +67,16 @@ def run(cfg: DictConfig, out: Path) -> dict[str, float]:
         # in a second, not after the simulator
         task = task_of(cfg)
         load_policy(str(spec), task, list(task.hel_pairs))
-    setup = prepare(cfg, out, participant=(CORPUS, None))
+    setup = Experiment.prepare(cfg, out, participant=(CORPUS, None))
     name = spec if spec in list(Baseline) else Path(spec).stem
     policies = {name: policy_of(setup, str(spec))}
     for b in Baseline:
         policies.setdefault(b.value, policy_of(setup, b.value))
-    cross = cross_evaluate(setup, policies, int(cfg.seed) + 3, participants(cfg))
+    cross = setup.cross_evaluate(policies, int(cfg.seed) + 3, participants(cfg))
     results = cross[CORPUS]
     title = f"findrl evaluation of {spec}"
-    atomic_write_text(out / "evaluation.md", results_markdown(setup, results, cross, title))
-    atomic_write_text(out / "evaluation.json", results_json(setup, results, cross))
+    atomic_write_text(out / "evaluation.md", setup.results_markdown(results, cross, title))
+    atomic_write_text(out / "evaluation.json", setup.results_json(results, cross))
     log.info("%s: %s", name, results[name].to_dict())
     return results[name].to_dict()
 

@@ -456,9 +456,9 @@ def evaluate_lines(
 def run(file: str | Path, overrides: Sequence[str], out: str | Path | None) -> PerceptionReport:
     """Build the session's perception from the composed config, read ``file``, score it, and
     write the JSON report to ``out`` (default ``FILE-STEM.perception.json``)."""
-    from findrl.build import build_corpus
     from findrl.config import compose, group
-    from findrl.interaction.build import build_perception
+    from findrl.corpus.source import build_corpus
+    from findrl.interaction.assemble import build_perception
     from findrl.task import task_from_dict
 
     cfg = compose(list(overrides))

@@ -36,10 +36,10 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from findrl.build import build_corpus
+from findrl.cli.entry import hydra_entry, task_of
 from findrl.config import group, register_schemas
-from findrl.entry import hydra_entry, task_of
-from findrl.interaction.build import build_executor, build_perception, session_policy
+from findrl.corpus.source import build_corpus
+from findrl.interaction.assemble import build_executor, build_perception, session_policy
 from findrl.interaction.session import InteractiveSession, SessionIO, SessionResult
 from findrl.paths import CONF_DIR
 from findrl.utils.atomic import atomic_write_text

@@ -20,11 +20,11 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from findrl.build import build_corpus
+from findrl.cli.entry import hydra_entry, task_of
 from findrl.config import group, register_schemas
-from findrl.entry import hydra_entry, task_of
+from findrl.corpus.source import build_corpus
 from findrl.paths import CONF_DIR
-from findrl.trainers import DaReport, train_da_classifier
+from findrl.perception.da_trainer import DaReport, train_da_classifier
 
 log = logging.getLogger("findrl.train_da_classifier")
 register_schemas()

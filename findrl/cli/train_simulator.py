@@ -19,11 +19,12 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from findrl.build import build_corpus, train_simulator
+from findrl.cli.entry import hydra_entry, task_of
 from findrl.config import group, register_schemas
-from findrl.entry import hydra_entry, task_of
+from findrl.corpus.source import build_corpus
 from findrl.paths import CONF_DIR
 from findrl.trainers import write_table1
+from findrl.trainers.simulator import train_simulator
 from findrl.utils.atomic import atomic_write_text
 
 log = logging.getLogger("findrl.train_simulator")

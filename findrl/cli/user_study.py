@@ -7,7 +7,7 @@ mod their number; ``study.personas=[corpus]`` the corpus' ELD alone), in a full 
 session (perception with the DA classifier, the action extractor, pointing recognition and,
 with ``perception=wav``, speech recognition of espeak-ng's voice; the policy as HEL; execution
 without speech or robot). The measures are the paper's Table "Results of the preliminary user study"
-(:mod:`findrl.evaluation.user_study`). Writes into the run folder ``user_study.md`` /
+(:mod:`findrl.interaction.study`). Writes into the run folder ``user_study.md`` /
 ``user_study.json`` and, per participant, ``participants/pNN/session.jsonl`` (the corpus
 schema), ``gold.json`` (the participant's record) and ``wav/`` (channel wav)::
 
@@ -27,24 +27,24 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from findrl.build import build_corpus
+from findrl.cli.entry import hydra_entry
 from findrl.config import group, register_schemas
 from findrl.corpus.io import load_trials
-from findrl.entry import hydra_entry
-from findrl.evaluation.user_study import (
+from findrl.corpus.source import build_corpus
+from findrl.execution.robot import RobotConfig, make_robot
+from findrl.execution.synthesis import SilentSpeech
+from findrl.execution.text_generator import TextGenerator
+from findrl.interaction.assemble import build_perception, session_policy
+from findrl.interaction.execute import MoveExecutor
+from findrl.interaction.perceive import Perception
+from findrl.interaction.session import InteractionConfig, InteractiveSession
+from findrl.interaction.study import (
     CORPUS_PARTICIPANT,
     StudyConfig,
     StudyCounts,
     UserStudyReport,
     measure_session,
 )
-from findrl.execution.robot import RobotConfig, make_robot
-from findrl.execution.speech import SilentSpeech
-from findrl.execution.text_generator import TextGenerator
-from findrl.interaction.build import build_perception, session_policy
-from findrl.interaction.execute import MoveExecutor
-from findrl.interaction.perceive import Perception
-from findrl.interaction.session import InteractionConfig, InteractiveSession
 from findrl.interaction.virtual import Channel, VirtualParticipant
 from findrl.participants.personas import persona
 from findrl.paths import CONF_DIR

@@ -1,108 +1,79 @@
-"""Builders: config dataclasses in, the framework's parts out (corpus, simulator, env).
+"""FindEnv with its transforms (:func:`build_env`), and the schemas of the transforms' config
+groups: ``error`` (:class:`ErrorConfig`) and ``preconditions`` (:class:`PreconditionConfig`).
 
-The entry points compose a Hydra config, turn each group into its dataclass and call these;
-tests and notebooks call them directly.
+The entry points compose a Hydra config, turn each group into its dataclass and call this;
+tests and notebooks call it directly.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
-import logging
-import os
+import enum
+from dataclasses import dataclass
 from pathlib import Path
 
 from torchrl.envs import ActionMask, Compose, TransformedEnv
 
-from findrl.config import (
-    CorpusConfig,
-    CorpusSource,
-    ErrorConfig,
-    ErrorKind,
-    PreconditionConfig,
-    PreconditionMode,
-    SimulatorConfig,
-)
-from findrl.corpus.generator import SyntheticCorpusConfig, generate_corpus
-from findrl.corpus.io import load_trials
-from findrl.corpus.schema import Trial
 from findrl.envs.find_env import EldOpening, FindEnv, FindEnvConfig
-from findrl.envs.perception_errors import PerceptionErrors, resolve_profile
+from findrl.envs.perception_errors import BUILTIN_CHANNELS, PerceptionErrors, resolve_profile
+from findrl.envs.persona_user import PersonaUser
 from findrl.envs.rewards import RewardConfig
 from findrl.envs.transforms import ErrorInjection, FindTransformedEnv, PreconditionPenalty
 from findrl.modules.user_simulator import UserSimulator
 from findrl.participants import Persona
-from findrl.participants.batched import PersonaUser
 from findrl.task import FindTask
-from findrl.trainers.simulator_trainer import SimulatorTrainer
-
-log = logging.getLogger(__name__)
 
 
-def build_corpus(task: FindTask, cfg: CorpusConfig) -> list[Trial]:
-    """The synthetic corpus of ``cfg``, or the validated trials of ``cfg.path``."""
-    if cfg.source is CorpusSource.file:
-        trials = load_trials(cfg.path, task)  # type: ignore[arg-type]
-        log.info("corpus: %d trials from %s", len(trials), cfg.path)
-        return trials
-    return generate_corpus(
-        task,
-        SyntheticCorpusConfig(
-            n_trials=cfg.n_trials, seed=cfg.seed, augment_ratio=cfg.augment_ratio
-        ),
-    )
+class ErrorKind(enum.StrEnum):
+    flip = "flip"  # the paper: a slot's first utterance misheard with probability p
+    perception = "perception"  # the robot's measured perception errors (a profile)
 
 
-def train_simulator(
-    task: FindTask, trials: list[Trial], sim_cfg: SimulatorConfig
-) -> SimulatorTrainer:
-    trainer = SimulatorTrainer(task, trials, sim_cfg.model, sim_cfg.trainer)
-    trainer.fit()
-    return trainer
+@dataclass
+class ErrorConfig:
+    """Error injection (paper: 0.25 on O_T and L; 0 turns it off), or, with ``kind:
+    perception``, the errors of the robot's perception measured in a profile
+    (:mod:`findrl.envs.perception_errors`)."""
+
+    p_ot: float = 0.25
+    p_l: float = 0.25
+    kind: ErrorKind = ErrorKind.flip
+    #: ``kind: perception``: ``text`` / ``wav`` (the profiles shipped in the package) or the
+    #: path of a profile file (``python -m findrl.calibrate_errors out=PATH``).
+    profile: str = "text"
+
+    def __post_init__(self) -> None:
+        for name in ("p_ot", "p_l"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"error.{name} = {v!r}: expected a probability in [0, 1]")
+        try:
+            self.kind = ErrorKind(self.kind)
+        except ValueError:
+            allowed = ", ".join(k.value for k in ErrorKind)
+            raise ValueError(f"error.kind = {self.kind!r}: allowed: {allowed}") from None
+        builtin = self.profile in BUILTIN_CHANNELS
+        if self.kind is ErrorKind.perception and not builtin and not Path(self.profile).is_file():
+            raise ValueError(
+                f"error.profile = {self.profile!r}: expected {' or '.join(BUILTIN_CHANNELS)} "
+                "(the shipped profiles) or the path of an existing profile file"
+            )
 
 
-def cache_dir() -> Path:
-    """Where trained default simulators are kept (``FINDRL_CACHE``, else ``~/.cache/findrl``)."""
-    return Path(os.environ.get("FINDRL_CACHE", Path.home() / ".cache" / "findrl"))
+class PreconditionMode(enum.StrEnum):
+    penalty = "penalty"  # the paper: reward -Z, the move has no other effect
+    mask = "mask"  # TorchRL ActionMask: a breaking move cannot be chosen
+    none = "none"  # no preconditions (ablation)
 
 
-def default_simulator(
-    task: FindTask,
-    corpus: CorpusConfig | None = None,
-    sim_cfg: SimulatorConfig | None = None,
-    trials: list[Trial] | None = None,
-) -> UserSimulator:
-    """A simulator trained on ``corpus`` (default: the synthetic one), cached on disk by a
-    hash of the task, the corpus and the simulator configs (training is seeded, so the cache
-    only saves time)."""
-    corpus = corpus or CorpusConfig()
-    sim_cfg = sim_cfg or SimulatorConfig()
-    if sim_cfg.checkpoint:
-        return UserSimulator.load_checkpoint(sim_cfg.checkpoint, task, sim_cfg.model)
-    key = json.dumps(
-        {
-            "task": repr(dataclasses.replace(task, source="")),
-            "corpus": dataclasses.asdict(corpus),
-            "model": dataclasses.asdict(sim_cfg.model),
-            "trainer": dataclasses.asdict(sim_cfg.trainer),
-        },
-        sort_keys=True,
-        default=str,
-    )
-    path = (
-        cache_dir()
-        / "simulators"
-        / f"{task.name}-{hashlib.sha256(key.encode()).hexdigest()[:16]}.pt"
-    )
-    if path.exists():
-        return UserSimulator.load_checkpoint(path, task, sim_cfg.model)
-    trainer = train_simulator(
-        task, trials if trials is not None else build_corpus(task, corpus), sim_cfg
-    )
-    trainer.save_checkpoint(path)
-    log.info("simulator cached at %s", path)
-    return trainer.model
+@dataclass
+class PreconditionConfig:
+    mode: PreconditionMode = PreconditionMode.penalty
+    z: float = 50.0
+
+    def __post_init__(self) -> None:
+        self.mode = PreconditionMode(self.mode)
+        if self.z < 0:
+            raise ValueError(f"preconditions.z = {self.z!r}: expected >= 0")
 
 
 def build_env(

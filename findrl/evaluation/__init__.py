@@ -1,8 +1,7 @@
 """Evaluation: the paper's measures of a HEL policy in simulation, and its comparison tables."""
 
 from findrl.evaluation.eligibility import NonEligibleRule, non_eligible_rule
-from findrl.evaluation.evaluate import (
-    SELECTION_CRITERION,
+from findrl.evaluation.runner import (
     Episodes,
     EvalResult,
     Policy,
@@ -10,8 +9,8 @@ from findrl.evaluation.evaluate import (
     evaluate_policy,
     participant_table,
     pool,
-    selection_score,
 )
+from findrl.trainers.selection import SELECTION_CRITERION, selection_score
 
 __all__ = [
     "SELECTION_CRITERION",

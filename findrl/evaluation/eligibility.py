@@ -21,7 +21,7 @@ what HEL observes), and a move is non-eligible when the first of these rules hol
    me the red cup?" asks for a cup, not for a "yes") or an acknowledgement. The same exception
    as rule 4: HEL's negate right after its own verify L / verify O reports what HEL found. This
    is the move learned policies used to exploit the user simulator's blind spot (ELD answered
-   a "No" to its request with a location), see :mod:`findrl.corpus.counterfactual`; it comes
+   a "No" to its request with a location), see :mod:`findrl.modules.counterfactual`; it comes
    last, so the rules before it count exactly what they counted without it.
 
 Re-asking after a mishearing (HEL's value differs from ELD's) is eligible: it is a repair.

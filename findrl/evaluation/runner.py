@@ -32,7 +32,9 @@ participant's episodes separately (a stratified bootstrap: every resample keeps 
 participant's share).
 
 Ranking: :func:`selection_score` is the one criterion checkpoints are selected and policies
-ranked by: mean return minus :data:`NON_ELIGIBLE_COST` per non-eligible move per episode.
+ranked by: mean return minus :data:`~findrl.trainers.selection.NON_ELIGIBLE_COST` per
+non-eligible move per episode (:mod:`findrl.trainers.selection`, where the trainers'
+checkpoint selection reads it).
 Success alone cannot rank policies: a policy that always plays ``verify_o`` reaches 0.90
 success with 27% precondition violations.
 """
@@ -52,6 +54,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from findrl.envs.find_env import Col, FindEnv
 from findrl.evaluation.eligibility import NonEligibleRule, non_eligible_rule
+from findrl.trainers.selection import selection_score
 
 log = logging.getLogger(__name__)
 
@@ -63,34 +66,6 @@ _RULES = tuple(NonEligibleRule)
 #: Bootstrap resamples and interval level of every :class:`EvalResult`.
 N_BOOTSTRAP = 1000
 CI_LEVEL = 0.95
-
-#: What one non-eligible HEL move costs in :func:`selection_score`, in reward units: one more
-#: wasted turn under the paper's reward (−1 a move). Precondition violations are non-eligible
-#: moves too, so they pay this on top of the env's precondition penalty (−Z).
-NON_ELIGIBLE_COST = 1.0
-
-#: The selection criterion in words (the DQN docstring and every results.md header say it).
-SELECTION_CRITERION = (
-    f"mean return − {NON_ELIGIBLE_COST:g} × non-eligible moves per episode "
-    "(precondition violations included); never success alone"
-)
-
-
-def selection_score(metrics: Mapping[str, float]) -> float:
-    """The criterion checkpoints are selected and policies ranked by (higher is better).
-
-    ``metrics`` is an :meth:`EvalResult.to_dict` (``eval/avg_return``, ``eval/non_eligible``
-    per HEL move, ``eval/avg_turns``): mean return − :data:`NON_ELIGIBLE_COST` × non-eligible
-    moves per episode. The return already pays the precondition penalty (with
-    ``preconditions=penalty``) and every wasted turn; the extra cost keeps a policy that makes
-    senseless moves from being chosen where the reward does not charge them (``mask``,
-    ``none``, a sparse reward).
-    """
-    try:
-        ret, ne, turns = (metrics[f"eval/{k}"] for k in ("avg_return", "non_eligible", "avg_turns"))
-    except KeyError as e:
-        raise KeyError(f"selection_score needs {e.args[0]!r} (an EvalResult.to_dict())") from e
-    return float(ret) - NON_ELIGIBLE_COST * float(ne) * float(turns)
 
 
 @dataclass(frozen=True)

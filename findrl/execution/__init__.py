@@ -25,7 +25,7 @@ from findrl.execution.robot import (
     RobotConfig,
     make_robot,
 )
-from findrl.execution.speech import (
+from findrl.execution.synthesis import (
     SilentSpeech,
     Speech,
     SpeechOutputError,

@@ -6,7 +6,7 @@ paper's error injection and precondition penalty by default): a discrete action 
 preconditions' mask in ``info["action_mask"]``.
 
 Without a ``simulator`` the default one is trained on the default synthetic corpus (seeded)
-and cached on disk (see :func:`findrl.build.default_simulator`).
+and cached on disk (see :func:`findrl.trainers.simulator.default_simulator`).
 """
 
 from __future__ import annotations
@@ -17,12 +17,13 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from findrl.build import build_corpus, build_env, default_simulator
-from findrl.config import CorpusConfig, ErrorConfig, PreconditionConfig, PreconditionMode
+from findrl.corpus.source import CorpusConfig, build_corpus
 from findrl.envs.find_env import EldOpening, FindEnvConfig
+from findrl.envs.make import ErrorConfig, PreconditionConfig, PreconditionMode, build_env
 from findrl.envs.rewards import RewardConfig
 from findrl.modules.user_simulator import UserSimulator
 from findrl.task import FindTask, load_task
+from findrl.trainers.simulator import default_simulator
 
 
 class FindGymEnv(gym.Env):

@@ -1,7 +1,7 @@
 """Builders of a session's parts from their config groups (perception, execution, robot).
 
 The DA classifier and the phonetic dictionary take a while to make (a minute, a second), so
-both are kept in the cache folder (``FINDRL_CACHE``, see :func:`findrl.build.cache_dir`) under
+both are kept in the cache folder (``FINDRL_CACHE``, see :func:`findrl.paths.cache_dir`) under
 a hash of everything they are made from; training is seeded, so the cache only saves time.
 """
 
@@ -17,15 +17,15 @@ from pathlib import Path
 from omegaconf import DictConfig
 from torch import nn
 
-from findrl.build import cache_dir
-from findrl.config import CorpusConfig
 from findrl.corpus.expert_table import ExpertTable
 from findrl.corpus.schema import Trial
+from findrl.corpus.source import CorpusConfig
 from findrl.execution.robot import RobotBackend, RobotConfig, make_robot
-from findrl.execution.speech import make_speech
+from findrl.execution.synthesis import make_speech
 from findrl.execution.text_generator import TextGenerator
 from findrl.interaction.execute import ExecutionConfig, MoveExecutor
 from findrl.interaction.perceive import Perception, PerceptionConfig, default_calibration
+from findrl.paths import cache_dir
 from findrl.perception.action_extractor import ActionExtractor
 from findrl.perception.da_classifier import CACHE_VERSION, DaClassifier, DaClassifierConfig
 from findrl.perception.phonetic import PhoneticLexicon, corpus_vocabulary
@@ -60,7 +60,7 @@ def cached_da_classifier(
 ) -> DaClassifier:
     """The DA classifier trained on ``trials`` (the corpus ``corpus`` names) with ``cfg``, from
     the cache when it was trained before; its report lies beside it (``.md``, ``.json``)."""
-    from findrl.trainers.da_trainer import train_da_classifier  # transformers: on first use
+    from findrl.perception.da_trainer import train_da_classifier  # transformers: on first use
 
     # The trials themselves (a changed generator makes another corpus from the same config)
     # and the training code's version are part of the key; min_confidence is not (perception
@@ -107,7 +107,7 @@ def build_perception(
     )
     recognizer = None
     if cfg.speech.channel != "text":
-        from findrl.perception.speech import SpeechRecognizer  # pocketsphinx: on first use
+        from findrl.perception.recognition import SpeechRecognizer  # pocketsphinx: on first use
 
         recognizer = SpeechRecognizer(task, trials=trials, config=cfg.speech)
     return Perception(

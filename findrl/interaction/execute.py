@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from findrl.execution.robot import RobotBackend
-from findrl.execution.speech import Speech, TtsConfig
+from findrl.execution.synthesis import Speech, TtsConfig
 from findrl.execution.text_generator import TextGenerator, TextGeneratorConfig
 from findrl.interaction.tracker import HelMoveResult
 from findrl.task import FindTask

@@ -71,7 +71,7 @@ from findrl.perception.pointing import (
     PointingRecognizer,
     synthetic_pointing,
 )
-from findrl.perception.speech import AudioError, SpeechConfig
+from findrl.perception.recognition import AudioError, SpeechConfig
 from findrl.task import FindTask
 
 log = logging.getLogger(__name__)
@@ -133,7 +133,7 @@ class PerceptionConfig:
     speech: SpeechConfig = field(default_factory=SpeechConfig)
     da: DaClassifierConfig = field(default_factory=DaClassifierConfig)
     #: A saved DA classifier folder (``DaClassifier.save``); ``None``: train one on the corpus
-    #: (cached, see :func:`findrl.build.default_da_classifier`).
+    #: (cached, see :func:`findrl.interaction.assemble.cached_da_classifier`).
     da_checkpoint: str | None = None
     phonetic: PhoneticConfig = field(default_factory=PhoneticConfig)
     #: Use the phonetic dictionary (false: words match only as heard; an ablation).

@@ -31,7 +31,7 @@ sentence; channel ``wav`` speaks it with espeak-ng into a WAV file (and a ``.txt
 text beside it) and answers the file's path, so the robot's speech recognition is in the loop.
 :meth:`VirtualParticipant.wrap` wraps the robot's perceiver so that what perception made of each
 input (and what the pointing recogniser saw) is added to the record: the measures of
-:mod:`findrl.evaluation.user_study` come from the record and the session log.
+:mod:`findrl.interaction.study` come from the record and the session log.
 
 With ``persona=`` (one of :mod:`findrl.participants.personas`) the participant is that
 held-out persona instead of the corpus' ELD: its decisions are

@@ -1,8 +1,7 @@
-"""Held-out participants: personas (ELD behaviours the corpus does not have), their batched
-user model for FindEnv (:class:`PersonaUser`) and the ``participant`` config group
-(:func:`participants_of`). See :mod:`findrl.participants.personas`."""
+"""Held-out participants: personas (ELD behaviours the corpus does not have) and the
+``participant`` config group (:func:`participants_of`). See :mod:`findrl.participants.personas`;
+their batched user model for FindEnv is :class:`findrl.envs.PersonaUser` (one layer up)."""
 
-from findrl.participants.batched import EldAnswer, PersonaUser
 from findrl.participants.config import participants_of
 from findrl.participants.personas import (
     PERSONAS,
@@ -22,13 +21,11 @@ from findrl.participants.personas import (
 __all__ = [
     "PERSONAS",
     "ChangesMind",
-    "EldAnswer",
     "GesturesOnly",
     "Impatient",
     "LiteralMinded",
     "OverInformative",
     "Persona",
-    "PersonaUser",
     "Terse",
     "Uncertain",
     "Vague",

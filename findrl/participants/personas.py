@@ -3,7 +3,7 @@
 Each persona is a dataclass with its parameters, checked in ``__post_init__`` (a value out of
 range raises ``ValueError("participant.<field> = <value>: expected ...")``). :data:`PERSONAS`
 is the one list (name -> dataclass; the ``participant`` config group, the env's batched user
-model :class:`~findrl.participants.batched.PersonaUser` and the sessions' virtual participant
+model :class:`~findrl.envs.persona_user.PersonaUser` and the sessions' virtual participant
 all read it), and :func:`persona` builds one by name.
 
 The base behaviour, the *rational ELD*, is what every persona does unless its own rule says

@@ -26,7 +26,7 @@ Two options a researcher chooses in config (both recorded in the saved classifie
   Guo et al. 2017): the argmax is unchanged, but a probability can be read as a confidence,
   which :attr:`DaClassifierConfig.min_confidence` thresholds (perception asks again below it).
 
-Training is :func:`findrl.trainers.da_trainer.train_da_classifier`. A move without speech
+Training is :func:`findrl.perception.da_trainer.train_da_classifier`. A move without speech
 has the DA ``none`` in the corpus, so :meth:`DaClassifier.predict` of an empty or
 whitespace-only text returns ``"none"`` without running the model (a pointing-only move is
 such a move); :meth:`DaClassifier.logits` raises ``ValueError`` for it instead.
@@ -90,8 +90,9 @@ META_FILE = "da_classifier.json"
 #: context.
 FORMAT_VERSION = 2
 _READABLE_FORMATS = (1, 2)
-#: Part of the key of a cached classifier (:func:`findrl.interaction.build.cached_da_classifier`):
-#: raise it when training changes what a config trains, so old cached classifiers are retrained.
+#: Part of the key of a cached classifier
+#: (:func:`findrl.interaction.assemble.cached_da_classifier`): raise it when training changes
+#: what a config trains, so old cached classifiers are retrained.
 CACHE_VERSION = 2
 #: The DA of a move without speech (every task's first tag).
 NO_SPEECH_DA = "none"
@@ -398,7 +399,7 @@ class DaClassifier:
     """An ALBERT sequence classifier and its tokenizer, mapping one sentence to a DA tag.
 
     Build one with :meth:`create` (untrained) or :meth:`load`; train it with
-    :func:`findrl.trainers.da_trainer.train_da_classifier`.
+    :func:`findrl.perception.da_trainer.train_da_classifier`.
     """
 
     def __init__(

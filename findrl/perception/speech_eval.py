@@ -6,7 +6,7 @@
 before (its :class:`~findrl.perception.rescoring.Expect`). :func:`split_sentences` splits them,
 seeded, into a tuning part and a test part: tuning never sees the test part.
 
-**Serious errors** (SSRE, as :mod:`findrl.evaluation.user_study` counts them for an input):
+**Serious errors** (SSRE, as :mod:`findrl.interaction.study` counts them for an input):
 the recognised words differ from the spoken ones *and* the action extractor finds another
 (action, O_T, L) in them than in the spoken words, or the yes/no polarity differs (the words
 of an affirmation or a negation).
@@ -32,8 +32,8 @@ from findrl.corpus.generator import SyntheticCorpusConfig, generate_corpus
 from findrl.perception.action_extractor import ActionExtractor
 from findrl.perception.language_model import corpus_sentences, words
 from findrl.perception.phonetic import tokenize
+from findrl.perception.recognition import SpeechConfig, SpeechRecognizer, WordErrors, word_errors
 from findrl.perception.rescoring import YES_NO_WORDS, Expect, RescoreConfig, Rescorer, expectation
-from findrl.perception.speech import SpeechConfig, SpeechRecognizer, WordErrors, word_errors
 from findrl.perception.voices import (
     NoiseKind,
     Voice,

@@ -153,7 +153,7 @@ def _command(voice: Voice, text: str, out: Path) -> list[str]:
 
 def synthesize_wav(voice: Voice, text: str, path: str | Path) -> Path:
     """Speak ``text`` with ``voice`` into the WAV file ``path`` (written atomically)."""
-    from findrl.perception.speech import read_wav  # speech imports this module
+    from findrl.perception.recognition import read_wav  # speech imports this module
 
     if not text.strip():
         raise VoiceError(f"text = {text!r}: nothing to say; allowed: non-empty text")
@@ -184,7 +184,7 @@ def synthesize_wav(voice: Voice, text: str, path: str | Path) -> Path:
 
 def synthesize(voice: Voice, text: str) -> tuple[np.ndarray, int]:
     """``text`` spoken by ``voice``: mono ``int16`` samples and their rate."""
-    from findrl.perception.speech import read_wav
+    from findrl.perception.recognition import read_wav
 
     with tempfile.TemporaryDirectory(prefix="findrl-voice-") as tmp:
         return read_wav(synthesize_wav(voice, text, Path(tmp) / "utterance.wav"))

@@ -1,5 +1,6 @@
 """HEL policies without learning (random, the corpus expert, HBATN) and :func:`load_policy`."""
 
+from findrl.policies.actor import make_actor
 from findrl.policies.hbatn import HBATN_RULES, Explanation, HbatnPolicy, Rule, Subtask
 from findrl.policies.load import Baseline, load_policy
 from findrl.policies.scripted import CorpusExpertPolicy, RandomPolicy, expert_lookup
@@ -15,4 +16,5 @@ __all__ = [
     "Subtask",
     "expert_lookup",
     "load_policy",
+    "make_actor",
 ]

@@ -17,6 +17,7 @@ from torch import nn
 from findrl.corpus.expert_table import ExpertTable
 from findrl.envs.observation import observation_dim
 from findrl.modules.qnet import load_qnet
+from findrl.policies.actor import make_actor
 from findrl.policies.hbatn import HbatnPolicy
 from findrl.policies.scripted import CorpusExpertPolicy, RandomPolicy
 from findrl.task import FindTask
@@ -50,8 +51,6 @@ def load_policy(
         ValueError: the checkpoint does not fit the task (see :func:`load_qnet`), or
             ``expert`` without an expert table.
     """
-    from findrl.trainers.dqn import make_actor  # torchrl's actor; keeps this module light
-
     if spec == Baseline.hbatn:
         return HbatnPolicy(task, pairs)
     if spec == Baseline.expert:

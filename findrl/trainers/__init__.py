@@ -1,13 +1,10 @@
-"""Trainers: the user simulator and the DA classifier (supervised); DAgger and DQN live in
-:mod:`findrl.trainers.dagger` and :mod:`findrl.trainers.dqn`."""
+"""Trainers: the user simulator (supervised; :mod:`findrl.trainers.simulator` builds or loads
+a run's), DAgger (:mod:`findrl.trainers.dagger`), DQN (:mod:`findrl.trainers.dqn`) and PPO
+(:mod:`findrl.trainers.ppo`). The DA classifier's trainer is perception's
+(:mod:`findrl.perception.da_trainer`)."""
 
-from findrl.trainers.da_trainer import (
-    DaReport,
-    DaScore,
-    score_predictions,
-    sentences_from_trials,
-    train_da_classifier,
-)
+from findrl.trainers.selection import SELECTION_CRITERION, selection_score
+from findrl.trainers.simulator import SimulatorConfig, default_simulator, train_simulator
 from findrl.trainers.simulator_trainer import (
     TABLE1_KEYS,
     SimulatorTrainer,
@@ -21,18 +18,18 @@ from findrl.trainers.simulator_trainer import (
 )
 
 __all__ = [
+    "SELECTION_CRITERION",
     "TABLE1_KEYS",
-    "DaReport",
-    "DaScore",
+    "SimulatorConfig",
     "SimulatorTrainer",
     "SimulatorTrainerConfig",
     "accuracy_metrics",
     "configs_from_dict",
+    "default_simulator",
     "majority_baseline",
-    "score_predictions",
-    "sentences_from_trials",
+    "selection_score",
     "split_trials",
-    "train_da_classifier",
+    "train_simulator",
     "trial_group",
     "write_table1",
 ]

@@ -42,12 +42,13 @@ from torch import nn
 from torchrl.data import Categorical, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers import RandomSampler, SamplerWithoutReplacement
 from torchrl.envs import ExplorationType, TransformedEnv, set_exploration_type
-from torchrl.modules import EGreedyModule, QValueActor
+from torchrl.modules import EGreedyModule
 from torchrl.objectives import DQNLoss, HardUpdate
 
-from findrl.evaluation.evaluate import selection_score
 from findrl.modules.qnet import HelQNetwork, save_qnet
+from findrl.policies.actor import make_actor
 from findrl.task import FindTask
+from findrl.trainers.selection import selection_score
 from findrl.utils.atomic import atomic_write
 from findrl.utils.metrics import LoggerConfig, MetricsRecorder, fmt
 from findrl.utils.progress import progress_bar
@@ -165,16 +166,6 @@ def keep_best(trainer: Any, res: dict[str, float], stage: str) -> float:
         fmt(res),
     )
     return score
-
-
-def make_actor(net: HelQNetwork, n_pairs: int, masked: bool) -> QValueActor:
-    # a batched env with categorical actions: the actor takes the unbatched action spec
-    return QValueActor(
-        net,
-        in_keys=["observation"],
-        spec=Categorical(n_pairs),
-        action_mask_key="action_mask" if masked else None,
-    )
 
 
 class DqnTrainer:

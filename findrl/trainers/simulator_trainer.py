@@ -8,7 +8,7 @@ and the best epoch's weights are kept. :meth:`SimulatorTrainer.fit` returns the 
 the paper's Table 1 (overall = all five heads right; state = all three beliefs right).
 
 With ``counterfactual`` (the default) the training split also gets the counterfactual examples
-of :mod:`findrl.corpus.counterfactual` (HEL moves the corpus never shows in a context, with a
+of :mod:`findrl.modules.counterfactual` (HEL moves the corpus never shows in a context, with a
 person's answer), weighing ``counterfactual_weight`` times the real training examples together;
 validation, early stopping and Table 1 use real moves only.
 
@@ -42,8 +42,8 @@ import torch
 import torch.nn.functional as F
 from tensordict import TensorDict
 
-from findrl.corpus.counterfactual import counterfactual_examples
 from findrl.corpus.schema import Trial
+from findrl.modules.counterfactual import counterfactual_examples
 from findrl.modules.features import (
     BELIEF_HEADS,
     HEAD_NAMES,
@@ -80,7 +80,7 @@ class SimulatorTrainerConfig:
     val_fraction: float = 0.1
     test_fraction: float = 0.1
     seed: int = 0
-    #: Add the counterfactual examples of findrl.corpus.counterfactual to the training split.
+    #: Add the counterfactual examples of findrl.modules.counterfactual to the training split.
     counterfactual: bool = True
     #: Their total loss weight, relative to the real training examples' (each of which weighs 1).
     counterfactual_weight: float = 2.0
