@@ -24,12 +24,7 @@ system-deps:
 install: $(VENV)/.installed system-deps
 
 train: install
-	if [ -f findrl/train.py ]; then \
-		$(PY) -m findrl.train +experiment=dqn_warm; \
-	else \
-		$(PY) -m findrl.corpus generate --out outputs/corpus/find_study.jsonl && \
-		$(PY) -m findrl.corpus stats outputs/corpus/find_study.jsonl; \
-	fi
+	$(PY) -m findrl.train +experiment=dqn_warm
 
 test: install
 	$(PY) -m pytest -n 2 $(PYTEST_ARGS)

@@ -10,30 +10,28 @@ it only when Hydra needs it (:func:`register_schemas`, :func:`schema`). The sche
 what they configure: :mod:`findrl.corpus.source`, :mod:`findrl.envs.make`,
 :mod:`findrl.trainers.simulator`, :mod:`findrl.experiment.config`, ...
 
-=============  =====================================  ===========================================
-group          schema                                 what it chooses
-=============  =====================================  ===========================================
-task           (validated by :func:`task_from_dict`)  the room, inventories, tag set
-corpus         :class:`~findrl.corpus.source.CorpusConfig` synthetic generator or a JSONL file
-simulator      :class:`SimulatorConfig`               network sizes, training, a checkpoint
-env            :class:`~findrl.envs.FindEnvConfig`    batch, M turns, observation, ELD sampling
-error          :class:`ErrorConfig`                   error injection per slot, or perception's
-preconditions  :class:`PreconditionConfig`            penalty (paper), mask, or none
-reward         :class:`~findrl.envs.RewardConfig`     the reward function
-agent          :class:`AgentConfig`                   DQN or PPO (warm or cold), DAgger, a baseline
-buffer         :class:`~findrl.trainers.dqn.BufferConfig`  DQN's FIFO memory: size, sampler
-trainer        :class:`TrainerConfig`                 resume, evaluation, logging
-perception     :class:`~findrl.interaction.perceive.PerceptionConfig`  speech channel, DA
-                                                      classifier, phonetic dictionary, pointing
-execution      :class:`~findrl.interaction.execute.ExecutionConfig`  text generation, speech
-robot          :class:`~findrl.execution.RobotConfig`  none (logs) or pybullet (simulated room)
-interaction    :class:`~findrl.interaction.session.InteractionConfig`  trials, turns, survey
-study          :class:`~findrl.interaction.study.StudyConfig`  virtual participants' study
-logger         :class:`~findrl.utils.metrics.LoggerConfig`  TorchRL's logger of the curves: csv,
-                                                      tensorboard, wandb, mlflow
-participant    one per option (:data:`OPTION_SCHEMAS`)  who answers as ELD: the simulator, a
-                                                      persona, or all (cross-evaluation)
-=============  =====================================  ===========================================
+=============  ==============================================================================
+group          what it chooses (its schema: :data:`SCHEMAS`)
+=============  ==============================================================================
+task           the room, inventories, tag set (validated by :func:`~findrl.task.task_from_dict`)
+corpus         synthetic generator or a JSONL file
+simulator      network sizes, training, a checkpoint
+env            batch, M turns, observation, ELD sampling
+error          error injection per slot, or perception's
+preconditions  penalty (paper), mask, or none
+reward         the reward function
+agent          DQN or PPO (warm or cold), DAgger, a baseline
+buffer         DQN's FIFO memory: size, sampler
+trainer        resume, evaluation, logging
+perception     speech channel, DA classifier, phonetic dictionary, pointing
+execution      text generation, speech
+robot          none (logs) or pybullet (simulated room)
+interaction    trials, turns, survey
+study          virtual participants' study
+logger         TorchRL's logger of the curves: csv, tensorboard, wandb, mlflow
+participant    who answers as ELD: the simulator, a persona, or all (cross-evaluation); one
+               schema per option (:data:`OPTION_SCHEMAS`)
+=============  ==============================================================================
 
 A group whose options have different fields (``participant``: each persona its parameters) has
 one schema per option, ``<group>/schema_<group>_<option>`` (:data:`OPTION_SCHEMAS`).

@@ -13,6 +13,12 @@ from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
 
+#: The data shipped inside the package (``findrl/data/``): the measured perception error
+#: profiles and the annotated ELD utterance sets (``eld_utterances_independent.tsv``, the test
+#: set never tuned on; ``eld_utterances_dev.tsv``, to tune on; its ``README.md`` says how they
+#: were made).
+DATA_DIR: Path = Path(__file__).resolve().parent / "data"
+
 #: The repository's ``conf/``, next to the package folder.
 REPO_CONF: Path = Path(__file__).resolve().parents[1] / "conf"
 

@@ -1,4 +1,4 @@
-# HEL's agent: the paper's Q-network, DAgger warm-up, then DQN (findrl.config.AgentConfig).
+# HEL's agent: the paper's Q-network, DAgger warm-up, then DQN (findrl.experiment.config.AgentConfig).
 defaults:
   - schema_agent
   - _self_

@@ -1,4 +1,4 @@
-# The run: resume, evaluation and logging (findrl.config.TrainerConfig).
+# The run: resume, evaluation and logging (findrl.experiment.config.TrainerConfig).
 defaults:
   - schema_trainer
   - _self_

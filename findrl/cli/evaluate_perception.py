@@ -57,14 +57,12 @@ from hydra.errors import HydraException
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from findrl.paths import DATA_DIR
 from findrl.task import FindTask
 from findrl.utils.atomic import atomic_write_text
 
 log = logging.getLogger("findrl.evaluate_perception")
 
-#: The annotated sets shipped with findrl (``eld_utterances_independent.tsv``, the test set
-#: never tuned on; ``eld_utterances_dev.tsv``, to tune on; ``README.md`` says how they were made).
-DATA_DIR = Path(__file__).resolve().parent / "data"
 
 __all__ = [
     "DATA_DIR",

@@ -157,7 +157,7 @@ def find_results(dirs: Sequence[str | Path]) -> list[Path]:
 
 
 def read_run(path: Path) -> Run:
-    """One results.json (written by :func:`findrl.train.write_results`).
+    """One results.json (written by :meth:`findrl.experiment.Experiment.write_results`).
 
     Raises:
         ReportError: the file is not JSON or lacks what the report needs.
