@@ -345,9 +345,7 @@ def run_case(case: Case, folder: Path, work: Path, monkeypatch, capsys):
     import importlib
 
     args = [a.replace("{in}", str(folder)) for a in case.args]
-    module = importlib.import_module(
-        f"findrl.{case.entry}" + (".__main__" if case.entry == "corpus" else "")
-    )
+    module = importlib.import_module(f"findrl.cli.{case.entry}")
     handlers = logging.getLogger().handlers[:]  # Hydra's, in-process, point into the run folder
     monkeypatch.chdir(work)
     monkeypatch.delenv("HYDRA_FULL_ERROR", raising=False)

@@ -24,13 +24,14 @@ import contextlib
 import json
 import logging
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
 from omegaconf import DictConfig, OmegaConf
 from torch import nn
+from torchrl.envs import TransformedEnv
 
 from findrl.config import group, logger_of
 from findrl.corpus.expert_table import ExpertTable
@@ -112,12 +113,16 @@ class Experiment:
     #: The participant training runs against (None: the neural user simulator).
     participant: Persona | None = None
     participant_name: str = CORPUS
+    #: Seconds per phase (results.md's timings line), filled by :meth:`run`.
+    timings: dict[str, float] = field(default_factory=dict)
 
-    def env(self, batch_size: int, max_turns: int, seed: int):
+    def env(self, batch_size: int, max_turns: int, seed: int) -> TransformedEnv:
         """The env of the training participant."""
         return self.env_with(self.participant, batch_size, max_turns, seed)
 
-    def env_with(self, participant: Persona | None, batch_size: int, max_turns: int, seed: int):
+    def env_with(
+        self, participant: Persona | None, batch_size: int, max_turns: int, seed: int
+    ) -> TransformedEnv:
         """The env with ``participant`` as ELD (None: the neural user simulator)."""
         env_cfg = group(self.cfg, "env")
         return build_env(
@@ -140,9 +145,6 @@ class Experiment:
     @property
     def masked(self) -> bool:
         return group(self.cfg, "preconditions").mode is PreconditionMode.mask
-
-    #: Seconds per phase (results.md's timings line), filled by :meth:`run`.
-    timings: dict[str, float] = field(default_factory=dict)
 
     # -- stage 1: corpus and user simulator -----------------------------------------------------
     @classmethod
@@ -181,7 +183,7 @@ class Experiment:
             participant_name=name,
         )
 
-    def evaluator(self, seed: int):
+    def evaluator(self, seed: int) -> Callable[[nn.Module], dict[str, float]]:
         """Greedy evaluation of a network on fixed seeded episodes (used during training)."""
         run = group(self.cfg, "trainer")
         env = self.env(min(run.eval_episodes, 512), run.eval_max_turns, seed)
