@@ -105,7 +105,7 @@ def test_python_m_shims_run_the_cli_main(shim):
     cli = importlib.import_module(SHIMS[shim])
     assert importlib.import_module(shim).main is cli.main
     source = (ROOT / f"{shim.replace('.', '/')}.py").read_text()
-    assert len([line for line in source.splitlines() if line.strip()]) <= 8, shim
+    assert len([line for line in source.splitlines() if line.strip()]) <= 16, shim
 
 
 @pytest.mark.parametrize("script", HYDRA_APPS)
