@@ -63,13 +63,15 @@ import torch
 from omegaconf import DictConfig
 from torch import nn
 
-from findrl.build import build_corpus, build_env, default_simulator
-from findrl.config import AgentKind, compose, group, logger_of
+from findrl.config import compose, group, logger_of
 from findrl.corpus.expert_table import ExpertTable
+from findrl.corpus.source import build_corpus
 from findrl.envs import EldOpening, FindEnvConfig
+from findrl.envs.make import build_env
 from findrl.envs.observation import observation_dim
 from findrl.envs.rewards import RewardConfig
 from findrl.evaluation import EvalResult, evaluate_policy, selection_score
+from findrl.experiment.config import AgentKind
 from findrl.modules.qnet import HelQNetwork, load_qnet, logits_as_q_values
 from findrl.paths import CONF_DIR
 from findrl.policies import CorpusExpertPolicy
@@ -77,6 +79,7 @@ from findrl.task import load_task
 from findrl.trainers.dagger import DaggerTrainer, corpus_examples
 from findrl.trainers.dqn import DqnTrainer, make_actor
 from findrl.trainers.ppo import PpoTrainer
+from findrl.trainers.simulator import default_simulator
 from findrl.utils.atomic import atomic_write_text
 
 log = logging.getLogger("bench.vs_sb3")

@@ -16,9 +16,8 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from findrl.build import build_env
-from findrl.config import ErrorConfig, PreconditionConfig
 from findrl.envs import FindEnv, FindEnvConfig
+from findrl.envs.make import ErrorConfig, PreconditionConfig, build_env
 from findrl.envs.merge import merge_partial_reset
 from findrl.envs.transforms import FindTransformedEnv
 

@@ -295,9 +295,8 @@ def _outcome_freq(x: torch.Tensor, nxt: TensorDict) -> dict[tuple, float]:
 
 def _persona_env(tiny, who: str, batch: int, seed: int):
     """The tiny task's env with persona ``who`` as ELD (error 0.25, penalty, 4 turns)."""
-    from findrl.build import build_env
-    from findrl.config import ErrorConfig, PreconditionConfig
     from findrl.envs import FindEnvConfig
+    from findrl.envs.make import ErrorConfig, PreconditionConfig, build_env
     from findrl.participants import persona
 
     task, sim, opening, _ = tiny

@@ -152,9 +152,8 @@ SIMULATOR_DIGEST = "bb1208677d16ddf694f19e2987ea1fdcfb466dafec020781435e0089f9c4
 
 
 def _persona_env(task, sim, opening, who, *, batch=512, p=0.0, mode="penalty", seed=0, turns=20):
-    from findrl.build import build_env
-    from findrl.config import ErrorConfig, PreconditionConfig
     from findrl.envs import FindEnvConfig
+    from findrl.envs.make import ErrorConfig, PreconditionConfig, build_env
 
     return build_env(
         task,

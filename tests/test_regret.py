@@ -6,7 +6,7 @@ import json
 import math
 import re
 
-from findrl import train
+from findrl import experiment
 from findrl.config import compose
 from findrl.evaluation.regret import EPISODES, ReferenceKind
 from tests.test_pipeline import SMALL
@@ -14,7 +14,7 @@ from tests.test_pipeline import SMALL
 
 def test_results_give_each_policy_s_regret(tmp_path):
     cfg = compose(["+experiment=hbatn", *SMALL, "trainer.eval_participants=[corpus,terse]"])
-    results = train.run(cfg, tmp_path)
+    results = experiment.run(cfg, tmp_path)
     md = (tmp_path / "results.md").read_text()
     assert "## Regret" in md and str(ReferenceKind.hindsight) in md
     data = json.loads((tmp_path / "results.json").read_text())
@@ -44,7 +44,7 @@ def test_a_run_the_bound_does_not_cover_says_why(tmp_path):
     cfg = compose(
         ["+experiment=hbatn", *SMALL, "trainer.eval_participants=corpus", "error=perception"]
     )
-    train.run(cfg, tmp_path)
+    experiment.run(cfg, tmp_path)
     md = (tmp_path / "results.md").read_text()
     ref = json.loads((tmp_path / "results.json").read_text())["regret_references"]["corpus"]
     assert ref["missing"] and "unknown transform" in ref["missing"]

@@ -40,7 +40,7 @@ from findrl.modules.features import HO_CODE, Match, OtCode, PointingKind, Seen, 
 from findrl.task import CLOSED_KINDS, EldAction, FindTask, HelAction, HoAction, Speaker
 
 if TYPE_CHECKING:
-    from findrl.participants.batched import EldAnswer, PersonaUser
+    from findrl.envs.persona_user import EldAnswer, PersonaUser
 
 
 @dataclass(frozen=True)

@@ -66,7 +66,7 @@ from findrl.modules.user_simulator import UserSimulator
 from findrl.task import EldAction, FindTask, HelAction
 
 if TYPE_CHECKING:
-    from findrl.participants.batched import PersonaUser
+    from findrl.envs.persona_user import PersonaUser
 
 __all__ = ["MISHEAR", "N_COLS", "PERCEIVE", "STATE_DTYPE", "Col", "EldOpening", "FindEnv"]
 __all__ += ["FindEnvConfig", "ObservationKind", "SimulatorMode", "merge_partial_reset"]

@@ -746,7 +746,7 @@ class _CommonDraws:
         n_sim = len(heads) + 2 if env.cfg.simulator_mode == "sample" else 0
         widths = {"loc": env.n_loc, "obj": env.n_obj, "sim": n_sim, "guess": env.n_loc}
         widths["mishear"] = 4
-        # a user model's coins (findrl.participants.batched: its draws of one answer, in order)
+        # a user model's coins (findrl.envs.persona_user: its draws of one answer, in order)
         self.user_widths = (6, env.n_obj, env.n_loc) if env.user is not None else ()
         widths["user"] = sum(self.user_widths)
         self.slot: dict[str, tuple[int, int]] = {}

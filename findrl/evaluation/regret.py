@@ -31,7 +31,7 @@ from findrl.participants import Persona, persona
 from findrl.participants.config import CORPUS
 
 if TYPE_CHECKING:
-    from findrl.evaluation.evaluate import EvalResult
+    from findrl.evaluation.runner import EvalResult
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +48,7 @@ __all__ = [
 
 #: Episodes the reference is estimated on.
 EPISODES = 256
-#: The key of the table pooled over the held-out participants (findrl.train.POOLED).
+#: The key of the table pooled over the held-out participants (findrl.experiment.experiment.POOLED).
 POOLED = "pooled"
 
 
@@ -90,11 +90,12 @@ def _participant(setup: Any, name: str) -> Persona | None:
 
 
 def reference_of(setup: Any, seed: int, name: str = CORPUS) -> RegretReference:
-    """The reference of participant ``name``'s MDP in ``setup`` (a :class:`findrl.train.Setup`):
-    the hindsight bound from the evaluation's start distribution (``seed``: its episodes and
-    draws); kept per (setup, seed, name), so results.md and results.json share one
-    computation. :data:`POOLED`: the mean of the held-out participants' references (the
-    pooled return is the mean of theirs: equal strata), its interval from theirs."""
+    """The reference of participant ``name``'s MDP in ``setup`` (an
+    :class:`findrl.experiment.Experiment`): the hindsight bound from the evaluation's start
+    distribution (``seed``: its episodes and draws); kept per (setup, seed, name), so
+    results.md and results.json share one computation. :data:`POOLED`: the mean of the
+    held-out participants' references (the pooled return is the mean of theirs: equal
+    strata), its interval from theirs."""
     key = (id(setup), seed, name)
     if key in _CACHE:
         return _CACHE[key]
