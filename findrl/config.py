@@ -193,9 +193,12 @@ class TrainerConfig:
     #: ``participant`` group's): ``all`` (the neural simulator ``corpus`` and every persona),
     #: or a list of names (``[corpus, terse]``).
     eval_participants: Any = "all"
+    #: Seeds trained at once in one process (seed, seed+1, ...; findrl.trainers.multiseed):
+    #: 1, a single run; N > 1, N seeds of the DQN stage on one batched env, one folder each.
+    seeds: int = 1
 
     def __post_init__(self) -> None:
-        for name in ("eval_episodes", "eval_max_turns", "threads"):
+        for name in ("eval_episodes", "eval_max_turns", "threads", "seeds"):
             if getattr(self, name) < 1:
                 raise ValueError(f"trainer.{name} = {getattr(self, name)!r}: expected >= 1")
         from findrl.participants import PERSONAS  # a light module; late for import order

@@ -110,6 +110,13 @@ def validate_config(cfg: DictConfig) -> dict[str, Any]:
         raise ConfigError(
             f"buffer.batch_size = {buffer.batch_size}: expected <= buffer.size ({buffer.size})"
         )
+    if getattr(groups.get("trainer"), "seeds", 1) > 1:  # trainer.seeds (multiseed)
+        from findrl.trainers.multiseed import check_config
+
+        try:
+            check_config(groups)
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
     return groups
 
 

@@ -454,6 +454,10 @@ def write_results(
 
 
 def run(cfg: DictConfig, out: Path) -> dict[str, EvalResult]:
+    if group(cfg, "trainer").seeds > 1:  # trainer.seeds=N: N seeds at once (multiseed)
+        from findrl.trainers.multiseed import run_multiseed
+
+        return run_multiseed(cfg, out)
     torch.set_num_threads(group(cfg, "trainer").threads)
     torch.manual_seed(cfg.seed)
     timings: dict[str, float] = {}

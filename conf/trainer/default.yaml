@@ -9,3 +9,6 @@ tensorboard: true
 # threads: torch's intra-op threads; its one default (1) is TrainerConfig.threads
 # results.md's cross-evaluation: all (the neural simulator and every persona) or a list
 eval_participants: all
+# seeds: N > 1 trains seeds seed..seed+N-1 at once on one batched env (findrl.trainers.multiseed),
+# each into <run folder>/seed_<s>/ (python -m findrl.report reads them as a multirun)
+seeds: 1
