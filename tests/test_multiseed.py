@@ -195,8 +195,9 @@ def test_every_seed_learns_past_the_single_runs_threshold_and_the_seeds_differ(
         res = evaluate_policy(env, make_actor(net.eval(), len(pairs), False), 500, 20, seed=12)
         assert learning_failures(res) == [], (slot.seed, res)
         assert slot.episodes >= 1200 and meta["episodes"] >= 300
-        for name in ("dqn.csv", "dqn.png", "final.pt", "best.pt"):
+        for name in ("dqn.csv", "final.pt", "best.pt"):
             assert (slot.out_dir / name).exists(), name
+        assert (slot.out_dir.parent / "dqn_seeds.png").exists()
         finals.append(torch.load(slot.out_dir / "final.pt", weights_only=True)["state_dict"])
     for a, b in [(0, 1), (0, 2), (1, 2)]:
         assert not torch.equal(finals[a]["net.0.weight"], finals[b]["net.0.weight"])

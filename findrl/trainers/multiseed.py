@@ -19,9 +19,10 @@ What each seed has of its own, as a single run has:
   replacement per seed (TorchRL's ``RandomSampler`` semantics);
 * **exploration**: ε from the seed's own episode count, its own ε-greedy draws;
 * **evaluation, best.pt, final.pt, curves**: ``keep_best`` on the seed's own evaluations, into
-  the seed's own folder. With ``evaluates`` (one evaluator per seed) each seed is evaluated
-  as its single run would be; ``python -m findrl.train trainer.seeds=N`` uses
-  :class:`BatchedEvaluation` instead: the seeds' networks are snapshotted when each crosses
+  the seed's own folder with its ``dqn.csv`` (the curves of all seeds are drawn in one
+  ``dqn_seeds.png`` above the seeds' folders, not a ``dqn.png`` each). With ``evaluates``
+  (one evaluator per seed) each seed is evaluated as its single run would be;
+  ``python -m findrl.train trainer.seeds=N`` uses :class:`BatchedEvaluation` instead: the seeds' networks are snapshotted when each crosses
   an evaluation point and evaluated together in one env of N·512 rows (N evaluations on
   512-row envs cost N times one; the env's cost per step hardly grows with its rows).
 
@@ -70,6 +71,7 @@ from findrl.evaluation.evaluate import Episodes, EvalResult, evaluate_policy
 from findrl.modules.qnet import HelQNetwork, HelQNetworkConfig, save_qnet
 from findrl.task import FindTask
 from findrl.trainers.dqn import BufferConfig, BufferSampler, DqnConfig, Schedule, keep_best
+from findrl.utils.atomic import atomic_write
 from findrl.utils.metrics import LoggerConfig, MetricsRecorder, fmt
 from findrl.utils.progress import progress_bar
 
@@ -170,7 +172,7 @@ class StackedReplayBuffer:
         self.n, self.size, self.batch_size = n, size, batch_size
         self.data: dict[str, torch.Tensor] = {}
         self.cursor = self.count = 0
-        self._rows = torch.arange(n)[:, None]
+        self._offsets = torch.arange(n)[:, None] * size  # seed i's rows in the flat storage
 
     def __len__(self) -> int:
         return min(self.count, self.size)
@@ -192,7 +194,11 @@ class StackedReplayBuffer:
 
     def sample(self) -> dict[str, torch.Tensor]:
         idx = torch.randint(len(self), (self.n, self.batch_size))
-        return {k: v[self._rows, idx] for k, v in self.data.items()}
+        flat = (idx + self._offsets).flatten()
+        return {
+            k: v.flatten(0, 1).index_select(0, flat).view(self.n, self.batch_size, *v.shape[2:])
+            for k, v in self.data.items()
+        }
 
 
 def double_dqn_loss(
@@ -507,7 +513,10 @@ class MultiSeedDqnTrainer:
         bar.close()
         self._flush(force=True)
         for slot in self.slots:
-            self._write_curves(slot)
+            slot.metrics.rows.sort(key=lambda r: r["step"])  # deferred evaluations in order
+            slot.metrics.write_csv()
+            slot.metrics.close()
+        self._plot()
         return [s.out_dir / "best.pt" for s in self.slots]
 
     def _count_episodes(self, out: TensorDictBase) -> None:
@@ -607,20 +616,32 @@ class MultiSeedDqnTrainer:
         slot.finished = True
         log.info("dqn seed %d: done at episode %d (step %d)", slot.seed, slot.episodes, self.steps)
 
-    def _write_curves(self, slot: SeedSlot) -> None:
-        slot.metrics.rows.sort(key=lambda r: r["step"])  # deferred evaluations in order
-        slot.metrics.write_csv()
-        slot.metrics.plot(
-            [
-                ["train/loss"],
-                ["train/avg_reward"],
-                ["train/success_rate", "eval/success_rate"],
-                ["train/avg_turns", "eval/avg_turns"],
-            ],
-            xlabel="episode",
-            title=f"DQN training (paper Fig. 4), seed {slot.seed} of {self.n} batched",
-        )
-        slot.metrics.close()
+    def _plot(self) -> Path:
+        """``dqn_seeds.png`` in the folder above the seeds' (the paper's Fig. 4 panels, one
+        line per seed; one figure, not N: a figure costs about a second to draw)."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        panels = ["train/loss", "train/avg_reward", "eval/success_rate", "eval/avg_return"]
+        fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.6), squeeze=False)
+        for ax, key in zip(axes[0], panels, strict=True):
+            for slot in self.slots:
+                xs, ys = slot.metrics.column(key)
+                if xs:
+                    ax.plot(xs, ys, label=f"seed {slot.seed}", linewidth=1)
+            ax.set_xlabel("episode")
+            ax.set_title(key, fontsize=9)
+        if self.n <= 8:
+            axes[0][0].legend(fontsize=7)
+        fig.suptitle(f"DQN training (paper Fig. 4), {self.n} seeds batched")
+        fig.tight_layout()
+        path = self.slots[0].out_dir.parent / "dqn_seeds.png"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=80))
+        plt.close(fig)
+        return path
 
 
 # -- the pipeline of python -m findrl.train with trainer.seeds > 1 -------------------------------
