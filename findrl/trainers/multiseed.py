@@ -22,9 +22,10 @@ What each seed has of its own, as a single run has:
   the seed's own folder with its ``dqn.csv`` (the curves of all seeds are drawn in one
   ``dqn_seeds.png`` above the seeds' folders, not a ``dqn.png`` each). With ``evaluates``
   (one evaluator per seed) each seed is evaluated as its single run would be;
-  ``python -m findrl.train trainer.seeds=N`` uses :class:`BatchedEvaluation` instead: the seeds' networks are snapshotted when each crosses
-  an evaluation point and evaluated together in one env of N·512 rows (N evaluations on
-  512-row envs cost N times one; the env's cost per step hardly grows with its rows).
+  ``python -m findrl.train trainer.seeds=N`` uses :class:`BatchedEvaluation` instead: the
+  seeds' networks are snapshotted when each crosses an evaluation point and evaluated
+  together in one env of N·512 rows (N evaluations on 512-row envs cost N times one; the
+  env's cost per step hardly grows with its rows).
 
 What is not a single run's (the report says so): the N seeds' env rows, ε draws, dropout masks
 and minibatch indices are drawn from one env generator and torch's one global stream (seeded by
