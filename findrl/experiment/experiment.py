@@ -510,7 +510,12 @@ class Experiment:
 
 
 def run(cfg: DictConfig, out: Path) -> dict[str, EvalResult]:
-    """The whole pipeline of ``cfg`` into the run folder ``out`` (see the module docstring)."""
+    """The whole pipeline of ``cfg`` into the run folder ``out`` (see the module docstring);
+    ``trainer.seeds`` > 1 runs :func:`findrl.experiment.multiseed.run_multiseed` instead."""
+    if group(cfg, "trainer").seeds > 1:
+        from findrl.experiment.multiseed import run_multiseed  # it builds on this module
+
+        return run_multiseed(cfg, out)
     torch.set_num_threads(group(cfg, "trainer").threads)
     torch.manual_seed(cfg.seed)
     t = time.perf_counter()
