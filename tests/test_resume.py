@@ -12,6 +12,7 @@ import torch
 
 from findrl.cli import train
 from findrl.config import compose
+from findrl.experiment.experiment import Experiment
 from findrl.trainers.dagger import DaggerTrainer
 from findrl.trainers.dqn import DqnTrainer
 
@@ -39,7 +40,7 @@ def _kill_on_call(monkeypatch, owner, name, n, *, after=True):
 
 
 KILLS = {
-    "after the simulator": lambda mp: _kill_on_call(mp, train, "warm_up", 1, after=False),
+    "after the simulator": lambda mp: _kill_on_call(mp, Experiment, "warm_up", 1, after=False),
     "mid-DAgger, after iteration 1": lambda mp: _kill_on_call(mp, DaggerTrainer, "save_state", 1),
     "mid-DAgger, inside iteration 2": lambda mp: _kill_on_call(
         mp, DaggerTrainer, "fit_aggregate", 2, after=False
@@ -49,7 +50,7 @@ KILLS = {
     ),
     "mid-DQN": lambda mp: _kill_on_call(mp, DqnTrainer, "save_state", 1),
     "before the final evaluation": lambda mp: _kill_on_call(
-        mp, train, "evaluate_all", 1, after=False
+        mp, Experiment, "evaluate_all", 1, after=False
     ),
 }
 

@@ -28,13 +28,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
-from tensordict import TensorDictBase
 from torch import nn
-from torchrl.envs import EnvBase
+from torchrl.collectors import Collector
+from torchrl.envs import EnvBase, ExplorationType
 
 from findrl.corpus.expert_table import ExpertTable
 from findrl.envs.observation import encode_observation
 from findrl.modules.qnet import HelQNetwork, save_qnet
+from findrl.policies.actor import make_actor
+from findrl.policies.mixture import MixturePolicy
 from findrl.policies.scripted import CorpusExpertPolicy
 from findrl.task import FindTask, HelAction, typical_pairs
 from findrl.utils.atomic import atomic_write
@@ -133,39 +135,66 @@ class DaggerTrainer:
         self.opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
         self.metrics = MetricsRecorder(self.out_dir, "dagger", logger=logger)
         self.checkpoints: list[Path] = []
+        self._rollouts: Collector | None = None  # the DAgger collector (see _collector)
+        self.mixture: MixturePolicy | None = None
 
-    @torch.no_grad()
-    def _learner_actions(self, td: TensorDictBase) -> torch.Tensor:
-        self.net.eval()
-        q = self.net(td.get("observation"))
-        return q.argmax(-1)
+    def _collector(self) -> Collector:
+        """The DAgger collector: TorchRL's :class:`Collector` over the batched env with the
+        β-:class:`~findrl.policies.mixture.MixturePolicy`; one batch = one roll-out of
+        ``max_turns`` steps from a fresh reset (``reset_at_each_iter``).
+
+        Built at the first roll-out. Its construction resets the env and runs the policy once
+        (to find the policy's output keys); the random streams (the mixture's, torch's, the
+        env's) are put back as they were, so it draws nothing a roll-out would see. It carries
+        nothing from one roll-out to the next (each starts with a reset), so the resume state
+        needs nothing of it.
+        """
+        if self._rollouts is None:
+            base = getattr(self.env, "base_env", self.env)
+            gen, env_rng = self.gen.get_state(), base._rng.get_state()
+            torch_rng = torch.get_rng_state()
+            learner = make_actor(self.net, len(self.pairs), masked=False)
+            self.mixture = MixturePolicy(self.expert, learner, 1.0, self.gen)
+            self.net.eval()
+            self._rollouts = Collector(
+                self.env,
+                self.mixture,
+                frames_per_batch=self.env.batch_size[0] * self.cfg.max_turns,
+                total_frames=-1,
+                reset_at_each_iter=True,
+                track_traj_ids=False,
+                auto_register_policy_transforms=False,
+                exploration_type=ExplorationType.DETERMINISTIC,
+            )
+            self.gen.set_state(gen)
+            torch.set_rng_state(torch_rng)
+            base._rng.set_state(env_rng)
+        return self._rollouts
 
     @torch.no_grad()
     def rollout(self, beta: float) -> dict[str, float]:
-        """One episode per env under the β-mixture; the expert's labels are aggregated."""
-        env, B = self.env, self.env.batch_size[0]
-        td = env.reset()
-        alive = torch.ones(B, dtype=torch.bool)
-        turns = torch.zeros(B, dtype=torch.long)
-        success = torch.zeros(B, dtype=torch.bool)
-        for _ in range(self.cfg.max_turns):
-            expert = self.expert.actions(td.get("hel_state"), td.get("eld_move"))
-            learner = self._learner_actions(td)
-            use_expert = torch.rand(B, generator=self.gen) < beta
-            self.data_obs.append(td.get("observation")[alive].clone())
-            self.data_act.append(expert[alive].clone())
-            td.set("action", torch.where(use_expert, expert, learner))
-            nxt = env.step(td).get("next")
-            done = nxt.get("done").squeeze(-1)
-            turns += alive.long()
-            success |= alive & nxt.get("terminated").squeeze(-1)
-            alive &= ~done
-            if not alive.any():
-                break
-            td = nxt
+        """One episode per env under the β-mixture; the expert's labels are aggregated.
+
+        The collector's batch is (B, max_turns) from a reset; a row's first episode is its
+        steps up to and including its first ``done`` (the collector resets finished rows and
+        goes on: what follows is another episode, not used). The aggregate gets, step by step,
+        the (observation, expert action) of the rows still in their first episode.
+        """
+        collector = self._collector()
+        self.mixture.beta = beta
+        self.net.eval()
+        batch = collector.next()
+        done = batch.get(("next", "done")).squeeze(-1)  # (B, T)
+        # alive[b, t]: row b is still in its first episode at step t (no done before t)
+        alive = (done.long().cumsum(1) - done.long()) == 0
+        # time-major, as the aggregate was built step by step
+        alive_t = alive.transpose(0, 1)
+        self.data_obs.append(batch.get("observation").transpose(0, 1)[alive_t].clone())
+        self.data_act.append(batch.get("expert_action").transpose(0, 1)[alive_t].clone())
+        terminated = batch.get(("next", "terminated")).squeeze(-1)
         return {
-            "warmup/success_rate": success.float().mean().item(),
-            "warmup/avg_turns": turns.float().mean().item(),
+            "warmup/success_rate": (alive & terminated).any(1).float().mean().item(),
+            "warmup/avg_turns": alive.sum(1).float().mean().item(),
         }
 
     def fit_aggregate(self) -> float:

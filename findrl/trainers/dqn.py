@@ -39,9 +39,10 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictSequential
 from torch import nn
+from torchrl.collectors import Collector
 from torchrl.data import Categorical, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers import RandomSampler, SamplerWithoutReplacement
-from torchrl.envs import ExplorationType, TransformedEnv, set_exploration_type
+from torchrl.envs import ExplorationType, TransformedEnv
 from torchrl.modules import EGreedyModule
 from torchrl.objectives import DQNLoss, HardUpdate
 
@@ -269,6 +270,8 @@ class DqnTrainer:
         B = env.batch_size[0]
         # the loop's state (all of it goes into the resume checkpoint)
         self.td: TensorDictBase | None = None
+        self._rollouts: Collector | None = None  # the act/step collector (see _collector)
+        self._collector_state: dict[str, Any] | None = None  # its counters, from a resume
         self.episodes = self.steps = self.updates = 0
         self.ep_return = torch.zeros(B)
         self.ep_turns = torch.zeros(B, dtype=torch.long)
@@ -295,26 +298,58 @@ class DqnTrainer:
         return self.cfg.eps_start + frac * (self.cfg.eps_end - self.cfg.eps_start)
 
     # -- the loop ---------------------------------------------------------------------------
+    def _collector(self) -> Collector:
+        """TorchRL's :class:`Collector` of the act/step loop: the ε-greedy policy, one step of
+        every env per batch (``frames_per_batch`` = the env batch), finished episodes reset by
+        ``step_and_maybe_reset`` as before, under ``ExplorationType.RANDOM``.
+
+        Built at the first :meth:`run`, where the hand-written loop reset the env: the
+        collector's construction does that reset (the same env draws at the same point) and
+        runs the policy once to find its output keys; torch's stream is put back after it, so
+        that probe draws nothing the loop would see. After a resume (:attr:`td` restored by
+        :meth:`load_state`) the env's stream is put back too and the collector carries on
+        from the restored tensordict instead of its reset.
+        """
+        if self._rollouts is not None:
+            return self._rollouts
+        base = self.env.base_env
+        torch_rng, env_rng = torch.get_rng_state(), base._rng.get_state()
+        self.net.eval()
+        self._rollouts = Collector(
+            self.env,
+            self.policy,
+            frames_per_batch=self.env.batch_size[0],
+            total_frames=-1,
+            track_traj_ids=False,
+            auto_register_policy_transforms=False,
+            exploration_type=ExplorationType.RANDOM,
+        )
+        torch.set_rng_state(torch_rng)
+        if self.td is not None:  # resumed: the loop's tensordict, not a fresh reset
+            base._rng.set_state(env_rng)
+            self._rollouts._carrier = self.td
+            if self._collector_state is not None:
+                self._rollouts.load_state_dict(self._collector_state, strict=False)
+        self.td = self._rollouts._carrier
+        return self._rollouts
+
     def run(self, stop_after_episodes: int | None = None) -> Path:
         """Train until ``cfg.episodes``; returns the best checkpoint's path.
 
         ``stop_after_episodes`` stops early at the first evaluation boundary past it (as an
         interruption would, after the resume checkpoint is written); used by tests.
         """
-        cfg, env = self.cfg, self.env
-        if self.td is None:
-            self.td = env.reset()
+        cfg = self.cfg
+        collector = self._collector()
         t0, steps0 = time.perf_counter(), self.steps
         bar = progress_bar(cfg.episodes, "dqn", "episode", initial=self.episodes)
         while self.episodes < cfg.episodes:
-            # -- 1. act -------------------------------------------------------------------
+            # -- 1.-2. act (ε-greedy), step and store: one batch of the collector --------------
             self.explore.eps.fill_(self._eps())
-            with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
-                self.net.eval()
-                td = self.policy(self.td)
-            # -- 2. step and store -----------------------------------------------------------
-            out, self.td = env.step_and_maybe_reset(td)
-            self.rb.extend(out.select(*self.keys).clone())
+            self.net.eval()
+            out = collector.next()[:, 0]  # (B, 1): one step of every env
+            self.td = collector._carrier  # the next step's input (what a resume restores)
+            self.rb.extend(out.select(*self.keys))
             self.steps += 1
             before = self.episodes
             self._count_episodes(out)
@@ -422,6 +457,13 @@ class DqnTrainer:
             "explore": self.explore.state_dict(),
             "rb": self.rb.state_dict(),
             "td": self.td.to_dict() if self.td is not None else None,
+            # the collector's counters (its carried tensordict is "td"; env and policy
+            # states are saved above)
+            "collector": (
+                {"frames": self._rollouts._frames, "iter": self._rollouts._iter}
+                if self._rollouts is not None
+                else None
+            ),
             "env_rng": base._rng.get_state(),
             "torch_rng": torch.get_rng_state(),
             "counters": [self.episodes, self.steps, self.updates],
@@ -452,6 +494,8 @@ class DqnTrainer:
         B = self.env.batch_size
         if st["td"] is not None:
             self.td = TensorDict(st["td"], batch_size=B)
+        self._collector_state = st.get("collector")
+        self._rollouts = None  # rebuilt by run() around the restored tensordict
         self.env.base_env._rng.set_state(st["env_rng"])
         torch.set_rng_state(st["torch_rng"])
         self.episodes, self.steps, self.updates = st["counters"]
