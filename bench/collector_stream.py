@@ -79,6 +79,8 @@ def run_once(
     d["dqn.rb"] = digest({k: v[: st["_len"]] for k, v in st["_storage"].items()})
     d["dqn.counters"] = str(dqn["counters"])
     d["dqn.rng"] = digest([dqn["env_rng"], dqn["torch_rng"]])
+    md = (out / "results.md").read_text().splitlines()
+    d["timings"] = next((x for x in md if x.startswith("Timings (s)")), "?")
     for csv in ("dagger.csv", "dqn.csv"):
         if not (out / csv).exists():
             continue
@@ -101,7 +103,8 @@ def main() -> None:
         digests.append(d)
     for k, v in digests[0].items():
         same = all(x[k] == v for x in digests)
-        print(f"{k:18s} {v}{'' if same else '  (differs between repeats!)'}")
+        tail = "" if same or k == "timings" else "  (differs between repeats!)"
+        print(f"{k:18s} {v}{tail}")
     print(f"wall s: median {statistics.median(walls):.2f} over {len(walls)} ({walls})")
 
 

@@ -50,7 +50,7 @@ KILLS = {
     ),
     "mid-DQN": lambda mp: _kill_on_call(mp, DqnTrainer, "save_state", 1),
     "before the final evaluation": lambda mp: _kill_on_call(
-        mp, Experiment, "evaluate_all", 1, after=False
+        mp, Experiment, "cross_evaluate", 1, after=False
     ),
 }
 

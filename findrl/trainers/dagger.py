@@ -5,7 +5,11 @@ Each iteration *i* of N:
 1. **Run** the current mixture policy in FindEnv: at every move HEL follows the corpus expert
    with probability β_i and the learner (the Q-network's argmax) otherwise. β follows DAgger's
    schedule β_i = p^(i-1), so iteration 1 is the expert's own roll-outs (β_1 = 1).
-2. **Record** the expert's action at every state visited, without executing it.
+   This is one batch of TorchRL's ``Collector`` running
+   :class:`~findrl.policies.mixture.MixturePolicy` (the "DAgger collector"): ``max_turns``
+   steps of the batched env from a reset; each row's first episode is kept.
+2. **Record** the expert's action at every state visited, without executing it (the
+   mixture writes it as ``expert_action``).
 3. **Aggregate** the new (observation, expert action) pairs with everything collected before
    (and, at the start, the corpus' own HEL moves: the paper's roll-outs of the human data).
 4. **Retrain** the network by cross-entropy on the aggregate (its outputs read as logits).
@@ -165,6 +169,7 @@ class DaggerTrainer:
                 track_traj_ids=False,
                 auto_register_policy_transforms=False,
                 exploration_type=ExplorationType.DETERMINISTIC,
+                return_same_td=True,  # the roll-out copies what it keeps
             )
             self.gen.set_state(gen)
             torch.set_rng_state(torch_rng)
@@ -189,8 +194,9 @@ class DaggerTrainer:
         alive = (done.long().cumsum(1) - done.long()) == 0
         # time-major, as the aggregate was built step by step
         alive_t = alive.transpose(0, 1)
-        self.data_obs.append(batch.get("observation").transpose(0, 1)[alive_t].clone())
-        self.data_act.append(batch.get("expert_action").transpose(0, 1)[alive_t].clone())
+        # (boolean indexing copies: the collector reuses its batch)
+        self.data_obs.append(batch.get("observation").transpose(0, 1)[alive_t])
+        self.data_act.append(batch.get("expert_action").transpose(0, 1)[alive_t])
         terminated = batch.get(("next", "terminated")).squeeze(-1)
         return {
             "warmup/success_rate": (alive & terminated).any(1).float().mean().item(),

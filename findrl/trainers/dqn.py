@@ -5,7 +5,8 @@ The loop, top to bottom (one iteration = one step of every env in the batch):
 1. **Act**: the policy network picks HEL's (DA, action) pair, ε-greedy.
 2. **Step** FindEnv (finished episodes reset themselves) and store the transitions in the
    replay buffer (FIFO storage: once full, the oldest transitions go, which is how the paper's
-   catastrophic forgetting happens).
+   catastrophic forgetting happens). Steps 1-2 are one batch of TorchRL's ``Collector``
+   (``frames_per_batch`` = the env batch: one step of every env), extended into the buffer.
 3. **Learn**, on one of two schedules:
    * ``paper``: every C finished episodes (C = 500) run a block of MSE updates on minibatches
      of the memory; every m·C episodes (m = 4) copy the policy network into the target.
@@ -323,6 +324,8 @@ class DqnTrainer:
             track_traj_ids=False,
             auto_register_policy_transforms=False,
             exploration_type=ExplorationType.RANDOM,
+            # the batch is read (episode counts) and copied (replay buffer) before the next
+            return_same_td=True,
         )
         torch.set_rng_state(torch_rng)
         if self.td is not None:  # resumed: the loop's tensordict, not a fresh reset
