@@ -73,7 +73,17 @@ class FakeSynonyms:
 
 # Small and fast (a few seconds on one core): a 2-layer ALBERT, 6 epochs on 80 trials, a
 # fifth of them held out for the test.
-FAST = dict(epochs=6, n_aug=2, synonyms="task", lr=3e-3, patience=None, test_fraction=0.2)
+# ALBERT alone on the corpus (no phrases, no n-gram half): the ensemble has its own tests.
+FAST = dict(
+    epochs=6,
+    n_aug=2,
+    synonyms="task",
+    lr=3e-3,
+    patience=None,
+    test_fraction=0.2,
+    phrases=None,
+    ngram_weight=0.0,
+)
 
 
 @pytest.fixture(scope="module")
@@ -236,6 +246,11 @@ def test_missing_wordnet_and_bad_choices_fail_clearly(tmp_path, task):
         ({"calibrate": "yes"}, r"calibrate = 'yes': expected true or false"),
         ({"class_balance": -0.5}, r"class_balance = -0\.5: expected a rate in \[0, 1\]"),
         ({"context_dropout": 1.5}, r"context_dropout = 1\.5: expected a rate in \[0, 1\]"),
+        ({"ngram_weight": 1.5}, r"ngram_weight = 1\.5: expected a rate in \[0, 1\]"),
+        ({"ngram_l2": -1}, r"ngram_l2 = -1: expected a number >= 0"),
+        ({"ngram_steps": 0}, r"ngram_steps = 0: expected an integer >= 1"),
+        ({"phrases": " "}, r"phrases = ' ': expected 'builtin', a YAML file or null"),
+        ({"phrase_fills": 0}, r"phrase_fills = 0: expected an integer >= 1"),
     ],
 )
 def test_config_rejects_bad_values(kwargs, pattern):
@@ -247,6 +262,8 @@ def test_config_round_trips_through_a_dict():
     cfg = DaClassifierConfig(speakers=["HEL", "ELD"], synonyms="wordnet")
     assert cfg.speakers == (Speaker.HEL, Speaker.ELD)
     assert DaClassifierConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+    assert len(cfg.to_dict()["phrases_digest"]) == 16  # a cached classifier's key follows the file
+    assert DaClassifierConfig(phrases=None).to_dict()["phrases_digest"] is None
     with pytest.raises(ValueError, match=r"perception\.da\.epoch: unknown key; allowed: .*epochs"):
         DaClassifierConfig.from_dict({"epoch": 3})
 
@@ -550,3 +567,115 @@ def test_default_corpus_reaches_high_accuracy(task):
     _, report = train_da_classifier(task, trials, DaClassifierConfig())
     assert report.test_accuracy >= 0.8
     assert report.test_accuracy >= report.majority_accuracy + 0.4
+
+
+# ------------------------------------------------------------------------------------------
+# The ensemble: n-gram model and phrases
+# ------------------------------------------------------------------------------------------
+def test_ngram_features_read_words_characters_and_context():
+    from findrl.perception.ngram import features, split_context
+
+    f = features("Is it in the cabnet?", "verify_l")
+    assert {"w:is", "first:is", "last:cabnet", "has:?", "c3:^ca", "ctx:verify_l"} <= set(f)
+    assert "ctx:verify_l|first:is" in f
+    assert not any(x.startswith("ctx:") for x in features("is it in the cabnet?"))
+    assert split_context("[after_verify_o] yes") == ("yes", "verify_o")
+    assert split_context("yes") == ("yes", None)
+
+
+def test_ngram_model_learns_is_deterministic_and_round_trips(tmp_path):
+    from findrl.perception.ngram import NgramDaModel
+
+    texts = ["yes", "yeah sure", "no", "nope not that", "[after_verify_o] okay", "okay"]
+    y = [0, 0, 1, 1, 0, 2]
+    a = NgramDaModel.fit(texts, y, 3, steps=100)
+    b = NgramDaModel.fit(texts, y, 3, steps=100)
+    assert torch.equal(a.weight, b.weight)
+    assert a.logits(["yess", "nope"]).argmax(-1).tolist() == [0, 1]
+    assert a.logits(["[after_verify_o] okay", "okay"]).argmax(-1).tolist() == [0, 2]
+    a.save(tmp_path / "m.pt")
+    c = NgramDaModel.load(tmp_path / "m.pt")
+    assert torch.equal(c.logits(texts), a.logits(texts))
+    torch.save({"weight": a.weight}, tmp_path / "bad.pt")
+    with pytest.raises(ValueError, match=r"bad\.pt: expected an n-gram model"):
+        NgramDaModel.load(tmp_path / "bad.pt")
+    with pytest.raises(ValueError, match="3 inputs and 2 targets"):
+        NgramDaModel.fit(texts[:3], y[:2], 3)
+
+
+@pytest.fixture(scope="module")
+def ensemble(task, corpus, tmp_path_factory):
+    torch.set_num_threads(1)
+    phrases = tmp_path_factory.mktemp("phrases") / "p.yaml"
+    phrases.write_text(
+        "groups:\n"
+        "  - {action: acknowledge, da: acknowledge, after: [acknowledge, negate],\n"
+        "     texts: [mm okay, ah alright, gotcha]}\n"
+        "  - {action: negate, da: clarify, after: [verify_o], texts: ['no, a different {kind}']}\n"
+    )
+    cfg = dict(FAST, epochs=2, n_aug=0, num_hidden_layers=1, ngram_weight=0.9)
+    cfg["phrases"] = str(phrases)
+    return train_da_classifier(task, corpus, DaClassifierConfig(**cfg))
+
+
+def test_the_ensemble_mixes_albert_and_ngram_and_round_trips(ensemble, task, tmp_path):
+    from findrl.perception.da_classifier import NGRAM_FILE
+
+    clf, report = ensemble
+    assert clf.ngram is not None
+    assert report.sizes["sentences_train"] > 0
+    texts = ["yes", "no, a different mug", "gotcha"]
+    inputs = clf._inputs(texts, None)
+    mixed = 0.1 * clf.albert_logits(inputs).log_softmax(-1) + 0.9 * clf.ngram.logits(
+        inputs
+    ).log_softmax(-1)
+    assert torch.allclose(clf.logits(texts), mixed, atol=1e-5)
+    folder = clf.save(tmp_path / "ens")
+    assert (folder / NGRAM_FILE).is_file()
+    back = DaClassifier.load(folder, task)
+    assert torch.allclose(back.proba(texts), clf.proba(texts))
+    (folder / NGRAM_FILE).write_bytes(b"junk")
+    with pytest.raises(DaClassifierLoadError, match=NGRAM_FILE):
+        DaClassifier.load(folder, task)
+    (folder / NGRAM_FILE).unlink()
+    with pytest.raises(FileNotFoundError, match=NGRAM_FILE):
+        DaClassifier.load(folder, task)
+
+
+def test_phrases_are_training_sentences_of_the_classifier_only(task, corpus, ensemble):
+    from findrl.trainers.da_trainer import training_data
+
+    clf, _ = ensemble
+    data = training_data(task, corpus, clf.config)
+    said = {(s.text, s.da, s.previous_hel) for s in data.phrases}
+    assert ("gotcha", "acknowledge", "negate") in said
+    assert any(t.startswith("no, a different ") and d == "clarify" for t, d, _ in said)
+    assert len(data.phrases) == 3 * 2 + 3  # each after each context; the kind filled 3 times
+    assert all(s.trial == -1 for s in data.phrases)
+    # perception does not take the phrases' words for unknown words
+    assert {"gotcha", "alright", "different"} <= clf.known_words
+    assert "gotcha" not in {w for t in corpus for m in t.moves for w in m.text.lower().split()}
+    assert len(data.texts) == len(data.train) + len(data.phrases)
+    plain = training_data(task, corpus, DaClassifierConfig(**FAST))
+    assert plain.phrases == [] and plain.train == data.train  # the split is the same
+
+
+def test_a_format_2_folder_loads_as_albert_alone(saved, task, tmp_path):
+    import shutil
+
+    old = tmp_path / "old"
+    shutil.copytree(saved, old)
+    meta = json.loads((old / META_FILE).read_text())
+    meta["format"] = 2
+    for k in (
+        "ngram_weight",
+        "ngram_l2",
+        "ngram_steps",
+        "phrases",
+        "phrase_fills",
+        "phrases_digest",
+    ):
+        meta["config"].pop(k)
+    (old / META_FILE).write_text(json.dumps(meta))
+    clf = DaClassifier.load(old, task)
+    assert clf.ngram is None and clf.config.ngram_weight == 0 and clf.config.phrases is None

@@ -199,6 +199,8 @@ class Perception:
         self.known = (
             vocabulary
             | _SHORT_ANSWERS
+            # the words the DA classifier learned beyond the corpus (its training phrases)
+            | frozenset(getattr(classifier, "known_words", ()))
             | frozenset(
                 w
                 for term in (*task.object_names, *task.location_names, *task.colours)

@@ -60,6 +60,7 @@ from typing import TYPE_CHECKING, Any
 
 import torch
 
+from findrl.perception.ngram import NgramDaModel
 from findrl.perception.synonyms import DEFAULT_WORDNET_ROOT, SynonymChoice
 from findrl.task import Speaker
 from findrl.utils.atomic import atomic_write_text
@@ -88,11 +89,14 @@ __all__ = [
 META_FILE = "da_classifier.json"
 #: 2 adds ``temperature`` and ``context_actions``; a format-1 folder loads with T = 1 and no
 #: context.
-FORMAT_VERSION = 2
-_READABLE_FORMATS = (1, 2)
+#: 3 adds the n-gram model (``ngram.pt``, listed in ``files``) of the ensemble.
+FORMAT_VERSION = 3
+_READABLE_FORMATS = (1, 2, 3)
+#: The n-gram model's file in a saved classifier folder (with ``ngram_weight > 0``).
+NGRAM_FILE = "ngram.pt"
 #: Part of the key of a cached classifier (:func:`findrl.interaction.build.cached_da_classifier`):
 #: raise it when training changes what a config trains, so old cached classifiers are retrained.
-CACHE_VERSION = 2
+CACHE_VERSION = 3
 #: The DA of a move without speech (every task's first tag).
 NO_SPEECH_DA = "none"
 #: Files every saved classifier holds (the tokenizer's own files are listed in META_FILE).
@@ -176,9 +180,27 @@ class DaClassifierConfig:
     grad_clip: float | None = 1.0
     #: Stop after this many epochs without a better validation accuracy (``None``: never).
     patience: int | None = 5
+    # -- the n-gram half of the ensemble (findrl.perception.ngram) --
+    #: The weight of the sparse n-gram logistic model in the ensemble: the classifier's
+    #: log-probabilities are ``(1 - w) log p_ALBERT + w log p_ngram`` (before the
+    #: temperature). 0: ALBERT alone (the paper's; no n-gram model is trained). Chosen on the
+    #: dev set (``bench/da_classifier.py --tsv findrl/data/eld_utterances_dev.tsv``).
+    ngram_weight: float = 0.9
+    #: The n-gram model's L2 penalty and its full-batch Adam steps.
+    ngram_l2: float = 1e-4
+    ngram_steps: int = 300
+    # -- extra training sentences (the classifier's only; never the corpus) --
+    #: A YAML file of hand-written DA phrases (:mod:`findrl.perception.da_phrases`) added to
+    #: the training sentences: ``builtin`` (``findrl/data/da_phrases.yaml``), a path, or null
+    #: (the corpus alone, the paper's).
+    phrases: str | None = "builtin"
+    #: Fillings of each phrase with placeholders ({ot}, {l}, ...).
+    phrase_fills: int = 3
     # -- augmentation (EDA) of the training sentences --
-    #: New sentences per distinct training sentence (0: no augmentation).
-    n_aug: int = 4
+    #: New sentences per distinct training sentence (0: no augmentation; the paper's EDA: 4).
+    #: Off by default: with the phrases, EDA lowered the dev set's DA accuracy (n-gram model:
+    #: 0.951 -> 0.918 with n_aug = 1) and multiplies the training time.
+    n_aug: int = 0
     alpha_sr: float = 0.1
     alpha_ri: float = 0.1
     alpha_rs: float = 0.1
@@ -240,6 +262,8 @@ class DaClassifierConfig:
             "intermediate_size",
             "epochs",
             "batch_size",
+            "ngram_steps",
+            "phrase_fills",
             "eval_batch_size",
         ):
             v = getattr(self, name)
@@ -264,7 +288,18 @@ class DaClassifierConfig:
             raise ValueError(f"{p}.grad_clip = {self.grad_clip!r}: expected > 0 or null")
         if self.patience is not None and (not isinstance(self.patience, int) or self.patience < 1):
             raise ValueError(f"{p}.patience = {self.patience!r}: expected an integer >= 1 or null")
+        if self.phrases is not None and (
+            not isinstance(self.phrases, str) or not self.phrases.strip()
+        ):
+            raise ValueError(
+                f"{p}.phrases = {self.phrases!r}: expected 'builtin', a YAML file or null"
+            )
+        if isinstance(self.ngram_l2, bool) or not (
+            isinstance(self.ngram_l2, int | float) and self.ngram_l2 >= 0
+        ):
+            raise ValueError(f"{p}.ngram_l2 = {self.ngram_l2!r}: expected a number >= 0")
         for name in (
+            "ngram_weight",
             "classifier_dropout",
             "class_balance",
             "context_dropout",
@@ -295,6 +330,9 @@ class DaClassifierConfig:
         d["synonyms"] = self.synonyms.value
         d["context"] = self.context.value
         d["speakers"] = [s.value for s in self.speakers]
+        # The phrase file's digest: a cached classifier's key (the config's to_dict) changes
+        # when the file's text does. Not a setting: from_dict drops it.
+        d["phrases_digest"] = _phrases_digest(self.phrases)
         return d
 
     @classmethod
@@ -305,12 +343,22 @@ class DaClassifierConfig:
             ValueError: an unknown key (naming it and the allowed ones) or a bad value.
         """
         allowed = [f.name for f in fields(cls)]
+        raw = {k: v for k, v in raw.items() if k != "phrases_digest"}  # to_dict's record
         unknown = sorted(set(raw) - set(allowed))
         if unknown:
             raise ValueError(
                 f"{source}: perception.da.{unknown[0]}: unknown key; allowed: {', '.join(allowed)}"
             )
         return cls(**dict(raw))
+
+
+def _phrases_digest(name: str | None) -> str | None:
+    from findrl.perception.da_phrases import phrases_digest
+
+    try:
+        return phrases_digest(name)
+    except FileNotFoundError:
+        return None  # training names the missing file
 
 
 class DaClassifierLoadError(ValueError):
@@ -411,8 +459,15 @@ class DaClassifier:
         *,
         context_actions: Sequence[str] = (),
         temperature: float = 1.0,
+        ngram: NgramDaModel | None = None,
     ) -> None:
         self.labels = _check_labels(labels)
+        if ngram is not None and ngram.num_classes != len(self.labels):
+            raise ValueError(
+                f"the n-gram model has {ngram.num_classes} classes but {len(self.labels)} labels"
+            )
+        #: The n-gram model of the ensemble (``None``: ALBERT alone).
+        self.ngram = ngram
         if model.config.num_labels != len(self.labels):
             raise ValueError(
                 f"model has {model.config.num_labels} classes but {len(self.labels)} labels"
@@ -444,6 +499,14 @@ class DaClassifier:
                     "with DaClassifier.create"
                 )
         self.temperature = temperature
+
+    @property
+    def known_words(self) -> frozenset[str]:
+        """The words the classifier has learned weights for (its n-gram model's words; empty
+        without one): perception does not take them for unknown words."""
+        if self.ngram is None:
+            return frozenset()
+        return frozenset(f[2:] for f in self.ngram.vocabulary if f.startswith("w:") and f != "w:?")
 
     @property
     def context(self) -> DaContext:
@@ -580,7 +643,9 @@ class DaClassifier:
         self, texts: Sequence[str], previous_hel: Sequence[str | None] | None = None
     ) -> torch.Tensor:
         """The model's class scores, ``[len(texts), len(labels)]`` (float32, CPU), before the
-        temperature; ``previous_hel``: HEL's previous action of each text (the context).
+        temperature; ``previous_hel``: HEL's previous action of each text (the context). With
+        an n-gram model (``ngram_weight > 0``) they are the ensemble's mixed
+        log-probabilities.
 
         Raises:
             ValueError: a text is empty or whitespace only (it has no model output).
@@ -596,12 +661,24 @@ class DaClassifier:
                     f"{NO_SPEECH_DA!r} for it)"
                 )
         texts = self._inputs(texts, previous_hel)
+        if not texts:
+            return torch.zeros(0, len(self.labels))
+        albert = self.albert_logits(texts)
+        w = self.config.ngram_weight
+        if self.ngram is None or w == 0:
+            return albert
+        with torch.inference_mode():
+            ngram = self.ngram.logits(texts)
+        return (1 - w) * albert.log_softmax(-1) + w * ngram.log_softmax(-1)
+
+    def albert_logits(self, inputs: Sequence[str]) -> torch.Tensor:
+        """ALBERT's class scores of the model inputs (context tokens included)."""
         self.model.eval()
         device = next(self.model.parameters()).device
         out = []
         with torch.inference_mode():
-            for s in range(0, len(texts), self.config.eval_batch_size):
-                enc = self._encode(texts[s : s + self.config.eval_batch_size])
+            for s in range(0, len(inputs), self.config.eval_batch_size):
+                enc = self._encode(inputs[s : s + self.config.eval_batch_size])
                 enc = {k: v.to(device) for k, v in enc.items()}
                 out.append(self.model(**enc).logits.float().cpu())
         if not out:
@@ -656,6 +733,8 @@ class DaClassifier:
             with _quiet_transformers():
                 self.model.save_pretrained(tmp)
                 self.tokenizer.save_pretrained(tmp)
+            if self.ngram is not None:
+                self.ngram.save(tmp / NGRAM_FILE)
             files = sorted(p.name for p in tmp.iterdir())
             meta = {
                 "format": FORMAT_VERSION,
@@ -699,8 +778,12 @@ class DaClassifier:
                 f"classifier holds {', '.join(expected)} (write it with DaClassifier.save)"
             )
         labels = meta["labels"]
+        raw_config = dict(meta["config"])
+        if meta["format"] < 3:  # before the ensemble and the phrases: ALBERT on the corpus
+            raw_config.setdefault("ngram_weight", 0.0)
+            raw_config.setdefault("phrases", None)
         try:
-            config = DaClassifierConfig.from_dict(meta["config"], source=str(meta_path))
+            config = DaClassifierConfig.from_dict(raw_config, source=str(meta_path))
         except (TypeError, ValueError) as e:
             raise DaClassifierLoadError(meta_path, "config", meta["config"], str(e)) from e
         if task is not None and tuple(labels) != task.dialogue_acts:
@@ -722,6 +805,19 @@ class DaClassifier:
                 model_labels,
                 f"the model's classes differ from the labels of {META_FILE}: {labels}",
             )
+        ngram = None
+        if NGRAM_FILE in listed:
+            try:
+                ngram = NgramDaModel.load(folder / NGRAM_FILE)
+            except (ValueError, RuntimeError, OSError) as e:
+                raise DaClassifierLoadError(folder / NGRAM_FILE, "<file>", None, str(e)) from e
+        elif config.ngram_weight > 0:
+            raise DaClassifierLoadError(
+                meta_path,
+                "files",
+                listed,
+                f"config ngram_weight = {config.ngram_weight} but no {NGRAM_FILE}",
+            )
         try:
             return cls(
                 model,
@@ -731,6 +827,7 @@ class DaClassifier:
                 meta.get("task"),
                 context_actions=meta.get("context_actions", []),
                 temperature=meta.get("temperature", 1.0),
+                ngram=ngram,
             )
         except ValueError as e:
             raise DaClassifierLoadError(

@@ -49,6 +49,7 @@ import torch.nn.functional as F
 from findrl.corpus.schema import Trial
 from findrl.perception.augment import augment
 from findrl.perception.da_classifier import DaClassifier, DaClassifierConfig, DaContext
+from findrl.perception.ngram import NgramDaModel
 from findrl.perception.synonyms import make_synonym_source
 from findrl.task import FindTask, Speaker
 from findrl.trainers.simulator_trainer import split_trials
@@ -62,11 +63,15 @@ __all__ = [
     "DaReport",
     "DaScore",
     "Sentence",
+    "TrainingData",
     "calibration_error",
+    "fit_ngram",
     "fit_temperature",
+    "phrase_sentences",
     "score_predictions",
     "sentences_from_trials",
     "train_da_classifier",
+    "training_data",
 ]
 
 
@@ -399,17 +404,29 @@ def _accuracy(clf: DaClassifier, sentences: Sequence[Sentence]) -> float | None:
     return sum(p == s.da for p, s in zip(pred, sentences, strict=True)) / len(sentences)
 
 
-def train_da_classifier(
-    task: FindTask, trials: Sequence[Trial], cfg: DaClassifierConfig | None = None
-) -> tuple[DaClassifier, DaReport]:
-    """Split, augment, train and evaluate a DA classifier; returns it (at its best epoch) and
-    its report on the held-out test trials.
+@dataclass
+class TrainingData:
+    """What a classifier is trained on: the split (trial indices), its sentences, the extra
+    DA phrases, the augmented sentences, and the training inputs (texts, contexts, targets:
+    the corpus' training sentences, then the phrases, then the augmented ones)."""
+
+    split: tuple[list[int], list[int], list[int]]
+    train: list[Sentence]
+    val: list[Sentence]
+    test: list[Sentence]
+    phrases: list[Sentence]
+    extra: list[tuple[str, str, str | None]]
+    texts: list[str]
+    contexts: list[str]
+    targets: torch.Tensor
+
+
+def training_data(task: FindTask, trials: Sequence[Trial], cfg: DaClassifierConfig) -> TrainingData:
+    """Split ``trials``, add the DA phrases (:attr:`DaClassifierConfig.phrases`), augment.
 
     Raises:
-        ValueError: too few trials to split, or a split without sentences.
+        ValueError: too few trials to split, a split without sentences, or a bad phrase file.
     """
-    cfg = cfg or DaClassifierConfig()
-    start = time.perf_counter()
     train_i, val_i, test_i = split_trials(trials, cfg.val_fraction, cfg.test_fraction, cfg.seed)
     train_s = sentences_from_trials(task, trials, cfg, train_i)
     val_s = sentences_from_trials(task, trials, cfg, val_i)
@@ -421,19 +438,59 @@ def train_da_classifier(
                 f"no {speakers} sentences in the {name} split of {len(trials)} trials: "
                 "need more trials"
             )
-    extra = _augmented(train_s, task, cfg)
-    texts = [s.text for s in train_s] + [t for t, _, _ in extra]
-    contexts = [s.previous_hel for s in train_s] + [p for _, _, p in extra]
+    phrases = phrase_sentences(task, cfg)
+    learned = [*train_s, *phrases]
+    extra = _augmented(learned, task, cfg)
+    texts = [s.text for s in learned] + [t for t, _, _ in extra]
+    contexts = [s.previous_hel for s in learned] + [p or "none" for _, _, p in extra]
     if cfg.context is DaContext.previous_hel and cfg.context_dropout > 0:
         # its own stream: the split, augmentation and weights stay those of context = none
         drop = random.Random(f"context-dropout-{cfg.seed}")
         contexts = ["none" if drop.random() < cfg.context_dropout else c for c in contexts]
     targets = torch.tensor(
-        [task.da_index(s.da) for s in train_s] + [task.da_index(d) for _, d, _ in extra]
+        [task.da_index(s.da) for s in learned] + [task.da_index(d) for _, d, _ in extra]
     )
+    return TrainingData(
+        (train_i, val_i, test_i), train_s, val_s, test_s, phrases, extra, texts, contexts, targets
+    )
+
+
+def phrase_sentences(task: FindTask, cfg: DaClassifierConfig) -> list[Sentence]:
+    """The DA phrase file's sentences for ``task`` (none when ``cfg.phrases`` is null), each
+    with the HEL action it follows (trial -1: not from the corpus)."""
+    if cfg.phrases is None:
+        return []
+    from findrl.perception.da_phrases import expand_phrases, load_phrases
+
+    groups = load_phrases(cfg.phrases, task)
+    return [
+        Sentence(text, da, -1, i, after)
+        for i, (text, da, after) in enumerate(
+            expand_phrases(groups, task, cfg.phrase_fills, cfg.seed)
+        )
+    ]
+
+
+def train_da_classifier(
+    task: FindTask, trials: Sequence[Trial], cfg: DaClassifierConfig | None = None
+) -> tuple[DaClassifier, DaReport]:
+    """Split, augment, train and evaluate a DA classifier; returns it (at its best epoch) and
+    its report on the held-out test trials.
+
+    Raises:
+        ValueError: too few trials to split, or a split without sentences.
+    """
+    cfg = cfg or DaClassifierConfig()
+    start = time.perf_counter()
+    data = training_data(task, trials, cfg)
+    train_i, val_i, test_i = data.split
+    train_s, val_s, test_s = data.train, data.val, data.test
+    texts, contexts, targets, extra = data.texts, data.contexts, data.targets, data.extra
+    speakers = "/".join(s.value for s in cfg.speakers)
     log.info(
-        "DA classifier: %d train sentences + %d augmented, %d val, %d test (%s; %d/%d/%d trials)",
-        len(train_s), len(extra), len(val_s), len(test_s), speakers,
+        "DA classifier: %d train sentences + %d phrases + %d augmented, %d val, %d test "
+        "(%s; %d/%d/%d trials)",
+        len(train_s), len(data.phrases), len(extra), len(val_s), len(test_s), speakers,
         len(train_i), len(val_i), len(test_i),
     )  # fmt: skip
 
@@ -444,6 +501,9 @@ def train_da_classifier(
             context_actions=task.hel_action_names,
         )  # fmt: skip
         inputs = [clf.model_input(t, p) for t, p in zip(texts, contexts, strict=True)]
+        if cfg.ngram_weight > 0:
+            # first, so that the best epoch is chosen by the ensemble's validation accuracy
+            clf.ngram = fit_ngram(inputs, targets, len(task.dialogue_acts), cfg)
         history, best_epoch, best_val = _fit(clf, inputs, targets, val_s, cfg)
 
     calibration = None
@@ -487,6 +547,31 @@ def train_da_classifier(
         extra={"metrics": {"da/test_accuracy": accuracy}, "step": len(history)},
     )  # fmt: skip
     return clf, report
+
+
+def fit_ngram(
+    inputs: Sequence[str], targets: torch.Tensor, num_classes: int, cfg: DaClassifierConfig
+) -> NgramDaModel:
+    """The n-gram half of the ensemble on the classifier's training inputs (deterministic),
+    with the loss weighted by DA as ALBERT's (``class_balance``)."""
+    t0 = time.perf_counter()
+    weight = None
+    if cfg.class_balance > 0:
+        counts = torch.bincount(targets, minlength=num_classes).double()
+        weight = (counts.clamp_min(1) ** -cfg.class_balance)[targets]
+    model = NgramDaModel.fit(
+        inputs,
+        targets.tolist(),
+        num_classes,
+        l2=cfg.ngram_l2,
+        steps=cfg.ngram_steps,
+        sample_weight=weight,
+    )
+    log.info(
+        "DA classifier: n-gram model, %d features, %.1f s",
+        len(model.vocabulary), time.perf_counter() - t0,
+    )  # fmt: skip
+    return model
 
 
 def _fit(
