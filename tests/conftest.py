@@ -124,6 +124,9 @@ def study_da_folder(study_task, study_corpus, tmp_path_factory):
     from findrl.perception.da_classifier import DaClassifierConfig
     from findrl.trainers.da_trainer import train_da_classifier
 
-    cfg = DaClassifierConfig(epochs=6, n_aug=0, synonyms="none", lr=3e-3, patience=None)
+    # ALBERT alone on the corpus (seconds): the ensemble and phrases have their own tests
+    cfg = DaClassifierConfig(
+        epochs=6, n_aug=0, synonyms="none", lr=3e-3, patience=None, phrases=None, ngram_weight=0
+    )
     classifier, _ = train_da_classifier(study_task, study_corpus, cfg)
     return classifier.save(tmp_path_factory.mktemp("da") / "classifier")

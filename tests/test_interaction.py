@@ -313,7 +313,7 @@ def test_train_da_classifier_entry_point_writes_a_loadable_classifier(study_task
 
     cfg = compose(
         ["corpus.n_trials=60", "perception.da.epochs=3", "perception.da.n_aug=1",
-         "perception.da.synonyms=task"]
+         "perception.da.synonyms=task", "perception.da.phrases=null"]
     )  # fmt: skip
     report = train_da_classifier.run(cfg, tmp_path)
     assert report.test_accuracy > report.majority_accuracy

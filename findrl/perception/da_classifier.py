@@ -13,6 +13,15 @@ fits the task it was trained for). Two ways to get one, chosen by
   ALBERT and its tokenizer: both are loaded with ``local_files_only=True`` and fine-tuned;
   a classification head of another size is replaced by a new one.
 
+**The ensemble** (:attr:`DaClassifierConfig.ngram_weight`, default 0.9): ALBERT's
+log-probabilities are mixed with those of a sparse n-gram logistic model
+(:mod:`findrl.perception.ngram`: words, word pairs, character 3-5-grams, and with context HEL's
+action joined with them), which holds up better on hand-written wording; 0 is ALBERT alone,
+the paper's. Both are trained on the corpus' sentences plus the hand-written DA phrases of
+:attr:`DaClassifierConfig.phrases` (:mod:`findrl.perception.da_phrases`; the classifier's
+training data only, never the corpus). The paper's classifier is ``ngram_weight=0
+phrases=null n_aug=4``.
+
 Two options a researcher chooses in config (both recorded in the saved classifier):
 
 * :attr:`DaClassifierConfig.context`: ``none`` classifies the sentence alone (the paper's);
@@ -161,8 +170,8 @@ class DaClassifierConfig:
     #: classifier serves any value. The default was chosen on the dev set
     #: (``findrl/data/eld_utterances_dev.tsv``; ``bench/da_classifier.py --tsv``): of 0, 0.4,
     #: 0.5, 0.6, 0.7, 0.8 the highest that does not lower the intent accuracy over all lines
-    #: (a re-prompt counted wrong). Where a re-prompt costs half a wrong guess, 0.7 had the
-    #: least wrong moves + 0.5 x re-prompts there (it asks again about 1 utterance in 9).
+    #: (a re-prompt counted wrong). Rechecked for the ensemble (0, 0.3, ..., 0.7): 0.4 still
+    #: (with context none, 0.5 asks again about one more dev line that it had right).
     min_confidence: float = 0.4
     # -- training --
     epochs: int = 15

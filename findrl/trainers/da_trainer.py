@@ -6,7 +6,9 @@ alone (``context = none``, the paper's) or after HEL's previous action (``previo
 last HEL move before it in its trial, ``none`` at the trial's start). Trials are split *by
 source trial* into train, validation and test (as for the user simulator:
 :func:`split_trials`), so a held-out sentence is never seen through an augmented copy of its
-trial. Only the training sentences are
+trial. The DA phrases (``phrases``, :func:`phrase_sentences`) join the training sentences;
+the n-gram half of the ensemble (``ngram_weight > 0``, :func:`fit_ngram`) is fitted on the same
+inputs before ALBERT, so the best epoch is the ensemble's. Only the training sentences are
 augmented (EDA, :func:`findrl.perception.augment.augment`, ``n_aug`` new sentences per distinct
 training sentence). The loss is the cross-entropy; the optimiser is AdamW, i.e. Adam with
 the weight decay decoupled from the gradient as ALBERT and BERT are fine-tuned (with
