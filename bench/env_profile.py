@@ -5,6 +5,12 @@ one torch thread by default.
     python bench/env_profile.py --mode time        # ms a step (wall, CPU), median of repeats
     python bench/env_profile.py --mode cprofile    # Python functions by cumulative time
     python bench/env_profile.py --mode torch       # torch ops by self CPU time
+    python bench/env_profile.py --mode lines       # torch calls' CPU time by source line
+
+``--mode lines`` times every torch call (a ``TorchFunctionMode``) in process CPU time and
+charges it to the findrl / TorchRL / tensordict line that made it, then sums by function:
+where the calls of a step are, and which ones cost more than the few microseconds an op over
+the batch takes (``torch.profiler``'s stacks are empty on this build).
 
 Wall-clock time swings on a shared machine; instruction counts do not. Under callgrind only
 the measured steps count (they run inside ``functools.reduce``)::
@@ -19,15 +25,19 @@ the cached default one (:func:`findrl.build.default_simulator`; the first run tr
 from __future__ import annotations
 
 import argparse
+import collections
 import cProfile
 import functools
+import linecache
 import logging
 import pstats
 import resource
 import statistics
+import sys
 import time
 
 import torch
+from torch.overrides import TorchFunctionMode
 
 from findrl.build import build_corpus, build_env, default_simulator
 from findrl.config import CorpusConfig, ErrorConfig, PreconditionConfig
@@ -35,10 +45,61 @@ from findrl.envs import EldOpening, FindEnvConfig
 from findrl.policies import RandomPolicy
 from findrl.task import load_task
 
+_OURS = ("/findrl/", "/torchrl/", "/tensordict/")
+
+
+class _LineTimes(TorchFunctionMode):
+    """Process CPU time of each outermost torch call, by the (file, line, function) of the
+    nearest findrl / TorchRL / tensordict frame that made it."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.time: collections.Counter = collections.Counter()
+        self.calls: collections.Counter = collections.Counter()
+        self._depth = 0
+
+    def __torch_function__(self, func, types, args=(), kwargs=None):
+        kwargs = kwargs or {}
+        if self._depth:
+            return func(*args, **kwargs)
+        f = sys._getframe(1)
+        while f is not None and not any(o in f.f_code.co_filename for o in _OURS):
+            f = f.f_back
+        key = (f.f_code.co_filename, f.f_lineno, f.f_code.co_name) if f else ("?", 0, "?")
+        self._depth += 1
+        t0 = time.process_time_ns()
+        try:
+            return func(*args, **kwargs)
+        finally:
+            self.time[key] += time.process_time_ns() - t0
+            self.calls[key] += 1
+            self._depth -= 1
+
+    def report(self, steps: int, top: int = 40) -> None:
+        total = sum(self.time.values())
+        print(f"{total / steps / 1e6:.3f} ms a step in torch calls, "
+              f"{sum(self.calls.values()) / steps:.0f} calls a step")  # fmt: skip
+        for (fn, ln, _), t in self.time.most_common(top):
+            short = fn.split("site-packages/")[-1].split("/findrl/")[-1]
+            n = self.calls[(fn, ln, _)] / steps
+            code = linecache.getline(fn, ln).strip()[:80]
+            print(f"{t / steps / 1e3:8.1f} us {t / total:6.1%} {n:4.0f}x  {short}:{ln}  {code}")
+        by_fn: collections.Counter = collections.Counter()
+        calls: collections.Counter = collections.Counter()
+        for key, t in self.time.items():
+            by_fn[key[2]] += t
+            calls[key[2]] += self.calls[key]
+        print("by function:")
+        for name, t in by_fn.most_common(25):
+            n = calls[name] / steps
+            print(f"{t / steps / 1e3:8.1f} us {t / total:6.1%} {n:5.0f} calls  {name}")
+
 
 def main() -> None:
     p = argparse.ArgumentParser()
-    p.add_argument("--mode", choices=("time", "cprofile", "torch", "steps"), default="time")
+    p.add_argument(
+        "--mode", choices=("time", "cprofile", "torch", "lines", "steps"), default="time"
+    )
     p.add_argument("--batch", type=int, default=8192)
     p.add_argument("--steps", type=int, default=50)
     p.add_argument("--repeats", type=int, default=5)
@@ -84,6 +145,10 @@ def main() -> None:
         functools.reduce(step, range(args.steps), td)
         prof.disable()
         pstats.Stats(prof).sort_stats("cumulative").print_stats(45)
+    elif args.mode == "lines":
+        with _LineTimes() as lines:
+            functools.reduce(step, range(args.steps), td)
+        lines.report(args.steps)
     else:
         with torch.profiler.profile(activities=[torch.profiler.ProfilerActivity.CPU]) as prof:
             functools.reduce(step, range(args.steps), td)

@@ -3,9 +3,11 @@
 For batch sizes 1, 64, 1024 and 8192 it runs the batched TorchRL env (error injection and the
 precondition penalty on, the neural user simulator in the loop, auto-reset of finished
 episodes) and, in the same process, a one-episode-at-a-time gymnasium loop of the same logic
-(``findrl/Find-v0``). Prints the median over repeats, the time of a step and the ratio to the
-one-at-a-time loop; then batch 8192 with a smaller simulator, hidden (64, 64), for comparison
-(``--no-small`` skips it).
+(``findrl/Find-v0``). Prints the median over repeats by wall clock and by the process' CPU time
+(steadier on a shared machine: a busy machine stretches the wall clock, not the CPU time), the
+time of a step and the ratio to the one-at-a-time loop; then batch 8192 with a smaller
+simulator, hidden (64, 64), for comparison (``--no-small`` skips it). ``--batches 64,8192``
+measures only those batch sizes.
 
 ``--devices`` measures instead the speed devices of :class:`~findrl.envs.FindEnvConfig`
 (``draw_cache``, ``embedding_shortcut``, ``copy_merge``) at batch 64 and 8192: all on (the
@@ -13,7 +15,7 @@ default), each one off, all off, the configurations taking turns within each rep
 load on the machine falls on all of them; it prints the median moves/s by wall clock and by the
 process' CPU time (steadier on a shared machine) and each one's ratio to the default.
 
-    python bench/env_throughput.py [--repeats 5] [--threads 2] [--no-small]
+    python bench/env_throughput.py [--repeats 5] [--threads 2] [--no-small] [--batches 64,8192]
     python bench/env_throughput.py --devices [--repeats 7] [--threads 1]
 """
 
@@ -84,10 +86,17 @@ def make_env(task, sim, opening, batch: int, **flags: bool):
 
 def report(label: str, env, batch: int, repeats: int, one: float) -> None:
     steps = max(20, min(300, 200_000 // batch))
-    rate = statistics.median(batched_rate(env, steps) for _ in range(repeats))
+    *_, td = batched_rates(env, steps)  # past the first resets and the cache's first moves
+    wall, cpu = [], []
+    for _ in range(repeats):
+        w, c, td = batched_rates(env, steps, td)
+        wall.append(w)
+        cpu.append(c)
+    rate, rate_cpu = statistics.median(wall), statistics.median(cpu)
     print(
         f"{label}: {rate:12,.0f} moves/s  ({rate / one:8.1f}x one at a time, "
-        f"{batch / rate * 1e3:6.2f} ms a step)"
+        f"{batch / rate * 1e3:6.2f} ms a step); by CPU time {rate_cpu:12,.0f} moves/s "
+        f"({batch / rate_cpu * 1e3:6.2f} ms a step)"
     )
 
 
@@ -125,7 +134,14 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--no-small", action="store_true", help="skip the hidden (64, 64) line")
     p.add_argument("--devices", action="store_true", help="each speed device on and off")
+    p.add_argument("--batches", default="1,64,1024,8192", help="comma-separated batch sizes")
     args = p.parse_args()
+    try:
+        batches = [int(b) for b in args.batches.split(",")]
+    except ValueError:
+        p.error(f"--batches {args.batches!r}: expected comma-separated integers, e.g. 64,8192")
+    if any(b < 1 for b in batches):
+        p.error(f"--batches {args.batches!r}: batch sizes must be at least 1")
     torch.set_num_threads(args.threads)
     logging.basicConfig(level=logging.WARNING)
     task = load_task("find_study")
@@ -145,7 +161,7 @@ def main() -> None:
     gym = FindGymEnv(task, simulator=sim)
     one = statistics.median(gym_rate(gym, 400) for _ in range(args.repeats))
     print(f"gymnasium one episode at a time: {one:,.0f} moves/s")
-    for batch in (1, 64, 1024, 8192):
+    for batch in batches:
         report(f"batch {batch:5d}", make_env(task, sim, opening, batch), batch, args.repeats, one)
     if not args.no_small:
         small = SimulatorTrainer(task, trials, UserSimulatorConfig(hidden_sizes=(64, 64)))

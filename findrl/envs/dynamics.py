@@ -140,6 +140,9 @@ class WorldDynamics(PackedState):
             -1,
         )
         self._obs_table = torch.zeros(len(i), self.obs_dim).scatter_(1, hot, 1.0)
+        # _mishear's wrong values: (slot O_T, L), the number of values and of wrong ones
+        self._mishear_n = torch.tensor([[n_obj], [self.n_loc]])
+        self._mishear_span = (self._mishear_n - 1).float()
         # the preconditions' mask for (O_T given, L given)
         given = torch.tensor([[0, 0], [0, 1], [1, 0], [1, 1]], dtype=torch.bool)
         self._mask_table = (~self._need_ot | given[:, :1]) & (~self._need_l | given[:, 1:])
@@ -476,18 +479,18 @@ class WorldDynamics(PackedState):
         if not rows.numel():
             return hel_ot, hel_loc
         p_ot, p_l = p[0].tolist()
-        u = self._rand(rows.numel(), 4)
-        if self.n_obj > 1:
-            flip = heard_ot.index_select(0, rows) & (u[:, 0] < p_ot)
-            wrong = target.index_select(0, rows) + 1 + (u[:, 2] * (self.n_obj - 1)).long()
-            value = torch.where(flip, wrong % self.n_obj, hel_ot.index_select(0, rows))
-            hel_ot = hel_ot.index_copy(0, rows, value.to(hel_ot.dtype))
-        if self.n_loc > 1:
-            flip = heard_l.index_select(0, rows) & (u[:, 1] < p_l)
-            wrong = intended.index_select(0, rows) + 1 + (u[:, 3] * (self.n_loc - 1)).long()
-            value = torch.where(flip, wrong % self.n_loc, hel_loc.index_select(0, rows))
-            hel_loc = hel_loc.index_copy(0, rows, value.to(hel_loc.dtype))
-        return hel_ot, hel_loc
+        u = self._rand(rows.numel(), 4).T  # (slot O_T, L) x rows: the flip's, the value's
+        # both slots at once, (slot, row): HEL's value, and the true one
+        both = torch.stack([hel_ot, hel_loc, target, intended.to(target.dtype)])
+        sub = both.index_select(1, rows)
+        heard = torch.stack([heard_ot, heard_l]).index_select(1, rows)
+        flip = heard & (u[:2] < torch.tensor([[p_ot], [p_l]], dtype=u.dtype))
+        if self.n_obj == 1 or self.n_loc == 1:  # a slot with one value cannot be wrong
+            flip &= torch.tensor([[self.n_obj > 1], [self.n_loc > 1]])
+        wrong = (sub[2:] + 1 + (u[2:] * self._mishear_span).long()) % self._mishear_n
+        value = torch.where(flip, wrong, sub[:2])
+        out = both[:2].index_copy_(1, rows, value.to(both.dtype))
+        return out[0], out[1]
 
     def _misperceive(
         self,
