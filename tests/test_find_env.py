@@ -233,3 +233,59 @@ def test_bad_env_config_names_the_field():
         FindEnvConfig(batch_size=0)
     with pytest.raises(ValueError, match=r"error\.p_ot"):
         ErrorConfig(p_ot=2.0)
+
+
+def _mishear_per_slot(env, heard_ot, heard_l, hel_ot, hel_loc, target, intended, p):
+    """FindEnv._mishear as it was before both slots were drawn in one pass (the reference)."""
+    rows = (heard_ot | heard_l).nonzero().squeeze(1)
+    if not rows.numel():
+        return hel_ot, hel_loc
+    p_ot, p_l = p[0].tolist()
+    u = env._rand(rows.numel(), 4)
+    if env.n_obj > 1:
+        flip = heard_ot.index_select(0, rows) & (u[:, 0] < p_ot)
+        wrong = target.index_select(0, rows) + 1 + (u[:, 2] * (env.n_obj - 1)).long()
+        value = torch.where(flip, wrong % env.n_obj, hel_ot.index_select(0, rows))
+        hel_ot = hel_ot.index_copy(0, rows, value.to(hel_ot.dtype))
+    if env.n_loc > 1:
+        flip = heard_l.index_select(0, rows) & (u[:, 1] < p_l)
+        wrong = intended.index_select(0, rows) + 1 + (u[:, 3] * (env.n_loc - 1)).long()
+        value = torch.where(flip, wrong % env.n_loc, hel_loc.index_select(0, rows))
+        hel_loc = hel_loc.index_copy(0, rows, value.to(hel_loc.dtype))
+    return hel_ot, hel_loc
+
+
+@pytest.mark.parametrize("n_loc", [None, 1])
+@pytest.mark.parametrize("p", [(0.0, 0.0), (0.25, 0.6), (1.0, 1.0)])
+def test_mishear_matches_the_per_slot_reference(
+    study_task, study_simulator, study_opening, p, n_loc
+):
+    """Same values, same draws from the generator; a slot with one value is never misheard."""
+    env = FindEnv(FindEnvConfig(batch_size=4), study_simulator, study_task, study_opening)
+    if n_loc is not None:  # as for a task with one location
+        env.n_loc = n_loc
+        env._mishear_n = torch.tensor([[env.n_obj], [n_loc]])
+        env._mishear_span = (env._mishear_n - 1).float()
+    g = torch.Generator().manual_seed(5)
+    n, dt = 300, torch.int16
+    heard_ot, heard_l = (torch.rand(n, generator=g) < 0.4 for _ in range(2))
+    target = torch.randint(env.n_obj, (n,), generator=g, dtype=dt)
+    intended = torch.randint(-1, env.n_loc, (n,), generator=g, dtype=dt)
+    hel_ot = torch.where(heard_ot, target, torch.randint(-1, env.n_obj, (n,), generator=g))
+    hel_loc = torch.where(heard_l, intended, torch.randint(-1, env.n_loc, (n,), generator=g))
+    hel_ot, hel_loc = hel_ot.to(dt), hel_loc.to(dt)
+    prob = torch.tensor([p]).expand(n, 2)
+    args = (heard_ot, heard_l, hel_ot, hel_loc, target, intended, prob)
+    env._set_seed(7)
+    got = env._mishear(*args)
+    after_got = env._rand(1)
+    env._set_seed(7)
+    want = _mishear_per_slot(env, *args)
+    assert torch.equal(env._rand(1), after_got)  # as many uniforms drawn
+    for g_, w in zip(got, want, strict=True):
+        assert g_.dtype == w.dtype and torch.equal(g_, w)
+    if p == (1.0, 1.0):  # every slot heard for the first time is misheard, if it can be
+        assert (got[0] != hel_ot)[heard_ot].all()
+        assert (got[1] != hel_loc)[heard_l].all() == (n_loc is None)
+    if n_loc == 1:
+        assert torch.equal(got[1], hel_loc)
