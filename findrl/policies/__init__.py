@@ -2,7 +2,12 @@
 
 from findrl.policies.hbatn import HBATN_RULES, Explanation, HbatnPolicy, Rule, Subtask
 from findrl.policies.load import Baseline, load_policy
-from findrl.policies.scripted import CorpusExpertPolicy, RandomPolicy, expert_lookup
+from findrl.policies.scripted import (
+    CorpusExpertPolicy,
+    RandomPolicy,
+    expert_lookup,
+    expert_ranking,
+)
 
 __all__ = [
     "HBATN_RULES",
@@ -14,5 +19,6 @@ __all__ = [
     "Rule",
     "Subtask",
     "expert_lookup",
+    "expert_ranking",
     "load_policy",
 ]

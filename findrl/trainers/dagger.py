@@ -149,7 +149,7 @@ class DaggerTrainer:
         turns = torch.zeros(B, dtype=torch.long)
         success = torch.zeros(B, dtype=torch.bool)
         for _ in range(self.cfg.max_turns):
-            expert = self.expert.actions(td.get("hel_state"), td.get("eld_move"))
+            expert = self.expert.label(td)
             learner = self._learner_actions(td)
             use_expert = torch.rand(B, generator=self.gen) < beta
             self.data_obs.append(td.get("observation")[alive].clone())
