@@ -268,3 +268,48 @@ def test_bad_ppo_value_stops_findrl_train_before_any_work(tmp_path, monkeypatch,
     assert e.value.code == ExitCode.bad_input
     assert err.startswith("findrl.train: error: agent.ppo.lr = -1.0: expected > 0"), err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_warm_temperature_keeps_dagger_greedy_and_raises_entropy(
+    tmp_path, env_factory, pairs, study_task, dagger_net
+):
+    """agent.ppo.warm_temperature divides DAgger's logits: the same greedy moves, a softer
+    sampling policy (the exploration PPO's warm start starts from)."""
+    obs = env_factory(256, seed=4).reset()["observation"]
+    before = dagger_net(obs)
+    net = copy.deepcopy(dagger_net)
+    _ppo(tmp_path, env_factory, pairs, study_task, 100, net=net, warm_temperature=4.0)
+    after = net(obs)
+    assert torch.equal(before.argmax(-1), after.argmax(-1))
+    assert torch.allclose(after, before / 4.0, atol=1e-5)
+
+    def entropy(x):
+        return torch.distributions.Categorical(logits=x).entropy().mean()
+
+    assert entropy(after) > entropy(before) + 0.3
+    with pytest.raises(ValueError, match=r"agent\.ppo\.warm_temperature = 0\.0: expected > 0"):
+        PpoConfig(warm_temperature=0.0)
+
+
+def test_non_eligible_penalty_shapes_only_flagged_moves(tmp_path, env_factory, pairs, study_task):
+    """agent.ppo.non_eligible_penalty lowers the reward of exactly the moves a non-eligible
+    rule past the precondition flags; 0 leaves the batch alone."""
+    from findrl.evaluation.eligibility import non_eligible_rule
+
+    trainer = _ppo(tmp_path, env_factory, pairs, study_task, 100, non_eligible_penalty=3.0)
+    batch = next(iter(trainer.collector))
+    reward = batch["next", "reward"].clone()
+    action = batch["action"]
+    allowed = batch["action_mask"].gather(-1, action.unsqueeze(-1)).squeeze(-1)
+    act = trainer.env.base_env.pairs_of_action()[action]
+    flagged = non_eligible_rule(batch["state"], act, allowed, study_task) > 1
+    assert flagged.any() and (~flagged).any()
+    trainer.shape(batch)
+    diff = (reward - batch["next", "reward"]).squeeze(-1)
+    assert torch.equal(diff, 3.0 * flagged.float())
+    off = _ppo(tmp_path / "off", env_factory, pairs, study_task, 100)
+    b2 = batch.clone()
+    off.shape(b2)
+    assert torch.equal(b2["next", "reward"], batch["next", "reward"])
+    with pytest.raises(ValueError, match=r"agent\.ppo\.non_eligible_penalty = -1\.0"):
+        PpoConfig(non_eligible_penalty=-1.0)

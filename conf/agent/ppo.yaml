@@ -18,8 +18,14 @@ ppo:
   max_grad_norm: 0.5
   normalize_advantage: true
   value_hidden_sizes: [64, 64]
-  # warm start: KL(pi || pi_DAgger) weighted warm_kl_coeff, decaying linearly to 0
+  # warm start: DAgger's logits / warm_temperature (same greedy moves, softer sampling), then
+  # KL(pi || pi_warm) weighted warm_kl_coeff, decaying linearly to 0 over warm_kl_decay_episodes
+  # (seed 0, error 0.25, best.pt's return: 1500 and T 1: -2.63; 400 and T 1: -1.97; 400 and
+  # T 3: -1.88; 400 and T 5: -1.64; ppo_cold -1.55; findrl.trainers.ppo's docstring)
   warm_kl_coeff: 1.0
-  warm_kl_decay_episodes: 1500
+  warm_kl_decay_episodes: 400
+  warm_temperature: 5.0
+  # eligibility-aware training: reward - this for a non-eligible move (0: off)
+  non_eligible_penalty: 0.0
   eval_every: 500
   log_every: 100

@@ -30,6 +30,24 @@ policy holds it near DAgger's while the critic learns, and its decay hands the p
 the return. A KL penalty rather than an entropy schedule: an entropy bonus pushes toward
 *uniform* moves (away from DAgger's), only a divergence to the warm policy keeps it.
 
+How long the KL should hold, and how sharp the start may be, were measured (find_study,
+error 0.25, seed 0, 3,000 episodes, return of best.pt on 1,000 episodes; cold PPO -1.55):
+decaying β over 1,500 episodes kept the policy within KL 0.05 of DAgger's for half the budget
+(return -2.63); over 400, -1.97; DAgger's cross-entropy logits are sharp (entropy 0.47 nats),
+so PPO samples little besides DAgger's moves and learns slower than from scratch.
+``warm_temperature`` divides DAgger's logits once at the start (the greedy policy, and so
+the first evaluation, unchanged; the KL's target is the softened policy): with decay 400,
+T = 3 gave -1.88 and T = 5 -1.64, the defaults of ``conf/agent/ppo.yaml`` (this dataclass
+keeps the older 1,500 and 1 for the unit tests that build it directly).
+
+Eligibility-aware training (``non_eligible_penalty``, off by default): the simulated ELD
+answers some moves no person would make as if they were fine (a "No" to its request gets a
+location), so the return alone rewards them. The option subtracts a penalty from the reward
+of each move that a non-eligible rule past ``precondition`` flags
+(:func:`~findrl.evaluation.eligibility.non_eligible_rule`, on the env's true state: shaping
+may use what the simulator knows; the policy still sees only its observation). It shapes the
+advantages only; the returns logged, evaluated and selected on are the env's.
+
 The networks stay in eval mode (no dropout) throughout: dropout would make the new/old
 probability ratio differ from 1 on the very data it was sampled with, which PPO's clip
 assumes it does not.
@@ -63,6 +81,7 @@ from torchrl.modules import MLP, MaskedCategorical, ProbabilisticActor, ValueOpe
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
+from findrl.evaluation.eligibility import non_eligible_rule
 from findrl.modules.qnet import HelQNetwork, save_qnet
 from findrl.task import FindTask
 from findrl.trainers.dqn import keep_best
@@ -98,6 +117,15 @@ class PpoConfig:
     #: Warm start: the weight of KL(π_θ ‖ π_warm) at the start, decaying linearly to 0.
     warm_kl_coeff: float = 1.0
     warm_kl_decay_episodes: int = 1500
+    #: Warm start: DAgger's logits are divided by this before PPO starts (1: as trained). A
+    #: temperature keeps DAgger's ranking of the moves (its greedy policy) but gives PPO's
+    #: sampling the exploration cross-entropy training took away (see the module docstring).
+    warm_temperature: float = 1.0
+    #: Eligibility-aware training: a move that a non-eligible rule other than the
+    #: precondition flags (:mod:`findrl.evaluation.eligibility`) is rewarded this much less in
+    #: PPO's advantages (0: off). Reward shaping for the simulator's blind spots; see the
+    #: module docstring. The logged and evaluated returns stay the env's.
+    non_eligible_penalty: float = 0.0
     eval_every: int = 500
     log_every: int = 100
 
@@ -117,10 +145,10 @@ class PpoConfig:
         for name in ("gamma", "gae_lambda"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"agent.ppo.{name} = {getattr(self, name)!r}: expected [0, 1]")
-        for name in ("lr", "clip_epsilon", "max_grad_norm"):
+        for name in ("lr", "clip_epsilon", "max_grad_norm", "warm_temperature"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"agent.ppo.{name} = {getattr(self, name)!r}: expected > 0")
-        for name in ("entropy_coeff", "critic_coeff", "warm_kl_coeff"):
+        for name in ("entropy_coeff", "critic_coeff", "warm_kl_coeff", "non_eligible_penalty"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"agent.ppo.{name} = {getattr(self, name)!r}: expected >= 0")
         if not self.value_hidden_sizes or not all(
@@ -150,6 +178,18 @@ def make_policy(net: HelQNetwork, n_pairs: int, masked: bool) -> ProbabilisticAc
         distribution_class=dist,
         return_log_prob=True,
     )
+
+
+@torch.no_grad()
+def soften_logits(net: HelQNetwork, temperature: float) -> HelQNetwork:
+    """Divide ``net``'s outputs (logits) by ``temperature`` in place: its output layer's
+    weights and bias; the argmax (the greedy policy) is unchanged."""
+    if not temperature > 0:
+        raise ValueError(f"agent.ppo.warm_temperature = {temperature!r}: expected > 0")
+    last = next(m for m in reversed(list(net.modules())) if isinstance(m, nn.Linear))
+    last.weight.div_(temperature)
+    last.bias.div_(temperature)
+    return net
 
 
 def make_value(obs_dim: int, hidden_sizes: tuple[int, ...]) -> ValueOperator:
@@ -193,6 +233,8 @@ class PpoTrainer:
                 f"({max_turns}); each batch starts new episodes, so a longer one never ends"
             )
         n = len(pairs)
+        if warm_start and cfg.warm_temperature != 1.0:
+            soften_logits(self.net, cfg.warm_temperature)
         self.policy = make_policy(self.net, n, masked)
         self.value = make_value(net.obs_dim, cfg.value_hidden_sizes).eval()
         # the warm policy the KL penalty pulls toward: a frozen copy of the starting network
@@ -264,8 +306,24 @@ class PpoTrainer:
         self.updates += 1
         return loss.item(), kl.item(), out["entropy"].item()
 
+    def shape(self, batch: TensorDictBase) -> None:
+        """Eligibility-aware training: ``non_eligible_penalty`` off the reward of every move of
+        ``batch`` that a non-eligible rule past ``precondition`` flags (the env's own −Z
+        already prices a broken precondition)."""
+        pen = self.cfg.non_eligible_penalty
+        if pen <= 0:
+            return
+        with torch.no_grad():
+            action = batch.get("action")
+            allowed = batch.get("action_mask").gather(-1, action.unsqueeze(-1)).squeeze(-1)
+            hel_act = self.env.base_env.pairs_of_action()[action]
+            rule = non_eligible_rule(batch.get("state"), hel_act, allowed, self.task)
+            flagged = (rule > 1).to(batch.get(("next", "reward")).dtype).unsqueeze(-1)
+            batch.set(("next", "reward"), batch.get(("next", "reward")) - pen * flagged)
+
     def learn(self, batch: TensorDictBase) -> None:
         """GAE on ``batch`` (B × T), then ``epochs`` passes of shuffled minibatches."""
+        self.shape(batch)
         with torch.no_grad():
             self.gae(batch)
         flat = batch.reshape(-1)
