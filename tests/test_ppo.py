@@ -111,13 +111,14 @@ def dagger_net(tmp_path_factory, study_task, study_simulator, study_opening, stu
 def test_ppo_learns_past_the_learning_criterion(tmp_path, env_factory, pairs, study_task):
     """Cold PPO on a small budget meets the DQN test's criterion (return > -8, < 2%
     violations, < 10% non-eligible moves) on held-out seeded episodes; best.pt loads as a
-    HEL policy checkpoint."""
+    HEL policy checkpoint. (900 episodes were enough for the simulator an AVX-512 CPU trains;
+    on AVX2 the policy still had 26% non-eligible moves there, and passed at 1,500.)"""
     trainer = _ppo(
         tmp_path,
         env_factory,
         pairs,
         study_task,
-        900,
+        1500,
         evaluate=_evaluator(env_factory, pairs),
         lr=1e-3,
     )
