@@ -51,8 +51,3 @@ def find_conf_dir(
 
 #: The config folder of this process (see :func:`find_conf_dir`).
 CONF_DIR: Path = find_conf_dir()
-
-
-def cache_dir() -> Path:
-    """Where trained default simulators are kept (``FINDRL_CACHE``, else ``~/.cache/findrl``)."""
-    return Path(os.environ.get("FINDRL_CACHE", Path.home() / ".cache" / "findrl"))

@@ -1,15 +1,14 @@
 """Builders of a session's parts from their config groups (perception, execution, robot).
 
 The DA classifier and the phonetic dictionary take a while to make (a minute, a second), so
-both are kept in the cache folder (``FINDRL_CACHE``, see :func:`findrl.paths.cache_dir`) under
-a hash of everything they are made from; training is seeded, so the cache only saves time.
+both are kept in findrl's cache (``FINDRL_CACHE``, see :mod:`findrl.utils.cache`) under a hash
+of everything they are made from (configs, trials, the training code's source, findrl's
+version); training is seeded, so the cache only saves time.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import logging
 from collections.abc import Sequence
 from pathlib import Path
@@ -25,15 +24,22 @@ from findrl.execution.synthesis import make_speech
 from findrl.execution.text_generator import TextGenerator
 from findrl.interaction.execute import ExecutionConfig, MoveExecutor
 from findrl.interaction.perceive import Perception, PerceptionConfig, default_calibration
-from findrl.paths import cache_dir
 from findrl.perception.action_extractor import ActionExtractor
 from findrl.perception.da_classifier import CACHE_VERSION, DaClassifier, DaClassifierConfig
 from findrl.perception.phonetic import PhoneticLexicon, corpus_vocabulary
 from findrl.perception.pointing import CameraCalibration, PointingRecognizer
 from findrl.policies.load import load_policy
 from findrl.task import FindTask
+from findrl.utils.cache import cache_dir, cache_key, cache_path, load_or_build, source_digest
 
 log = logging.getLogger(__name__)
+
+#: The modules a trained DA classifier depends on: their source is part of its cache key.
+DA_MODULES: tuple[str, ...] = (
+    "findrl.perception.augment",
+    "findrl.perception.da_classifier",
+    "findrl.perception.da_trainer",
+)
 
 __all__ = ["build_executor", "build_perception", "cached_da_classifier", "session_policy"]
 
@@ -66,25 +72,33 @@ def cached_da_classifier(
     # and the training code's version are part of the key; min_confidence is not (perception
     # applies it, training does not use it).
     trained_by = {k: v for k, v in cfg.to_dict().items() if k != "min_confidence"}
-    key = json.dumps(
+    folder = cache_path(
+        "da_classifiers",
         {
             "task": repr(dataclasses.replace(task, source="")),
             "corpus": dataclasses.asdict(corpus),
             "da": trained_by,
-            "trials": _digest(json.dumps([t.to_dict() for t in trials], sort_keys=True)),
-            "version": CACHE_VERSION,
+            "trials": cache_key("trials", [t.to_dict() for t in trials], version=1, depends_on={}),
         },
-        sort_keys=True,
-        default=str,
+        version=CACHE_VERSION,
+        depends_on={"code": source_digest(DA_MODULES)},
+        name=task.name,
     )
-    folder = cache_dir() / "da_classifiers" / f"{task.name}-{_digest(key)}"
-    if folder.exists():
-        return DaClassifier.load(folder, task)
-    log.info("training the DA classifier (cached at %s)", folder)
-    classifier, report = train_da_classifier(task, trials, cfg)
-    classifier.save(folder)
-    report.to_markdown(folder.with_suffix(".md"))
-    report.to_json(folder.with_suffix(".json"))
+
+    def build() -> tuple[DaClassifier, object]:
+        log.info("training the DA classifier (cached at %s)", folder)
+        return train_da_classifier(task, trials, cfg)
+
+    def save(trained: tuple[DaClassifier, object], tmp: Path) -> None:
+        trained[0].save(tmp)
+
+    def load(path: Path) -> tuple[DaClassifier, None]:
+        return DaClassifier.load(path, task), None
+
+    classifier, report = load_or_build(folder, load=load, build=build, save=save)
+    if report is not None:  # trained just now: its report beside it
+        report.to_markdown(folder.with_suffix(".md"))  # type: ignore[attr-defined]
+        report.to_json(folder.with_suffix(".json"))  # type: ignore[attr-defined]
     return classifier
 
 
@@ -131,7 +145,3 @@ def build_executor(
     backend = make_robot(task, robot)
     text = TextGenerator.from_config(task, cfg.text)
     return MoveExecutor(task, text, make_speech(cfg.speech), backend), backend
-
-
-def _digest(text: str) -> str:
-    return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -50,7 +50,6 @@ Example::
 from __future__ import annotations
 
 import functools
-import hashlib
 import itertools
 import json
 import logging
@@ -65,6 +64,7 @@ import numpy as np
 
 from findrl.task.spec import FindTask
 from findrl.utils.atomic import atomic_write_text
+from findrl.utils.cache import cache_path, load_or_build, source_digest
 
 if TYPE_CHECKING:
     from findrl.corpus.schema import Trial
@@ -825,23 +825,24 @@ class PhoneticLexicon:
         config: PhoneticConfig | None = None,
     ) -> PhoneticLexicon:
         """:meth:`from_task`, kept in ``cache_dir`` under a hash of the task words, the
-        vocabulary, the config, CMUdict's version and the format: a second call with the same
-        inputs loads the file instead of searching CMUdict."""
+        vocabulary, the config, CMUdict's version, the format, findrl's version and this
+        module's source (:func:`findrl.utils.cache.cache_path`): a second call with the same
+        inputs loads the file instead of searching CMUdict; an unreadable file is rebuilt."""
         config = config or PhoneticConfig()
         terms = {w: t.key for w, t in task_terms(task).items()}
         vocab = sorted(set(vocabulary or ()))
-        key = hashlib.sha256(
-            json.dumps(
-                [FORMAT_VERSION, cmudict.__version__, terms, vocab, asdict(config)],
-                sort_keys=True,
-            ).encode()
-        ).hexdigest()[:16]
-        path = Path(cache_dir) / f"phonetic-{task.name}-{key}.json"
-        if path.exists():
-            try:
-                return cls.load(path)
-            except ValueError as e:
-                logger.warning("rebuilding the phonetic lexicon: %s", e)
-        lex = cls._build(terms, frozenset(vocab), config)
-        lex.save(path)
-        return lex
+        path = cache_path(
+            "lexicons",
+            [terms, vocab, asdict(config)],
+            version=FORMAT_VERSION,
+            depends_on={"cmudict": cmudict.__version__, "code": source_digest([__name__])},
+            name=f"phonetic-{task.name}",
+            suffix=".json",
+            root=Path(cache_dir),
+        )
+        return load_or_build(
+            path,
+            load=cls.load,
+            build=lambda: cls._build(terms, frozenset(vocab), config),
+            save=lambda lex, tmp: lex.save(tmp),
+        )

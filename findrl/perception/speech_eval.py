@@ -19,7 +19,6 @@ word accuracy on the tuning sentences, clean and with noise, spoken by the tunin
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 import logging
 from collections.abc import Sequence
@@ -42,8 +41,14 @@ from findrl.perception.voices import (
     synthesize,
 )
 from findrl.task import FindTask, Speaker
+from findrl.utils.cache import cache_path, load_or_build, source_digest
 
 log = logging.getLogger(__name__)
+
+#: The format of a cached rendering (:func:`render`: the rate, then the int16 samples as int32).
+AUDIO_CACHE_VERSION = 1
+#: The modules a rendering depends on: their source is part of its cache key.
+AUDIO_MODULES: tuple[str, ...] = ("findrl.perception.voices",)
 
 NO_WORDS = frozenset({"no", "nope", "nah", "not", "isn't", "wrong"})
 
@@ -99,25 +104,40 @@ def split_sentences(
 def render(
     voice: Voice, sentences: Sequence[Sentence], cache_dir: Path | None = None
 ) -> list[tuple[np.ndarray, int]]:
-    """Each sentence spoken by ``voice``; kept as ``.npy`` in ``cache_dir`` where given."""
+    """Each sentence spoken by ``voice``; kept as ``.npy`` in ``cache_dir`` where given (keyed
+    by the voice, the text and the source of :data:`AUDIO_MODULES`: :mod:`findrl.utils.cache`)."""
+    if cache_dir is None:
+        return [synthesize(voice, s.text) for s in sentences]
+    depends_on = {"code": source_digest(AUDIO_MODULES)}
     out = []
     for s in sentences:
-        if cache_dir is None:
-            out.append(synthesize(voice, s.text))
-            continue
-        key = hashlib.sha256(f"{voice.spec}\n{s.text}".encode()).hexdigest()[:20]
-        path = cache_dir / f"{key}.npy"
-        if path.exists():
-            arr = np.load(path)
-            out.append((arr[1:].astype(np.int16), int(arr[0])))
-            continue
-        x, rate = synthesize(voice, s.text)
-        cache_dir.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp.npy")
-        np.save(tmp, np.concatenate([[rate], x.astype(np.int32)]))
-        tmp.replace(path)
-        out.append((x, rate))
+        path = cache_path(
+            "audio",
+            {"voice": voice.spec, "text": s.text},
+            version=AUDIO_CACHE_VERSION,
+            depends_on=depends_on,
+            suffix=".npy",
+            root=cache_dir,
+        )
+        out.append(
+            load_or_build(
+                path,
+                load=_load_audio,
+                build=lambda s=s: synthesize(voice, s.text),
+                save=_save_audio,
+            )
+        )
     return out
+
+
+def _load_audio(path: Path) -> tuple[np.ndarray, int]:
+    arr = np.load(path)
+    return arr[1:].astype(np.int16), int(arr[0])
+
+
+def _save_audio(audio: tuple[np.ndarray, int], path: Path) -> None:
+    x, rate = audio
+    np.save(path, np.concatenate([[rate], x.astype(np.int32)]))
 
 
 def with_noise(
