@@ -1,7 +1,5 @@
-# The DQN memory: FIFO storage (the oldest transitions go first, as in the paper).
+# The DQN memory: FIFO storage (the oldest transitions go first, as in the paper); its fields:
+# findrl.trainers.dqn.BufferConfig.
 defaults:
   - schema_buffer
   - _self_
-size: 50000
-sampler: uniform   # uniform | without_replacement
-batch_size: 128

@@ -3,6 +3,4 @@ defaults:
   - schema_corpus
   - _self_
 source: synthetic
-n_trials: 100
 seed: ${seed}
-augment_ratio: 0.5

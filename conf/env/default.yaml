@@ -1,7 +1,5 @@
-# FindEnv (findrl.envs.FindEnv): batch of episodes, M turns (paper: 20 for DQN), ELD's sampling.
+# FindEnv (findrl.envs.FindEnv): batch of episodes, M turns (paper: 20 for DQN), ELD's sampling,
+# the speed devices; every field's default: findrl.envs.find_env.FindEnvConfig.
 defaults:
   - schema_env
   - _self_
-batch_size: 64
-max_turns: 20
-simulator_mode: sample

@@ -4,5 +4,3 @@ defaults:
   - schema_logger
   - _self_
 backend: mlflow
-project: findrl
-tracking_uri: null

@@ -4,5 +4,3 @@ defaults:
   - schema_logger
   - _self_
 backend: wandb
-project: findrl
-offline: true

@@ -3,4 +3,3 @@ defaults:
   - schema_preconditions
   - _self_
 mode: mask
-z: 50.0

@@ -3,4 +3,3 @@ defaults:
   - schema_preconditions
   - _self_
 mode: none
-z: 50.0

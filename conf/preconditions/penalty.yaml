@@ -1,6 +1,6 @@
-# The paper's three preconditions: a breaking move gets -Z (Z = 50) and has no other effect
+# The paper's three preconditions: a breaking move gets -Z (preconditions.z, 50) and has no
+# other effect
 defaults:
   - schema_preconditions
   - _self_
 mode: penalty
-z: 50.0

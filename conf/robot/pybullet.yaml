@@ -6,5 +6,3 @@ defaults:
   - _self_
 
 backend: pybullet
-gui: false
-image_dir: robot_images

@@ -2,12 +2,7 @@
 # participants doing 5 to 7 trials; success is counted within interaction.max_turns (15).
 # study.personas (default: corpus and every held-out persona of findrl.participants.personas)
 # says who plays: participant i is the i-th mod their number; study.personas=[corpus] is the
-# corpus' ELD alone.
+# corpus' ELD alone. Fields and defaults: findrl.interaction.study.StudyConfig.
 defaults:
   - schema_study
   - _self_
-
-participants: 12
-trials: 6
-seed: 0
-own_room: true

@@ -89,10 +89,13 @@ class FindEnvConfig:
     """The ``env`` config group. The last three are speed devices: each gives the same
     rollouts on or off (tests/test_find_env.py checks it), the defaults are the faster."""
 
+    #: Episodes run at once (the batch of the TorchRL env).
     batch_size: int = 64
     #: An episode that has not succeeded after this many turns is truncated (paper: M = 20).
     max_turns: int = 20
+    #: What HEL observes (the ``observation`` group sets it: findrl.envs.observation).
     observation: ObservationKind = ObservationKind.paper
+    #: How ELD's response is drawn from the simulator: ``sample`` | ``argmax``.
     simulator_mode: SimulatorMode = SimulatorMode.sample
     #: Keep the simulator's draw tables by move across steps (:mod:`findrl.envs.draw_cache`).
     draw_cache: bool = True

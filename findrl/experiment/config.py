@@ -59,7 +59,8 @@ class TrainerConfig:
     #: or a list of names (``[corpus, terse]``).
     eval_participants: Any = "all"
     #: Seeds trained at once in one process (seed, seed+1, ...; findrl.experiment.multiseed):
-    #: 1, a single run; N > 1, N seeds of the DQN stage on one batched env, one folder each.
+    #: 1, a single run; N > 1, N seeds of the DQN stage on one batched env, each into
+    #: ``<run folder>/seed_<s>/`` (python -m findrl.report reads them as a multirun).
     seeds: int = 1
 
     def __post_init__(self) -> None:

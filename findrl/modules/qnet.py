@@ -24,8 +24,10 @@ from findrl.utils.atomic import atomic_write
 class HelQNetworkConfig:
     """The ``agent.network`` config node."""
 
+    #: The two hidden layers (the paper's network).
     hidden_sizes: tuple[int, int] = (64, 64)
     dropout: float = 0.1
+    #: The paper's ReLU after the output layer (off: the Q-values here are mostly negative).
     output_relu: bool = False
 
     def __post_init__(self) -> None:

@@ -38,7 +38,9 @@ CHECKPOINT_FORMAT = "findrl.user_simulator/1"
 class UserSimulatorConfig:
     """Network sizes (the ``simulator.model`` config node)."""
 
+    #: The paper's three dense layers (§3.4): two hidden ones of these sizes and the output.
     hidden_sizes: tuple[int, int] = (128, 128)
+    #: Dropout after each hidden layer (paper: 0.2).
     dropout: float = 0.2
 
     def __post_init__(self) -> None:

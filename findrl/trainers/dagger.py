@@ -52,15 +52,18 @@ STATE_FORMAT = "findrl.dagger_state/1"
 class DaggerConfig:
     """The ``agent.dagger`` config node (paper: N = 25, M = 25, warm-up at 10)."""
 
+    #: N, the DAgger iterations.
     iterations: int = 25
     #: Episodes run (in parallel) per iteration; the paper ran one.
     episodes_per_iteration: int = 16
+    #: M for DAgger: the turns of a roll-out.
     max_turns: int = 25
     #: β_i = beta_decay^(i-1) (DAgger's exponentially decaying mixture).
     beta_decay: float = 0.5
     epochs: int = 10
     batch_size: int = 64
     lr: float = 1e-3
+    #: The paper's warm-up checkpoint: the iteration whose policy warm-starts DQN (or PPO).
     warmup_iteration: int = 10
     #: Start the aggregate with the corpus' HEL moves.
     corpus_data: bool = True

@@ -85,6 +85,7 @@ class BufferConfig:
     """The ``buffer`` config group: a FIFO memory of ``size`` transitions."""
 
     size: int = 50_000
+    #: ``uniform`` | ``without_replacement``.
     sampler: BufferSampler = BufferSampler.uniform
     batch_size: int = 128
 
@@ -100,12 +101,15 @@ class DqnConfig:
     """The ``agent.dqn`` config node."""
 
     episodes: int = 3000
+    #: ``online`` (updates every env step) | ``paper`` (optimise every C episodes).
     schedule: Schedule = Schedule.online
-    #: paper schedule: optimise every C episodes, copy to the target every m·C episodes
+    #: paper schedule: optimise every C episodes (``optimise_every``), copy to the target
+    #: every m·C episodes (``target_every`` = m), ``updates_per_optimisation`` updates each
     optimise_every: int = 500
     target_every: int = 4
     updates_per_optimisation: int = 500
-    #: online schedule: updates per env step, target copy every N updates
+    #: online schedule: updates per env step (env.batch_size transitions), target copy every
+    #: ``target_update_interval`` updates, none before ``learning_starts`` transitions
     updates_per_step: int = 4
     target_update_interval: int = 250
     learning_starts: int = 1000
@@ -122,8 +126,9 @@ class DqnConfig:
     warm_q_offset: float = -5.0
     eval_every: int = 500
     log_every: int = 100
-    #: how an update runs DQNLoss: fused (the default) or torchrl; both give the same
-    #: parameters (findrl.trainers.dqn_update)
+    #: how an update runs TorchRL's DQNLoss: fused (plain tensors, ~2x faster; the default)
+    #: or torchrl (its tensordict path); both give the same parameters bit for bit
+    #: (findrl.trainers.dqn_update)
     update: UpdateImpl = UpdateImpl.fused
 
     def __post_init__(self) -> None:

@@ -73,14 +73,21 @@ TABLE1_KEYS: tuple[tuple[str, str], ...] = (
 class SimulatorTrainerConfig:
     """Training settings (the ``simulator.trainer`` config node)."""
 
+    #: Adam's learning rate (cross-entropy summed over the heads, paper §3.4).
     lr: float = 1e-3
     batch_size: int = 64
+    #: At most this many epochs, with early stopping on the validation split after
+    #: ``patience`` epochs without improvement.
     max_epochs: int = 100
     patience: int = 10
+    #: Fractions of *source* trials (augmented variants stay with their source).
     val_fraction: float = 0.1
     test_fraction: float = 0.1
+    #: The split's and the training's seed (conf/simulator/default.yaml sets it to ``${seed}``).
     seed: int = 0
-    #: Add the counterfactual examples of findrl.modules.counterfactual to the training split.
+    #: Add the counterfactual examples of findrl.modules.counterfactual to the training split:
+    #: HEL moves the corpus never shows in a context (a yes/no to a request, a response to
+    #: silence) with a person's answer (nothing new).
     counterfactual: bool = True
     #: Their total loss weight, relative to the real training examples' (each of which weighs 1).
     counterfactual_weight: float = 2.0
