@@ -21,6 +21,7 @@ The entry point (:mod:`findrl.cli.train`) only calls :func:`run`.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import logging
 import time
@@ -37,7 +38,7 @@ from findrl.config import group, logger_of
 from findrl.corpus.expert_table import ExpertTable
 from findrl.corpus.schema import Trial
 from findrl.corpus.source import build_corpus
-from findrl.envs import EldOpening, FindEnvConfig
+from findrl.envs import EldOpening
 from findrl.envs.make import ErrorConfig, ErrorKind, PreconditionMode, build_env
 from findrl.envs.observation import observation_dim
 from findrl.evaluation import (
@@ -124,18 +125,17 @@ class Experiment:
     def env_with(
         self, participant: Persona | None, batch_size: int, max_turns: int, seed: int
     ) -> TransformedEnv:
-        """The env with ``participant`` as ELD (None: the neural user simulator)."""
-        env_cfg = group(self.cfg, "env")
+        """The env with ``participant`` as ELD (None: the neural user simulator): the ``env``
+        group's config (every field of it, the speed devices included) with this
+        ``batch_size`` and ``max_turns``."""
+        env_cfg = dataclasses.replace(
+            group(self.cfg, "env"), batch_size=batch_size, max_turns=max_turns
+        )
         return build_env(
             self.task,
             self.simulator,
             self.opening,
-            FindEnvConfig(
-                batch_size=batch_size,
-                max_turns=max_turns,
-                observation=env_cfg.observation,
-                simulator_mode=env_cfg.simulator_mode,
-            ),
+            env_cfg,
             group(self.cfg, "error"),
             group(self.cfg, "preconditions"),
             group(self.cfg, "reward"),
