@@ -72,3 +72,20 @@ def test_a_speed_flag_changes_nothing_but_itself(tmp_path, flag):
         return torch.cat([td["next", "reward"].flatten(), td["observation"].flatten()])
 
     assert torch.equal(rollout([]), rollout([flag]))
+
+
+def test_the_env_observes_through_the_one_encoder(tmp_path):
+    """FindEnv's observation table is encode_observation's: every observation of a roll-out is
+    encode_observation of the step's HEL state and ELD move (findrl/envs/observation.py)."""
+    from findrl.envs.observation import encode_observation, observation_table
+
+    exp = _experiment(["observation=realistic"], tmp_path)
+    env = exp.env(batch_size=16, max_turns=8, seed=5)
+    torch.manual_seed(2)
+    td = env.rollout(10, break_when_any_done=False).reshape(-1)
+    n_da = len(exp.task.dialogue_acts)
+    want = encode_observation(td["hel_state"], td["eld_move"][:, 0], td["eld_move"][:, 1], n_da)
+    assert torch.equal(td["observation"], want)
+    table = observation_table(n_da)
+    assert table.shape == (27 * (want.shape[1] - 9 - n_da) * n_da, want.shape[1])
+    assert torch.equal(table.sum(1), torch.full((len(table),), 5.0))  # five one-hots a row

@@ -18,6 +18,7 @@ import torch
 from tensordict import TensorDictBase
 
 from findrl.corpus.schema import Trial
+from findrl.envs.observation import observation_dim, observation_table
 from findrl.envs.state import (
     ELD_COLS,
     HEL_COLS,
@@ -127,19 +128,8 @@ class WorldDynamics(PackedState):
         points_at = self._pointing_of[act] == PointingKind.location
         self._pair_uses_loc = points_at | (act == HelAction.verify_l)
         # the observation of every (HEL state, ELD action, ELD DA): a lookup, not a scatter
-        self.obs_dim = 9 + n_act + n_da
-        i = torch.arange(27 * n_act * n_da)
-        hot = torch.stack(
-            [
-                i // (9 * n_act * n_da),
-                3 + i // (3 * n_act * n_da) % 3,
-                6 + i // (n_act * n_da) % 3,
-                9 + i // n_da % n_act,
-                9 + n_act + i % n_da,
-            ],
-            -1,
-        )
-        self._obs_table = torch.zeros(len(i), self.obs_dim).scatter_(1, hot, 1.0)
+        self.obs_dim = observation_dim(n_da)
+        self._obs_table = observation_table(n_da)
         # the preconditions' mask for (O_T given, L given)
         given = torch.tensor([[0, 0], [0, 1], [1, 0], [1, 1]], dtype=torch.bool)
         self._mask_table = (~self._need_ot | given[:, :1]) & (~self._need_l | given[:, 1:])

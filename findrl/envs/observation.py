@@ -28,3 +28,15 @@ def encode_observation(
     obs.scatter_(1, (9 + eld_action).unsqueeze(1), 1.0)
     obs.scatter_(1, (9 + len(EldAction) + eld_da).unsqueeze(1), 1.0)
     return obs
+
+
+def observation_table(n_dialogue_acts: int) -> torch.Tensor:
+    """:func:`encode_observation` of every (HEL state, ELD action, ELD DA), a lookup table
+    (27·|EldAction|·n_dialogue_acts, obs_dim): row ``((ot·3 + l)·3 + o)·|EldAction|·n_da +
+    action·n_da + da`` (the env reads its observations from it instead of scattering)."""
+    n_act, n_da = len(EldAction), n_dialogue_acts
+    i = torch.arange(27 * n_act * n_da)
+    hel_state = torch.stack(
+        [i // (9 * n_act * n_da), i // (3 * n_act * n_da) % 3, i // (n_act * n_da) % 3], -1
+    )
+    return encode_observation(hel_state, i // n_da % n_act, i % n_da, n_da)
