@@ -186,3 +186,51 @@ def test_no_cache_key_built_outside_the_cache_module():
         if p not in allowed and re.search(r"^\s*import hashlib|hashlib\.", p.read_text(), re.M)
     ]
     assert users == [], f"hashlib outside findrl/utils/cache.py: {users}"
+
+
+def test_the_da_classifier_cache_trains_once_and_repairs(
+    study_task, study_corpus, study_da_folder, tmp_path, monkeypatch
+):
+    """cached_da_classifier on findrl.utils.cache: trained (here: a saved one handed back) and
+    its report written on the first call, loaded on the second, retrained when the folder is
+    broken."""
+    from findrl.interaction import assemble
+    from findrl.perception import da_trainer
+    from findrl.perception.da_classifier import DaClassifier, DaClassifierConfig
+
+    monkeypatch.setenv("FINDRL_CACHE", str(tmp_path))
+    trained = []
+
+    class Report:
+        def to_markdown(self, path: Path) -> None:
+            Path(path).write_text("report\n")
+
+        def to_json(self, path: Path) -> None:
+            Path(path).write_text("{}\n")
+
+    def fake_train(task, trials, cfg):
+        trained.append(cfg)
+        return DaClassifier.load(study_da_folder, task), Report()
+
+    monkeypatch.setattr(da_trainer, "train_da_classifier", fake_train)
+    cfg = DaClassifierConfig(epochs=1)
+    corpus = CorpusConfig()
+    first = assemble.cached_da_classifier(study_task, study_corpus, corpus, cfg)
+    (folder,) = [p for p in (tmp_path / "da_classifiers").iterdir() if p.is_dir()]
+    assert folder.name.startswith("find_study-") and len(trained) == 1
+    assert folder.with_suffix(".md").read_text() == "report\n"
+    again = assemble.cached_da_classifier(study_task, study_corpus, corpus, cfg)
+    assert len(trained) == 1 and again.labels == first.labels
+    # min_confidence is not part of training: the same entry
+    assemble.cached_da_classifier(
+        study_task, study_corpus, corpus, dataclasses.replace(cfg, min_confidence=0.9)
+    )
+    assert len(trained) == 1
+    (folder / "model.safetensors").unlink()  # a broken entry
+    assemble.cached_da_classifier(study_task, study_corpus, corpus, cfg)
+    assert len(trained) == 2 and (folder / "model.safetensors").is_file()
+    # another version of the training code: another entry
+    monkeypatch.setattr(assemble, "source_digest", lambda modules: "0" * 16)
+    assemble.cached_da_classifier(study_task, study_corpus, corpus, cfg)
+    assert len(trained) == 3
+    assert len([p for p in (tmp_path / "da_classifiers").iterdir() if p.is_dir()]) == 2
