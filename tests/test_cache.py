@@ -234,3 +234,31 @@ def test_the_da_classifier_cache_trains_once_and_repairs(
     assemble.cached_da_classifier(study_task, study_corpus, corpus, cfg)
     assert len(trained) == 3
     assert len([p for p in (tmp_path / "da_classifiers").iterdir() if p.is_dir()]) == 2
+
+
+def test_rendered_audio_is_cached(tmp_path, monkeypatch):
+    """speech_eval.render keeps each sentence's audio through the cache utility."""
+    import numpy as np
+
+    from findrl.perception import speech_eval
+    from findrl.perception.rescoring import Expect
+
+    calls = []
+
+    def fake_synthesize(voice, text):
+        calls.append(text)
+        return np.arange(len(text), dtype=np.int16), 16000
+
+    class Voice:
+        spec = "en-us+f3"
+
+    monkeypatch.setattr(speech_eval, "synthesize", fake_synthesize)
+    sentences = [
+        speech_eval.Sentence("the red cup", Expect.any),
+        speech_eval.Sentence("yes", Expect.any),
+    ]
+    first = speech_eval.render(Voice(), sentences, tmp_path)
+    again = speech_eval.render(Voice(), sentences, tmp_path)
+    assert calls == ["the red cup", "yes"] and len(list(tmp_path.glob("*.npy"))) == 2
+    for (a, ra), (b, rb) in zip(first, again, strict=True):
+        assert ra == rb == 16000 and np.array_equal(a, b) and b.dtype == np.int16
