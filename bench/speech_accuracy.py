@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import tempfile
 import time
 from dataclasses import replace
@@ -47,6 +46,7 @@ from findrl.perception.speech_eval import (
 )
 from findrl.perception.voices import HELD_OUT, TUNING_VOICES, VOICE_SET, NoiseKind, Voice
 from findrl.task import load_task
+from findrl.utils.cache import cache_dir
 
 
 def main() -> None:
@@ -75,9 +75,8 @@ def main() -> None:
     )
     tune_part, test = split_sentences(sentences, args.n_tune, args.split_seed)
     test = test[: args.test_limit]
-    cache_root = Path(os.environ.get("FINDRL_CACHE", tempfile.gettempdir()))
     lexicon = PhoneticLexicon.cached(
-        task, cache_root / "lexicons", vocabulary=corpus_vocabulary(train, task)
+        task, cache_dir() / "lexicons", vocabulary=corpus_vocabulary(train, task)
     )
     extractor = ActionExtractor(task, lexicon)
     after_cfg = SpeechConfig()
