@@ -7,7 +7,7 @@ import csv
 import pytest
 
 from findrl.corpus.grammar_data import GrammarDataError
-from findrl.evaluate_perception import DATA_DIR
+from findrl.paths import DATA_DIR
 from findrl.perception.da_phrases import (
     expand_phrases,
     load_phrases,

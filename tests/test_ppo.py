@@ -298,7 +298,7 @@ def test_warm_temperature_keeps_dagger_greedy_and_raises_entropy(
 def test_non_eligible_penalty_shapes_only_flagged_moves(tmp_path, env_factory, pairs, study_task):
     """agent.ppo.non_eligible_penalty lowers the reward of exactly the moves a non-eligible
     rule past the precondition flags; 0 leaves the batch alone."""
-    from findrl.evaluation.eligibility import non_eligible_rule
+    from findrl.envs.eligibility import non_eligible_rule
 
     trainer = _ppo(tmp_path, env_factory, pairs, study_task, 100, non_eligible_penalty=3.0)
     batch = next(iter(trainer.collector))

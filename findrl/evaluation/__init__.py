@@ -1,6 +1,6 @@
 """Evaluation: the paper's measures of a HEL policy in simulation, and its comparison tables."""
 
-from findrl.evaluation.eligibility import NonEligibleRule, non_eligible_rule
+from findrl.envs.eligibility import NonEligibleRule, non_eligible_rule
 from findrl.evaluation.runner import (
     Episodes,
     EvalResult,

@@ -52,8 +52,8 @@ from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from findrl.envs.eligibility import NonEligibleRule, non_eligible_rule
 from findrl.envs.find_env import Col, FindEnv
-from findrl.evaluation.eligibility import NonEligibleRule, non_eligible_rule
 from findrl.trainers.selection import selection_score
 
 log = logging.getLogger(__name__)
@@ -202,7 +202,7 @@ class EvalResult:
     avg_return: float
     #: HEL moves that break a precondition, per HEL move.
     precondition_violations: float
-    #: Non-eligible HEL moves per HEL move (:mod:`findrl.evaluation.eligibility`).
+    #: Non-eligible HEL moves per HEL move (:mod:`findrl.envs.eligibility`).
     non_eligible: float
     #: The same, split by the rule that made the move non-eligible (sums to ``non_eligible``).
     non_eligible_by_rule: dict[str, float] = field(default_factory=dict)

@@ -29,7 +29,7 @@ perception made of it, and the true situation at each HEL move). Definitions as 
 * **Non-eligible response** — judged against the true situation, the first rule that holds
   (:class:`ResponseRule`). The session's own: ``asked_again``; ``wrong_close`` (the robot ended
   the trial although ELD did not accept the target); ``missed_acceptance`` (ELD accepted the
-  target shown, the robot went on). Then the rules of :mod:`findrl.evaluation.eligibility`, in
+  target shown, the robot went on). Then the rules of :mod:`findrl.envs.eligibility`, in
   their meaning: ``precondition`` (verify O_T / L / O before ELD *said* O_T / L / both, in any
   input of the trial); ``redundant_request_ot`` (request O_T while HEL holds the target: its
   O_T, replayed from the log, is ELD's object); ``redundant_request_l`` (request L while HEL

@@ -36,7 +36,6 @@ Example::
 
 from __future__ import annotations
 
-import hashlib
 import random
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -45,6 +44,7 @@ from pathlib import Path
 
 from findrl.corpus.grammar_data import DataFile, GrammarDataError
 from findrl.task import FindTask
+from findrl.utils.cache import file_digest
 
 __all__ = [
     "BUILTIN",
@@ -93,7 +93,7 @@ def phrases_digest(name: str | None) -> str | None:
     key, so an edited file trains a new one."""
     if name is None:
         return None
-    return hashlib.sha256(phrase_file(name).read_bytes()).hexdigest()[:16]
+    return file_digest([phrase_file(name)])
 
 
 def load_phrases(name: str, task: FindTask) -> list[PhraseGroup]:

@@ -36,7 +36,7 @@ context, the first move of its ranking (:func:`expert_ranking`: the back-off lev
 order, every usable move once) that
 
 * ``action_mask`` allows (HBATN's rule: never break a precondition);
-* is eligible on what HEL observes (:mod:`findrl.evaluation.eligibility`'s rules 4-6: no
+* is eligible on what HEL observes (:mod:`findrl.envs.eligibility`'s rules 4-6: no
   acknowledge/affirm/negate to an empty ELD move, no wait when ELD acted, no yes/no to a
   request or an acknowledgement; a negate right after HEL's own look reports a finding);
 * does not repeat HEL's previous move (``state``'s LAST_HEL) when ELD answered it with nothing
@@ -141,7 +141,7 @@ def _isin(x: torch.Tensor, values: tuple[int, ...]) -> torch.Tensor:
     return torch.isin(x, torch.tensor(values, dtype=x.dtype))
 
 
-#: ELD's moves that ask HEL no yes/no question (as :mod:`findrl.evaluation.eligibility`).
+#: ELD's moves that ask HEL no yes/no question (as :mod:`findrl.envs.eligibility`).
 _NOT_QUESTIONS = (EldAction.give_ot, EldAction.give_l, EldAction.give_ot_l, EldAction.acknowledge)
 #: ELD's answers that bring nothing new to HEL's last move: asking it again gets the same.
 _NO_NEWS = (EldAction.none, EldAction.affirm, EldAction.acknowledge)

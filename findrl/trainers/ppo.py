@@ -44,7 +44,7 @@ Eligibility-aware training (``non_eligible_penalty``, off by default): the simul
 answers some moves no person would make as if they were fine (a "No" to its request gets a
 location), so the return alone rewards them. The option subtracts a penalty from the reward
 of each move that a non-eligible rule past ``precondition`` flags
-(:func:`~findrl.evaluation.eligibility.non_eligible_rule`, on the env's true state: shaping
+(:func:`~findrl.envs.eligibility.non_eligible_rule`, on the env's true state: shaping
 may use what the simulator knows; the policy still sees only its observation). It shapes the
 advantages only; the returns logged, evaluated and selected on are the env's.
 
@@ -81,7 +81,7 @@ from torchrl.modules import MLP, MaskedCategorical, ProbabilisticActor, ValueOpe
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from findrl.evaluation.eligibility import non_eligible_rule
+from findrl.envs.eligibility import non_eligible_rule
 from findrl.modules.qnet import HelQNetwork, save_qnet
 from findrl.task import FindTask
 from findrl.trainers.dqn import keep_best
@@ -122,7 +122,7 @@ class PpoConfig:
     #: sampling the exploration cross-entropy training took away (see the module docstring).
     warm_temperature: float = 1.0
     #: Eligibility-aware training: a move that a non-eligible rule other than the
-    #: precondition flags (:mod:`findrl.evaluation.eligibility`) is rewarded this much less in
+    #: precondition flags (:mod:`findrl.envs.eligibility`) is rewarded this much less in
     #: PPO's advantages (0: off). Reward shaping for the simulator's blind spots; see the
     #: module docstring. The logged and evaluated returns stay the env's.
     non_eligible_penalty: float = 0.0

@@ -90,6 +90,16 @@ def source_digest(modules: Iterable[str]) -> str:
     return h.hexdigest()[:16]
 
 
+def file_digest(paths: Iterable[str | Path]) -> str:
+    """A hash (16 hex digits) of the bytes of ``paths`` (data files an artefact is built from,
+    e.g. a phrase file), in the order given."""
+    h = hashlib.sha256()
+    for p in paths:
+        data = Path(p).read_bytes()
+        h.update(str(len(data)).encode() + b"\0" + data)
+    return h.hexdigest()[:16]
+
+
 def cache_key(
     kind: str,
     payload: Any,
