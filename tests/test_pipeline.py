@@ -22,6 +22,8 @@ SMALL = [
     "agent.dqn.learning_starts=300",
     "trainer.eval_episodes=200",
     "trainer.tensorboard=false",
+    # the regret references (tests/test_regret.py turns them on)
+    "trainer.regret=false",
     "corpus.n_trials=60",
     # pytest-xdist already runs two workers on the two cores
     "trainer.threads=1",

@@ -237,9 +237,7 @@ def test_ppo_warm_end_to_end(tmp_path):
     md = (run / "results.md").read_text()
     assert md.startswith("# findrl run: agent ppo (warm start)")
     # the training participant's table, the cross-evaluation's two and the pooled one
-    tables, regret = md.split("## Regret")
-    assert tables.count("| ppo |") == 4, md
-    assert "| ppo |" in regret, md
+    assert md.split("## Regret")[0].count("| ppo |") == 4, md
     out = evaluate_entry.run(compose([*SMALL, f"+policy={run / 'best.pt'}"]), tmp_path / "eval")
     assert 0.0 <= out["eval/success_rate"] <= 1.0
 

@@ -13,7 +13,14 @@ from tests.test_pipeline import SMALL
 
 
 def test_results_give_each_policy_s_regret(tmp_path):
-    cfg = compose(["+experiment=hbatn", *SMALL, "trainer.eval_participants=[corpus,terse]"])
+    cfg = compose(
+        [
+            "+experiment=hbatn",
+            *SMALL,
+            "trainer.regret=true",
+            "trainer.eval_participants=[corpus,terse]",
+        ]
+    )
     results = experiment.run(cfg, tmp_path)
     md = (tmp_path / "results.md").read_text()
     assert "## Regret" in md and str(ReferenceKind.hindsight) in md
@@ -42,7 +49,13 @@ def test_results_give_each_policy_s_regret(tmp_path):
 def test_a_run_the_bound_does_not_cover_says_why(tmp_path):
     """Perception-profile errors: no reference, n/a with the reason."""
     cfg = compose(
-        ["+experiment=hbatn", *SMALL, "trainer.eval_participants=corpus", "error=perception"]
+        [
+            "+experiment=hbatn",
+            *SMALL,
+            "trainer.regret=true",
+            "trainer.eval_participants=corpus",
+            "error=perception",
+        ]
     )
     experiment.run(cfg, tmp_path)
     md = (tmp_path / "results.md").read_text()

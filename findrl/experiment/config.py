@@ -62,6 +62,9 @@ class TrainerConfig:
     #: 1, a single run; N > 1, N seeds of the DQN stage on one batched env, each into
     #: ``<run folder>/seed_<s>/`` (python -m findrl.report reads them as a multirun).
     seeds: int = 1
+    #: results.md's Regret section and results.json's regret_references: each participant's
+    #: hindsight upper bound (findrl.evaluation.regret; about 3 s a participant on 2 cores).
+    regret: bool = True
 
     def __post_init__(self) -> None:
         for name in ("eval_episodes", "eval_max_turns", "threads", "seeds"):

@@ -394,7 +394,10 @@ class Experiment:
                     participant_table(table),
                 ]
         tables = cross or {self.participant_name: results}
-        lines += ["", regret_markdown(references(self, first.seed, tables), tables)]
+        if group(self.cfg, "trainer").regret:
+            lines += ["", regret_markdown(references(self, first.seed, tables), tables)]
+        else:
+            lines += ["", "## Regret", "", "Not computed (`trainer.regret=false`)."]
         if timings:
             lines += ["", "Timings (s): " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items())]
         if (self.out / "table1.md").exists():
@@ -422,8 +425,10 @@ class Experiment:
                 "training_participant": self.participant_name,
                 "selection_criterion": SELECTION_CRITERION,
                 "eval_seed": first.seed,
-                "regret_references": references_json(
-                    self, first.seed, cross or {self.participant_name: results}
+                "regret_references": (
+                    references_json(self, first.seed, cross or {self.participant_name: results})
+                    if group(self.cfg, "trainer").regret
+                    else {}
                 ),
                 "timings_s": timings or {},
                 "config": OmegaConf.to_container(self.cfg, resolve=True),
