@@ -101,7 +101,7 @@ def test_a_collector_runs_the_mixture_over_the_batched_env(expert_and_env, beta)
     batch = collector.next()
     assert batch.batch_size == torch.Size([16, 10])
     # the labels are the expert's action at every visited state
-    labels = expert.actions(batch["hel_state"], batch["eld_move"])
+    labels = expert.label(batch.reshape(-1)).reshape(batch.shape)
     assert torch.equal(batch["expert_action"], labels)
     with torch.no_grad():
         greedy = net(batch["observation"]).argmax(-1)
