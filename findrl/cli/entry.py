@@ -23,7 +23,9 @@ import functools
 import logging
 import os
 import shutil
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -162,6 +164,16 @@ def _drop_file_handlers(folder: Path) -> None:
                 h.close()
 
 
+def _end_start_up() -> None:
+    """Ctrl-C is a KeyboardInterrupt again (caught below) where an entry point's start-up
+    handler (marked ``findrl_start_up``) covered its imports and Hydra's composing."""
+    handler = signal.getsignal(signal.SIGINT)
+    if getattr(handler, "findrl_start_up", False) and threading.current_thread() is (
+        threading.main_thread()
+    ):
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def hydra_entry(prog: str) -> Callable[[Callable[[DictConfig, Path], T]], Callable[..., T]]:
     """Wrap ``run(cfg, out)`` for ``@hydra.main``: validate, run, and end cleanly on bad input.
 
@@ -191,6 +203,7 @@ def hydra_entry(prog: str) -> Callable[[Callable[[DictConfig, Path], T]], Callab
                         break
                     parent.rmdir()
 
+            _end_start_up()
             try:
                 validate_config(cfg)
                 return run(cfg, out)

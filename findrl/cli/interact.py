@@ -27,6 +27,9 @@ if __name__ == "__main__":  # Ctrl-C while the imports load (seconds): no traceb
         sys.stderr.write("findrl.interact: interrupted\n")
         raise SystemExit(130)
 
+    # findrl.cli.entry.hydra_entry puts Ctrl-C back to KeyboardInterrupt once the config is
+    # composed (Hydra's composing, after the imports, is start-up too)
+    _interrupted_at_start_up.findrl_start_up = True  # type: ignore[attr-defined]
     signal.signal(signal.SIGINT, _interrupted_at_start_up)
 
 import json
@@ -126,5 +129,4 @@ def main(cfg: DictConfig, out: Path) -> None:
 
 
 if __name__ == "__main__":
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C is a KeyboardInterrupt again
     main()
