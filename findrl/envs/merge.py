@@ -64,7 +64,9 @@ class CopyMerge:
     _complete_done_first = True
 
     def _copy_merge(self) -> bool:
-        raise NotImplementedError
+        """Whether partial resets merge by copy: each class that mixes this in says (FindEnv:
+        its ``copy_merge`` flag; FindTransformedEnv: its base env's)."""
+        raise NotImplementedError(f"{type(self).__name__} mixes in CopyMerge but not _copy_merge")
 
     def _reset_proc_data(
         self, tensordict: TensorDictBase | None, tensordict_reset: TensorDictBase

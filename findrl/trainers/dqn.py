@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import enum
 import logging
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -53,7 +52,7 @@ from findrl.task import FindTask
 from findrl.trainers.dqn_update import FusedDqnUpdate
 from findrl.trainers.selection import selection_score
 from findrl.utils.atomic import atomic_write
-from findrl.utils.metrics import LoggerConfig, MetricsRecorder, fmt
+from findrl.utils.metrics import LoggerConfig, MetricsRecorder, fmt, window_mean
 from findrl.utils.progress import progress_bar
 
 log = logging.getLogger(__name__)
@@ -427,7 +426,7 @@ class DqnTrainer:
         w = self.window
 
         def mean(k: str) -> float:
-            return sum(w[k]) / len(w[k]) if w[k] else math.nan
+            return window_mean(w[k])
 
         row = {
             "train/avg_reward": mean("return"),

@@ -72,7 +72,7 @@ from findrl.modules.qnet import HelQNetwork, HelQNetworkConfig, save_qnet
 from findrl.task import FindTask
 from findrl.trainers.dqn import BufferConfig, BufferSampler, DqnConfig, Schedule, keep_best
 from findrl.utils.atomic import atomic_write
-from findrl.utils.metrics import LoggerConfig, MetricsRecorder, fmt
+from findrl.utils.metrics import LoggerConfig, MetricsRecorder, fmt, window_mean
 from findrl.utils.progress import progress_bar
 
 log = logging.getLogger(__name__)
@@ -478,7 +478,7 @@ class MultiSeedDqnTrainer:
         w, slot = self.windows[i], self.slots[i]
 
         def mean(k: str) -> float:
-            return sum(w[k]) / len(w[k]) if w[k] else math.nan
+            return window_mean(w[k])
 
         row = {
             "train/avg_reward": mean("return"),

@@ -86,7 +86,7 @@ from findrl.modules.qnet import HelQNetwork, save_qnet
 from findrl.task import FindTask
 from findrl.trainers.dqn import keep_best
 from findrl.utils.atomic import atomic_write
-from findrl.utils.metrics import MetricsRecorder, fmt
+from findrl.utils.metrics import MetricsRecorder, fmt, window_mean
 
 log = logging.getLogger(__name__)
 
@@ -417,7 +417,7 @@ class PpoTrainer:
         w = self.window
 
         def mean(k: str) -> float:
-            return sum(w[k]) / len(w[k]) if w[k] else math.nan
+            return window_mean(w[k])
 
         row = {
             "train/avg_reward": mean("return"),

@@ -32,6 +32,11 @@ from findrl.utils.atomic import atomic_write, atomic_write_text
 log = logging.getLogger(__name__)
 
 
+def window_mean(values: Sequence[float]) -> float:
+    """The mean of a logging window's values; NaN for an empty window (nothing to report)."""
+    return sum(values) / len(values) if values else math.nan
+
+
 class LoggerBackend(enum.StrEnum):
     csv = "csv"
     tensorboard = "tensorboard"
