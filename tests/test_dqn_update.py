@@ -1,6 +1,8 @@
 """The fused DQN update (agent.dqn.update = fused, the default) against TorchRL's DQNLoss path
 (agent.dqn.update = torchrl): for the same seed and buffer contents, the same losses and,
-bit for bit, the same parameters and optimiser state after hundreds of updates."""
+bit for bit, the same parameters and optimiser state after hundreds of updates. The analytic
+update (agent.dqn.update = analytic) against the fused one: autograd's gradients, the same
+random draws, and parameters equal up to float rounding."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ import torch
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.objectives import DQNLoss
 
-from findrl.modules.qnet import HelQNetwork
+from findrl.modules.qnet import HelQNetwork, HelQNetworkConfig
 from findrl.policies import RandomPolicy
 from findrl.trainers.dqn import (
     BufferConfig,
@@ -19,6 +21,7 @@ from findrl.trainers.dqn import (
     UpdateImpl,
     make_actor,
 )
+from findrl.trainers.dqn_analytic import AnalyticDqnUpdate
 from findrl.trainers.dqn_update import FusedDqnUpdate
 
 from .conftest import make_env
@@ -152,3 +155,169 @@ def test_fused_update_refuses_a_loss_it_does_not_reproduce(transitions):
             max_grad_norm=1.0,
             masked=False,
         )
+
+
+# -- agent.dqn.update = analytic -------------------------------------------------------------
+
+
+def _grads_of(update, seed):
+    """The unclipped gradients of one update's loss from torch seed ``seed`` (the parameters
+    are not stepped), the loss, and torch's RNG state after it."""
+    torch.manual_seed(seed)
+    loss = update.backward()
+    if isinstance(update, AnalyticDqnUpdate):
+        grads = [g.clone() for g in update.grads]
+    else:
+        grads = [p.grad.clone() for p in update.params]
+    return grads, loss.item(), torch.get_rng_state()
+
+
+@pytest.mark.parametrize(
+    ("double", "masked", "dropout", "output_relu"),
+    [
+        (True, False, "train", False),  # the default configuration
+        (True, True, "train", False),  # preconditions = mask
+        (False, False, "train", False),  # plain DQN target
+        (False, True, "train", False),
+        (True, False, "eval", False),  # dropout off (the network in eval mode)
+        (False, True, "eval", False),
+        (True, False, "p=0", False),  # dropout 0 in train mode
+        (True, True, "train", True),  # the paper's ReLU after the output layer
+    ],
+)
+def test_analytic_gradients_equal_autograds(
+    tmp_path, transitions, study_task, double, masked, dropout, output_relu
+):
+    """On the same parameters and the same random draws (minibatch, dropout masks), the
+    hand-written backward pass gives autograd's gradients (the fused path's ``backward``),
+    on random batches and after the parameters have moved."""
+    env, pairs, steps = transitions[masked]
+    torch.manual_seed(0)
+    cfg = HelQNetworkConfig(dropout=0.0 if dropout == "p=0" else 0.1, output_relu=output_relu)
+    trainer = DqnTrainer(
+        env,
+        HelQNetwork(30, len(pairs), cfg),
+        DqnConfig(update=UpdateImpl.analytic, double_dqn=double),
+        BufferConfig(size=20_000, batch_size=128),
+        tmp_path,
+        task=study_task,
+        pairs=pairs,
+        masked=masked,
+        tensorboard=False,
+    )
+    for o in steps:
+        trainer.rb.extend(o.select(*trainer.keys).clone())
+    analytic = trainer.fused
+    assert isinstance(analytic, AnalyticDqnUpdate)
+    # autograd's gradients on the very same parameters, buffer and optimiser
+    reference = FusedDqnUpdate(
+        trainer.loss,
+        trainer.net.net,
+        trainer.rb,
+        trainer.opt,
+        batch_size=128,
+        max_grad_norm=10.0,
+        masked=masked,
+    )
+    trainer.net.train(dropout != "eval")
+    for seed in range(6):
+        ga, la, rng_a = _grads_of(analytic, seed)
+        gr, lr, rng_r = _grads_of(reference, seed)
+        assert torch.equal(rng_a, rng_r)  # the same draws from torch's stream
+        assert la == pytest.approx(lr, rel=1e-5)
+        assert any(g.abs().sum() > 0 for g in gr)
+        for a, r in zip(ga, gr, strict=True):
+            torch.testing.assert_close(a, r, rtol=1e-4, atol=1e-6)
+        for _ in range(40):  # move the parameters (and the target network) on
+            trainer.update()
+        trainer.target_copy.step()
+
+
+@pytest.mark.parametrize(
+    ("sampler", "double", "masked"),
+    [
+        (BufferSampler.uniform, True, False),
+        (BufferSampler.uniform, True, True),
+        (BufferSampler.uniform, False, False),
+        (BufferSampler.without_replacement, True, False),
+    ],
+)
+def test_analytic_update_tracks_the_fused_one(
+    tmp_path, transitions, study_task, sampler, double, masked
+):
+    """From the same seed and buffer, 300 analytic updates (target copy every 50) end close
+    to the fused path's parameters, with close losses and the same draws from torch's stream:
+    they differ by float rounding only."""
+    kw = {"sampler": sampler, "double": double, "size": 20_000}
+    ref = _trainer(tmp_path, transitions, study_task, UpdateImpl.fused, masked, **kw)
+    new = _trainer(tmp_path, transitions, study_task, UpdateImpl.analytic, masked, **kw)
+    assert isinstance(new.fused, AnalyticDqnUpdate)
+    losses_ref = _train(ref, 300)
+    state_ref = torch.get_rng_state()
+    losses_new = _train(new, 300)
+    assert torch.equal(state_ref, torch.get_rng_state())
+    assert losses_new == pytest.approx(losses_ref, rel=1e-3, abs=1e-4)
+    sa, sb = ref.loss.state_dict(), new.loss.state_dict()
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        torch.testing.assert_close(sb[k], sa[k], rtol=1e-3, atol=1e-4, msg=k)
+    oa, ob = ref.opt.state_dict()["state"], new.opt.state_dict()["state"]
+    for i in oa:
+        assert oa[i]["step"].item() == ob[i]["step"].item() == 300
+        torch.testing.assert_close(ob[i]["exp_avg"], oa[i]["exp_avg"], rtol=1e-3, atol=1e-5)
+
+
+def test_analytic_update_continues_after_a_resume(tmp_path, transitions, study_task):
+    """A resume replaces the storage and the optimiser's state: the analytic update reads
+    the new ones, and from the same checkpoint tracks the fused path."""
+    kw = {"sampler": BufferSampler.uniform, "double": True, "size": 20_000}
+    ref = _trainer(tmp_path, transitions, study_task, UpdateImpl.fused, False, **kw)
+    _train(ref, 120)
+    ref.save_state(tmp_path / "ref_state.pt")
+    new = _trainer(tmp_path / "b", transitions, study_task, UpdateImpl.analytic, False, **kw)
+    new.update()  # its caches hold the old storage and optimiser state now
+    new.load_state(tmp_path / "ref_state.pt")
+    rng = torch.get_rng_state()
+    a = [ref.update() for _ in range(80)]
+    torch.set_rng_state(rng)
+    b = [new.update() for _ in range(80)]
+    assert b == pytest.approx(a, rel=1e-3, abs=1e-4)
+    assert new.opt.state_dict()["state"][0]["step"].item() == 200
+    sa, sb = ref.loss.state_dict(), new.loss.state_dict()
+    for k in sa:
+        torch.testing.assert_close(sb[k], sa[k], rtol=1e-3, atol=1e-4, msg=k)
+
+
+def test_analytic_update_is_a_choice_not_the_default():
+    assert DqnConfig(update="analytic").update is UpdateImpl.analytic
+    assert DqnConfig().update is UpdateImpl.fused
+    with pytest.raises(ValueError, match=r"agent\.dqn\.update = 'jit'.*analytic"):
+        DqnConfig(update="jit")
+
+
+def test_analytic_update_refuses_what_it_does_not_reproduce(transitions):
+    _, pairs, _ = transitions[False]
+    net = HelQNetwork(30, len(pairs))
+    actor = make_actor(net, len(pairs), False)
+    kw = {"batch_size": 4, "max_grad_norm": 1.0, "masked": False}
+    loss = DQNLoss(actor, loss_function="l1", delay_value=True)
+    loss.make_value_estimator(gamma=0.9)
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(10))
+    adam = torch.optim.Adam(loss.parameters(), fused=True)
+    with pytest.raises(ValueError, match=r"agent\.dqn\.update = analytic: loss function 'l1'"):
+        AnalyticDqnUpdate(loss, net.net, rb, adam, **kw)
+    loss = DQNLoss(actor, loss_function="l2", delay_value=True)
+    loss.make_value_estimator(gamma=0.9)
+    for opt, why in [
+        (torch.optim.Adam(loss.parameters()), "fused=True"),
+        (torch.optim.SGD(loss.parameters(), lr=0.1), "SGD"),
+        (torch.optim.Adam(loss.parameters(), fused=True, amsgrad=True), "amsgrad"),
+    ]:
+        with pytest.raises(ValueError, match=rf"agent\.dqn\.update = analytic: .*{why}"):
+            AnalyticDqnUpdate(loss, net.net, rb, opt, **kw)
+    # a layer without a hand-written backward pass
+    net.net[1] = torch.nn.Tanh()
+    loss = DQNLoss(make_actor(net, len(pairs), False), loss_function="l2", delay_value=True)
+    loss.make_value_estimator(gamma=0.9)
+    with pytest.raises(ValueError, match=r"agent\.dqn\.update = analytic: .*Tanh.*fused"):
+        AnalyticDqnUpdate(loss, net.net, rb, torch.optim.Adam(loss.parameters(), fused=True), **kw)

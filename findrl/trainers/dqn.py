@@ -49,6 +49,7 @@ from torchrl.objectives import DQNLoss, HardUpdate
 from findrl.modules.qnet import HelQNetwork, save_qnet
 from findrl.policies.actor import make_actor
 from findrl.task import FindTask
+from findrl.trainers.dqn_analytic import AnalyticDqnUpdate
 from findrl.trainers.dqn_update import FusedDqnUpdate
 from findrl.trainers.selection import selection_score
 from findrl.utils.atomic import atomic_write
@@ -74,6 +75,10 @@ class UpdateImpl(enum.StrEnum):
     #: the same ops on the loss module's parameters and the storage's tensors, without
     #: tensordicts (findrl.trainers.dqn_update; bit-identical to ``torchrl`` on CPU)
     fused = "fused"
+    #: ``fused``'s update without autograd: a hand-written backward pass for the
+    #: Linear/ReLU/Dropout network, one flat gradient, fused Adam (findrl.trainers.dqn_analytic;
+    #: the same random draws as ``fused``, equal to it up to float rounding)
+    analytic = "analytic"
 
 
 class BufferSampler(enum.StrEnum):
@@ -129,7 +134,8 @@ class DqnConfig:
     log_every: int = 100
     #: how an update runs TorchRL's DQNLoss: fused (plain tensors, ~2x faster; the default)
     #: or torchrl (its tensordict path); both give the same parameters bit for bit
-    #: (findrl.trainers.dqn_update)
+    #: (findrl.trainers.dqn_update); analytic: fused's update with a hand-written backward
+    #: pass and fused Adam, the same up to float rounding (findrl.trainers.dqn_analytic)
     update: UpdateImpl = UpdateImpl.fused
 
     def __post_init__(self) -> None:
@@ -238,9 +244,13 @@ class DqnTrainer:
         )
         self.loss.make_value_estimator(gamma=cfg.gamma)
         self.target_copy = HardUpdate(self.loss, value_network_update_interval=1)
-        # foreach (multi-tensor) Adam for the fused update: the same arithmetic in fewer calls
+        # foreach (multi-tensor) Adam for the fused update: the same arithmetic in fewer calls;
+        # the analytic update calls the fused kernel on this optimiser's state
         self.opt = torch.optim.Adam(
-            self.loss.parameters(), lr=cfg.lr, foreach=cfg.update is UpdateImpl.fused
+            self.loss.parameters(),
+            lr=cfg.lr,
+            foreach=cfg.update is UpdateImpl.fused,
+            fused=True if cfg.update is UpdateImpl.analytic else None,
         )
         sampler = (
             RandomSampler()
@@ -260,9 +270,11 @@ class DqnTrainer:
         ]
         if masked:
             self.keys += ["action_mask", ("next", "action_mask")]
+        # the update on plain tensors (fused or analytic); None: TorchRL's tensordict path
         self.fused: FusedDqnUpdate | None = None
-        if cfg.update is UpdateImpl.fused:
-            self.fused = FusedDqnUpdate(
+        if cfg.update is not UpdateImpl.torchrl:
+            impl = AnalyticDqnUpdate if cfg.update is UpdateImpl.analytic else FusedDqnUpdate
+            self.fused = impl(
                 self.loss,
                 net.net,
                 self.rb,

@@ -52,9 +52,10 @@ from torchrl.objectives import DQNLoss
 from torchrl.objectives.value import TD0Estimator
 
 
-def _layers(seq: nn.Sequential) -> list[tuple[nn.Module, int]]:
+def _layers(seq: nn.Sequential, name: str = "fused") -> list[tuple[nn.Module, int]]:
     """Each layer of ``seq`` with the index of its first parameter in ``seq.parameters()``
-    (-1: a layer without parameters, run as itself)."""
+    (-1: a layer without parameters, run as itself); ``name``: the ``agent.dqn.update`` value
+    the errors name."""
     out, i = [], 0
     for layer in seq:
         if isinstance(layer, nn.Linear):
@@ -62,7 +63,7 @@ def _layers(seq: nn.Sequential) -> list[tuple[nn.Module, int]]:
             i += 2 if layer.bias is not None else 1
         elif next(layer.parameters(recurse=True), None) is not None:
             raise TypeError(
-                f"agent.dqn.update = fused: the Q-network layer {type(layer).__name__} has "
+                f"agent.dqn.update = {name}: the Q-network layer {type(layer).__name__} has "
                 "parameters and is not nn.Linear; use agent.dqn.update = torchrl"
             )
         else:
@@ -78,6 +79,9 @@ class FusedDqnUpdate:
     order, are ``loss.value_network_params``'s leaves.
     """
 
+    #: the ``agent.dqn.update`` value this class runs (named in its errors)
+    name = "fused"
+
     def __init__(
         self,
         loss: DQNLoss,
@@ -91,11 +95,13 @@ class FusedDqnUpdate:
     ) -> None:
         why = self.unsupported(loss, rb)
         if why:
-            raise ValueError(f"agent.dqn.update = fused: {why}; use agent.dqn.update = torchrl")
+            raise ValueError(
+                f"agent.dqn.update = {self.name}: {why}; use agent.dqn.update = torchrl"
+            )
         self.loss, self.rb, self.opt = loss, rb, opt
         self.batch_size, self.max_grad_norm, self.masked = batch_size, max_grad_norm, masked
         self.double = bool(loss.double_dqn)
-        self.layers = _layers(seq)
+        self.layers = _layers(seq, self.name)
         keys = list(loss.value_network_params.keys(True, True))
         self.online = [loss.value_network_params.get(k) for k in keys]
         self.target = [loss.target_value_network_params.get(k) for k in keys]
@@ -104,7 +110,8 @@ class FusedDqnUpdate:
             a is not b for a, b in zip(seq_params, self.online, strict=True)
         ):
             raise ValueError(
-                "agent.dqn.update = fused: the loss module's parameters are not the Q-network's"
+                f"agent.dqn.update = {self.name}: the loss module's parameters are not the "
+                "Q-network's"
             )
         self.params = self.online  # what the optimiser steps (loss.parameters())
         self._leaves: tuple[TensorDictBase | None, tuple[torch.Tensor, ...]] = (None, ())
@@ -163,6 +170,14 @@ class FusedDqnUpdate:
     # -- one update ----------------------------------------------------------------------------
     def __call__(self) -> torch.Tensor:
         """One update; returns the loss (a 0-d tensor, detached)."""
+        loss = self.backward()
+        nn.utils.clip_grad_norm_(self.params, self.max_grad_norm, foreach=True)
+        self.opt.step()
+        return loss.detach()
+
+    def backward(self) -> torch.Tensor:
+        """The update up to its gradients: sample, loss, and autograd's backward pass into the
+        parameters' ``.grad`` (returns the loss, still in its graph)."""
         if len(self.rb) == 0:
             raise RuntimeError("DQN update on an empty replay buffer")
         idx, _ = self.rb.sampler.sample(self.rb.storage, self.batch_size)
@@ -189,6 +204,4 @@ class FusedDqnUpdate:
         for p in self.params:  # Optimizer.zero_grad(set_to_none=True), without its hooks
             p.grad = None
         loss.backward()
-        nn.utils.clip_grad_norm_(self.params, self.max_grad_norm, foreach=True)
-        self.opt.step()
-        return loss.detach()
+        return loss

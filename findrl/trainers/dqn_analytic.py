@@ -1,0 +1,396 @@
+"""A DQN update with a hand-written backward pass: ``agent.dqn.update: analytic``.
+
+:class:`~findrl.trainers.dqn_update.FusedDqnUpdate` (``fused``) runs DQNLoss's update on plain
+tensors; what is left of its time is ~70 torch calls and autograd building and walking a graph
+for every update. :class:`AnalyticDqnUpdate` does the same update in about 45 calls and no
+graph, for the Q-networks made of ``nn.Linear``, ``nn.ReLU``, ``nn.Dropout`` (and
+``nn.Identity``) layers, which is what :class:`~findrl.modules.qnet.HelQNetwork` is:
+
+* every intermediate tensor is a buffer allocated once, written by the ``out=`` form of each
+  op (the whole forward and backward pass is a list of ``functools.partial`` calls bound to
+  those buffers at construction); no tensor requires grad, so autograd records nothing;
+* the forward pass keeps what the backward pass needs: each layer's input (a Linear's weight
+  gradient), each ReLU's output (``threshold_backward``, as autograd's ``ReluBackward``) and
+  each dropout mask;
+* for double DQN the online network runs once on the observation and the next observation
+  stacked (2·batch rows), the target network on the next observation;
+* the gradient of the l2 loss's mean reaches the output only at the taken action
+  (``2·(pred − target)/batch``, scattered there, zero where the action mask rules the action
+  out); it goes back through the layers by hand (``dW = gᵀx``, ``db = Σg``, ``dx = gW``,
+  ``g·mask`` for dropout, ``threshold_backward`` for ReLU) into one flat gradient buffer;
+* gradient clipping is one norm of that buffer, and its factor goes into Adam as the fused
+  kernel's ``grad_scale`` (the gradient divided by ``max(1, (‖g‖ + 1e-6)/max_norm)``, where
+  ``clip_grad_norm_`` multiplies by ``min(1, max_norm/(‖g‖ + 1e-6))``);
+* Adam is ``torch._fused_adam_`` (the kernel of ``Adam(fused=True)``, which the trainer builds
+  for this update) on the optimiser's own state, so ``opt.state_dict()``, resume and learning
+  rate changes work as with ``opt.step()``.
+
+Random numbers: the minibatch comes from the buffer's sampler (as ``fused``), then the dropout
+masks in ``fused``'s order (online network on the observation, online on the next observation
+for double DQN, target on the next observation; each drawn by ``bernoulli_`` on a tensor of the
+same shape, so the same masks). It therefore draws what ``fused`` draws, in the same order, and
+differs from it only by float rounding (a different summation order in the matrix products,
+the fused Adam kernel instead of the multi-tensor one, the clipping as a division): the
+gradients equal autograd's to ~1e-6 and the parameters after hundreds of updates ``fused``'s to
+~1e-5 (``tests/test_dqn_update.py``). DqnTrainer's training stream is not bit-identical to
+``fused``'s, which is why it is not the default.
+
+``torch.compile`` of the update (inductor, with ``fallback_random`` so that the masks stay
+torch's) was measured and is not offered: see the bench's notes (``bench/dqn_updates.py``).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+
+import torch
+from torch import nn
+from torchrl.data import TensorDictReplayBuffer
+from torchrl.objectives import DQNLoss
+
+from findrl.trainers.dqn_update import FusedDqnUpdate
+
+_threshold_backward = torch.ops.aten.threshold_backward.grad_input
+
+#: the layers the hand-written backward pass knows
+_SUPPORTED = (nn.Linear, nn.ReLU, nn.Dropout, nn.Identity)
+
+
+class _Plan:
+    """The bound calls of one update for one setting of the dropout layers' ``training``."""
+
+    def __init__(self) -> None:
+        self.draws: list[Callable[[], object]] = []  # dropout masks, in fused's order
+        self.forward: list[Callable[[], object]] = []  # online pass, then target pass
+        self.backward: list[Callable[[], object]] = []  # from the output's gradient down
+        self.q_online = torch.empty(0)  # the online pass's output (rows: obs[, next obs])
+        self.q_target = torch.empty(0)  # the target pass's output (next obs)
+        # the (masked, where there is an action mask) values the loss reads: the online
+        # network's on the observation and on the next observation (double DQN)
+        self.q_online_obs = torch.empty(0)
+        self.q_online_next = torch.empty(0)
+
+
+class AnalyticDqnUpdate(FusedDqnUpdate):
+    """One DQN update (sample, loss, hand-written backward, clip, fused Adam) without autograd;
+    see the module docstring for what it computes and how it relates to ``fused``.
+
+    ``seq`` is the Q-network's ``nn.Sequential`` of Linear/ReLU/Dropout/Identity layers;
+    ``opt`` the ``torch.optim.Adam(fused=True)`` over ``loss.parameters()`` (one group).
+    """
+
+    name = "analytic"
+
+    def __init__(
+        self,
+        loss: DQNLoss,
+        seq: nn.Sequential,
+        rb: TensorDictReplayBuffer,
+        opt: torch.optim.Optimizer,
+        *,
+        batch_size: int,
+        max_grad_norm: float,
+        masked: bool,
+    ) -> None:
+        super().__init__(
+            loss,
+            seq,
+            rb,
+            opt,
+            batch_size=batch_size,
+            max_grad_norm=max_grad_norm,
+            masked=masked,
+        )
+        bad = [
+            type(layer).__name__ for layer, _ in self.layers if not isinstance(layer, _SUPPORTED)
+        ]
+        if bad:
+            raise ValueError(
+                f"agent.dqn.update = analytic: the Q-network has layers without a hand-written "
+                f"backward pass ({', '.join(bad)}; only Linear, ReLU, Dropout, Identity); use "
+                "agent.dqn.update = fused"
+            )
+        linears = [layer for layer, _ in self.layers if isinstance(layer, nn.Linear)]
+        if not linears:
+            raise ValueError("agent.dqn.update = analytic: the Q-network has no nn.Linear layer")
+        for p in self.online:
+            if p.dtype != torch.float32 or p.device.type != "cpu":
+                raise ValueError(
+                    f"agent.dqn.update = analytic: parameters of {p.dtype} on {p.device} "
+                    "(only float32 on CPU); use agent.dqn.update = fused"
+                )
+        why = self._unsupported_optimizer(opt)
+        if why:
+            raise ValueError(f"agent.dqn.update = analytic: {why}; use agent.dqn.update = fused")
+        self.in_features = linears[0].in_features
+        self.n_actions = linears[-1].out_features
+        # the gradient: one flat buffer, each parameter's gradient a view of it
+        sizes = [p.numel() for p in self.online]
+        self.grad = torch.zeros(sum(sizes))
+        self.grads = [
+            g.view_as(p) for g, p in zip(self.grad.split(sizes), self.online, strict=True)
+        ]
+        # parameters without autograd (same storage): ops on them record nothing
+        self._online = [p.detach() for p in self.online]
+        self._target = [p.detach() for p in self.target]
+        B = batch_size
+        self._rows_online = 2 * B if self.double else B
+        self.x = torch.empty(2 * B, self.in_features)  # rows: obs, next obs
+        self.action = torch.empty(B, dtype=torch.long)
+        self.action_col = self.action.unsqueeze(1)
+        self.reward = torch.empty(B, 1)
+        self.terminated = torch.empty(B, 1, dtype=torch.bool)
+        n = self.n_actions
+        self.allowed = torch.empty(2 * B, n, dtype=torch.bool)  # rows: mask, next mask
+        self.ruled_out = torch.empty(2 * B, n, dtype=torch.bool)
+        self.q_online_masked = torch.empty(self._rows_online, n)
+        self.q_target_masked = torch.empty(B, n)
+        self.lowest = torch.tensor(torch.finfo(torch.float32).min)
+        self.two_over_b = torch.tensor(2.0 / B)
+        # the views the update reads (made once: slicing is a call too)
+        self.x_obs, self.x_next = self.x[:B], self.x[B:]
+        self.allowed_obs, self.allowed_next = self.allowed[:B], self.allowed[B:]
+        self.allowed_online = self.allowed[: self._rows_online]
+        self.ruled_out_obs = self.ruled_out[:B]
+        self.pred = torch.empty(B, 1)
+        self.next_action = torch.empty(B, 1, dtype=torch.long)
+        self.next_value = torch.empty(B, 1)
+        self.td_target = torch.empty(B, 1)
+        self.diff = torch.empty(B, 1)
+        self.d_pred = torch.empty(B, 1)
+        self.d_out = torch.empty(B, n)  # the loss's gradient at the network's output
+        self._plans: dict[tuple[bool, ...], _Plan] = {}
+        # the optimiser's state dict, its lists (exp_avg, exp_avg_sq, step) and the steps'
+        # flat tensor (each parameter's step a view of it: one add_ counts them all)
+        self._adam: tuple[object, list[list[torch.Tensor]], torch.Tensor] = (
+            None,
+            [],
+            torch.empty(0),
+        )
+
+    # -- checks ----------------------------------------------------------------------------
+    def _unsupported_optimizer(self, opt: torch.optim.Optimizer) -> str | None:
+        if type(opt) is not torch.optim.Adam:
+            return f"optimiser {type(opt).__name__} (only torch.optim.Adam)"
+        if len(opt.param_groups) != 1:
+            return f"{len(opt.param_groups)} parameter groups (only one)"
+        group = opt.param_groups[0]
+        if len(group["params"]) != len(self.online) or any(
+            a is not b for a, b in zip(group["params"], self.online, strict=True)
+        ):
+            return "an optimiser over other parameters than the loss module's"
+        if not group.get("fused"):
+            return "an Adam without fused=True (the kernel this update calls)"
+        for flag in ("amsgrad", "maximize", "capturable", "differentiable"):
+            if group.get(flag):
+                return f"Adam({flag}=True)"
+        if group.get("decoupled_weight_decay"):
+            return "Adam(decoupled_weight_decay=True)"
+        if isinstance(group["lr"], torch.Tensor):
+            return "a tensor learning rate"
+        return None
+
+    # -- the bound calls -------------------------------------------------------------------
+    def _plan(self) -> _Plan:
+        key = tuple(
+            layer.training and layer.p > 0
+            for layer, _ in self.layers
+            if isinstance(layer, nn.Dropout)
+        )
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = self._plans[key] = self._build(key)
+        return plan
+
+    def _build(self, active: tuple[bool, ...]) -> _Plan:
+        B, R = self.batch_size, self._rows_online
+        plan = _Plan()
+        # one mask buffer per active dropout layer: rows of the online pass, then the target's
+        masks: dict[int, torch.Tensor] = {}
+        width = self.in_features
+        k = 0
+        for j, (layer, _) in enumerate(self.layers):
+            if isinstance(layer, nn.Linear):
+                width = layer.out_features
+            elif isinstance(layer, nn.Dropout):
+                if active[k]:
+                    masks[j] = torch.empty(R + B, width)
+                k += 1
+        # fused's order: every dropout layer of a pass, pass by pass. bernoulli_ draws one
+        # number after the other, so with one dropout layer (whose rows are the passes in
+        # that order) a single draw on its whole buffer is the passes' draws one by one
+        # (tests/test_dqn_update.py checks the masks through the gradients and the state
+        # of torch's stream)
+        if len(masks) == 1:
+            ((j, m),) = masks.items()
+            plan.draws.append(functools.partial(m.bernoulli_, 1 - self.layers[j][0].p))
+        else:
+            blocks = [slice(0, B)] + ([slice(B, 2 * B)] if self.double else [])
+            for rows in [*blocks, slice(R, R + B)]:
+                for j, m in masks.items():
+                    p = self.layers[j][0].p
+                    plan.draws.append(functools.partial(m[rows].bernoulli_, 1 - p))
+        for j, m in masks.items():
+            plan.draws.append(functools.partial(m.div_, 1 - self.layers[j][0].p))
+
+        def run(x: torch.Tensor, params: list[torch.Tensor], mrows: slice) -> list[tuple]:
+            saved = []  # (layer, first parameter index, input, output, mask)
+            for j, (layer, i) in enumerate(self.layers):
+                mask = None
+                if isinstance(layer, nn.Linear):
+                    out = torch.empty(x.shape[0], layer.out_features)
+                    wt = params[i].t()
+                    if layer.bias is not None:
+                        call = functools.partial(torch.addmm, params[i + 1], x, wt, out=out)
+                    else:
+                        call = functools.partial(torch.mm, x, wt, out=out)
+                    plan.forward.append(call)
+                elif isinstance(layer, nn.ReLU):
+                    out = torch.empty_like(x)  # relu is clamp_min(x, 0) in ATen
+                    plan.forward.append(functools.partial(torch.clamp_min, x, 0, out=out))
+                elif j in masks:
+                    mask = masks[j][mrows]
+                    out = torch.empty_like(x)
+                    plan.forward.append(functools.partial(torch.mul, x, mask, out=out))
+                else:  # Identity, or dropout in eval mode / p = 0
+                    out = x
+                saved.append((layer, i, x, out, mask))
+                x = out
+            return saved
+
+        saved = run(self.x[:R], self._online, slice(0, R))
+        plan.q_online = saved[-1][3]
+        plan.q_online_obs, plan.q_online_next = plan.q_online[:B], plan.q_online[B:]
+        plan.q_target = run(self.x[B:], self._target, slice(R, R + B))[-1][3]
+        if self.masked:
+            plan.q_online_obs = self.q_online_masked[:B]
+            plan.q_online_next = self.q_online_masked[B:]
+        # backward, on the online pass's observation rows
+        first_linear = next(
+            j for j, (layer, _) in enumerate(self.layers) if isinstance(layer, nn.Linear)
+        )
+        g = self.d_out
+        for j in range(len(saved) - 1, first_linear - 1, -1):
+            layer, i, x, out, mask = saved[j]
+            x, out = x[:B], out[:B]
+            if isinstance(layer, nn.Linear):
+                plan.backward.append(functools.partial(torch.mm, g.t(), x, out=self.grads[i]))
+                if layer.bias is not None:
+                    plan.backward.append(functools.partial(torch.sum, g, 0, out=self.grads[i + 1]))
+                if j > first_linear:
+                    gin = torch.empty(B, layer.in_features)
+                    plan.backward.append(functools.partial(torch.mm, g, self._online[i], out=gin))
+                    g = gin
+            elif isinstance(layer, nn.ReLU):
+                gin = torch.empty_like(g)
+                plan.backward.append(
+                    functools.partial(_threshold_backward, g, out, 0, grad_input=gin)
+                )
+                g = gin
+            elif mask is not None:
+                gin = torch.empty_like(g)
+                plan.backward.append(functools.partial(torch.mul, g, mask[:B], out=gin))
+                g = gin
+        return plan
+
+    # -- one update ------------------------------------------------------------------------
+    def backward(self) -> torch.Tensor:
+        """The update up to its gradients: sample, forward, loss and the hand-written backward
+        pass into :attr:`grad` (``grads``: its views, one per parameter, unclipped); returns
+        the loss (0-d)."""
+        if len(self.rb) == 0:
+            raise RuntimeError("DQN update on an empty replay buffer")
+        B = self.batch_size
+        idx, _ = self.rb.sampler.sample(self.rb.storage, B)
+        leaves = self._storage_leaves()
+        torch.index_select(leaves[0], 0, idx, out=self.x_obs)
+        torch.index_select(leaves[1], 0, idx, out=self.action)
+        torch.index_select(leaves[2], 0, idx, out=self.x_next)
+        torch.index_select(leaves[3], 0, idx, out=self.reward)
+        torch.index_select(leaves[4], 0, idx, out=self.terminated)
+        plan = self._plan()
+        for call in plan.draws:
+            call()
+        for call in plan.forward:
+            call()
+        q_target = plan.q_target
+        if self.masked:  # QValueModule: ruled-out actions get the dtype's lowest value
+            torch.index_select(leaves[5], 0, idx, out=self.allowed_obs)
+            torch.index_select(leaves[6], 0, idx, out=self.allowed_next)
+            torch.logical_not(self.allowed, out=self.ruled_out)
+            torch.where(self.allowed_online, plan.q_online, self.lowest, out=self.q_online_masked)
+            q_target = torch.where(
+                self.allowed_next, q_target, self.lowest, out=self.q_target_masked
+            )
+        pred = torch.gather(plan.q_online_obs, 1, self.action_col, out=self.pred)
+        if self.double:
+            torch.argmax(plan.q_online_next, 1, keepdim=True, out=self.next_action)
+            torch.gather(q_target, 1, self.next_action, out=self.next_value)
+        else:
+            torch.amax(q_target, 1, keepdim=True, out=self.next_value)
+        self.next_value.masked_fill_(self.terminated, 0.0)
+        # reward + gamma * (not terminated) * next value
+        gamma = self.loss.value_estimator.gamma  # a 0-d buffer
+        target = torch.addcmul(self.reward, self.next_value, gamma, out=self.td_target)
+        loss = torch._C._nn.mse_loss(pred, target, 1)  # F.mse_loss(reduction="mean")
+        # d mean((pred - target)^2) / d pred = 2 (pred - target) / batch, at the taken action
+        diff = torch.sub(pred, target, out=self.diff)
+        torch.mul(diff, self.two_over_b, out=self.d_pred)
+        self.d_out.zero_().scatter_(1, self.action_col, self.d_pred)
+        if self.masked:
+            self.d_out.masked_fill_(self.ruled_out_obs, 0.0)
+        for call in plan.backward:
+            call()
+        return loss
+
+    def _adam_state(self) -> tuple[list[list[torch.Tensor]], torch.Tensor]:
+        """The optimiser's (exp_avg, exp_avg_sq, step) lists, made as ``Adam(fused=True)``
+        makes them at its first step, and the flat tensor the steps are views of; made again
+        after ``opt.load_state_dict`` (which replaces the state)."""
+        state = self.opt.state
+        if self._adam[0] is not state or any(p not in state for p in self.online):
+            for p in self.online:
+                s = state[p]
+                if len(s) == 0:
+                    s["step"] = torch.zeros((), dtype=torch.float32)
+                    s["exp_avg"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+                    s["exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+            steps = torch.stack([state[p]["step"].to(torch.float32) for p in self.online])
+            for i, p in enumerate(self.online):
+                state[p]["step"] = steps[i]
+            self._adam = (
+                state,
+                [[state[p][k] for p in self.online] for k in ("exp_avg", "exp_avg_sq", "step")],
+                steps,
+            )
+        return self._adam[1], self._adam[2]
+
+    def __call__(self) -> torch.Tensor:
+        """One update; returns the loss (a 0-d tensor)."""
+        loss = self.backward()
+        # clip_grad_norm_'s factor min(1, max_norm / (norm + 1e-6)), as Adam's divisor
+        scale = torch.linalg.vector_norm(self.grad).add_(1e-6).div_(self.max_grad_norm)
+        scale.clamp_(min=1.0)
+        (exp_avgs, exp_avg_sqs, steps), flat_steps = self._adam_state()
+        group = self.opt.param_groups[0]
+        beta1, beta2 = group["betas"]
+        flat_steps.add_(1)
+        torch._fused_adam_(
+            self._online,
+            self.grads,
+            exp_avgs,
+            exp_avg_sqs,
+            [],
+            steps,
+            amsgrad=False,
+            lr=group["lr"],
+            beta1=beta1,
+            beta2=beta2,
+            weight_decay=group["weight_decay"],
+            eps=group["eps"],
+            maximize=False,
+            grad_scale=scale,
+            found_inf=None,
+        )
+        return loss
