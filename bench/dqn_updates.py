@@ -3,10 +3,11 @@
 Runs the real DqnTrainer.update on a replay buffer filled from FindEnv, for batch sizes 64, 128
 (the default) and 256 and each ``agent.dqn.update`` implementation (``torchrl``: the replay
 buffer's sample() and DQNLoss.forward; ``fused``: the same ops without tensordicts, see
-findrl.trainers.dqn_update), in one process with the implementations' repeats interleaved (so
-a loaded machine slows both alike). Prints, per batch and implementation, the median and the
-best repeat (wall clock, and process CPU time, which a busy machine inflates less), and the
-fused/torchrl ratio of the medians.
+findrl.trainers.dqn_update; ``analytic``: fused's update with a hand-written backward pass and
+fused Adam, see findrl.trainers.dqn_analytic), in one process with the implementations'
+repeats interleaved (so a loaded machine slows them alike). Prints, per batch and
+implementation, the median and the best repeat (wall clock, and process CPU time, which a busy
+machine inflates less), and the ratios of the medians for every pair of implementations.
 
     python bench/dqn_updates.py [--repeats 7] [--updates 200] [--threads 1]
         [--update torchrl fused] [--batches 64 128 256]
@@ -65,6 +66,7 @@ def main() -> None:
         f"{args.updates} updates, interleaved; updates/s: median (best) of the repeats"
     )
     medians: dict[tuple[int, UpdateImpl], float] = {}
+    cpu_medians: dict[tuple[int, UpdateImpl], float] = {}
     for batch in args.batches:
         with tempfile.TemporaryDirectory() as out:
             trainers = {}
@@ -101,15 +103,23 @@ def main() -> None:
                     cpu[impl].append(args.updates / max(time.process_time() - c0, 1e-9))
         for impl in impls:
             medians[batch, impl] = statistics.median(wall[impl])
+            cpu_medians[batch, impl] = statistics.median(cpu[impl])
             print(
                 f"batch {batch:4d} {impl:8s}: {medians[batch, impl]:7.0f} ({max(wall[impl]):.0f})"
                 f" updates/s wall, {1e3 / medians[batch, impl]:.2f} ms/update; CPU time "
-                f"{statistics.median(cpu[impl]):7.0f} ({max(cpu[impl]):.0f}) updates/s"
+                f"{cpu_medians[batch, impl]:7.0f} ({max(cpu[impl]):.0f}) updates/s"
             )
-    if UpdateImpl.torchrl in impls and UpdateImpl.fused in impls:
-        for batch in args.batches:
-            r = medians[batch, UpdateImpl.fused] / medians[batch, UpdateImpl.torchrl]
-            print(f"batch {batch:4d}: fused / torchrl (median updates/s) {r:.2f}")
+    # every pair of implementations, the later one over the earlier (the order of UpdateImpl:
+    # torchrl, fused, analytic)
+    for batch in args.batches:
+        for i, base in enumerate(impls):
+            for impl in impls[i + 1 :]:
+                r = medians[batch, impl] / medians[batch, base]
+                rc = cpu_medians[batch, impl] / cpu_medians[batch, base]
+                print(
+                    f"batch {batch:4d}: {impl} / {base} (median updates/s) wall {r:.2f}, "
+                    f"CPU time {rc:.2f}"
+                )
 
 
 if __name__ == "__main__":

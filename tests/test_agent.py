@@ -148,7 +148,7 @@ def test_dagger_imitates_the_expert_and_saves_every_iteration(
     assert res.agreement["expert"] > 0.8
 
 
-def _dqn(tmp_path, env_factory, pairs, study_task, episodes, evaluate=None, seed=0):
+def _dqn(tmp_path, env_factory, pairs, study_task, episodes, evaluate=None, seed=0, update="fused"):
     torch.manual_seed(seed)
     net = HelQNetwork(30, len(pairs))
     cfg = DqnConfig(
@@ -157,6 +157,7 @@ def _dqn(tmp_path, env_factory, pairs, study_task, episodes, evaluate=None, seed
         log_every=100,
         eps_decay_episodes=600,
         learning_starts=500,
+        update=update,
     )
     return DqnTrainer(
         env_factory(64, seed=seed),
@@ -172,14 +173,17 @@ def _dqn(tmp_path, env_factory, pairs, study_task, episodes, evaluate=None, seed
     )
 
 
-def test_dqn_learns_past_a_threshold(tmp_path, env_factory, pairs, study_task):
+@pytest.mark.parametrize("update", ["fused", "analytic"])
+def test_dqn_learns_past_a_threshold(tmp_path, env_factory, pairs, study_task, update):
+    """Both fast updates learn (agent.dqn.update = analytic draws the same random numbers as
+    fused and differs from it by float rounding, so its run is a different one)."""
     eval_env = env_factory(500, seed=11)
 
     def evaluate(net):
         actor = make_actor(net.eval(), len(pairs), False)
         return evaluate_policy(eval_env, actor, 500, 20, seed=11, n_resamples=0).to_dict()
 
-    trainer = _dqn(tmp_path, env_factory, pairs, study_task, 1200, evaluate)
+    trainer = _dqn(tmp_path, env_factory, pairs, study_task, 1200, evaluate, update=update)
     best = trainer.run()
     net, _ = load_qnet(best, pairs, study_task.name, 30)
     res = evaluate_policy(eval_env, make_actor(net.eval(), len(pairs), False), 500, 20, seed=12)

@@ -11,6 +11,7 @@ import torch
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.objectives import DQNLoss
 
+from findrl.config import compose, group
 from findrl.modules.qnet import HelQNetwork, HelQNetworkConfig
 from findrl.policies import RandomPolicy
 from findrl.trainers.dqn import (
@@ -256,15 +257,15 @@ def test_analytic_update_tracks_the_fused_one(
     state_ref = torch.get_rng_state()
     losses_new = _train(new, 300)
     assert torch.equal(state_ref, torch.get_rng_state())
-    assert losses_new == pytest.approx(losses_ref, rel=1e-3, abs=1e-4)
+    assert losses_new == pytest.approx(losses_ref, rel=1e-4, abs=1e-5)
     sa, sb = ref.loss.state_dict(), new.loss.state_dict()
     assert sa.keys() == sb.keys()
     for k in sa:
-        torch.testing.assert_close(sb[k], sa[k], rtol=1e-3, atol=1e-4, msg=k)
+        torch.testing.assert_close(sb[k], sa[k], rtol=1e-4, atol=1e-5, msg=k)
     oa, ob = ref.opt.state_dict()["state"], new.opt.state_dict()["state"]
     for i in oa:
         assert oa[i]["step"].item() == ob[i]["step"].item() == 300
-        torch.testing.assert_close(ob[i]["exp_avg"], oa[i]["exp_avg"], rtol=1e-3, atol=1e-5)
+        torch.testing.assert_close(ob[i]["exp_avg"], oa[i]["exp_avg"], rtol=1e-4, atol=1e-6)
 
 
 def test_analytic_update_continues_after_a_resume(tmp_path, transitions, study_task):
@@ -281,11 +282,11 @@ def test_analytic_update_continues_after_a_resume(tmp_path, transitions, study_t
     a = [ref.update() for _ in range(80)]
     torch.set_rng_state(rng)
     b = [new.update() for _ in range(80)]
-    assert b == pytest.approx(a, rel=1e-3, abs=1e-4)
+    assert b == pytest.approx(a, rel=1e-4, abs=1e-5)
     assert new.opt.state_dict()["state"][0]["step"].item() == 200
     sa, sb = ref.loss.state_dict(), new.loss.state_dict()
     for k in sa:
-        torch.testing.assert_close(sb[k], sa[k], rtol=1e-3, atol=1e-4, msg=k)
+        torch.testing.assert_close(sb[k], sa[k], rtol=1e-4, atol=1e-5, msg=k)
 
 
 def test_analytic_update_is_a_choice_not_the_default():
@@ -293,6 +294,13 @@ def test_analytic_update_is_a_choice_not_the_default():
     assert DqnConfig().update is UpdateImpl.fused
     with pytest.raises(ValueError, match=r"agent\.dqn\.update = 'jit'.*analytic"):
         DqnConfig(update="jit")
+    # the config schema: a choice at compose time, an unknown value refused there
+    cfg = compose(["agent.dqn.update=analytic"])
+    assert group(cfg, "agent").dqn.update is UpdateImpl.analytic
+    assert group(compose(), "agent").dqn.update is UpdateImpl.fused
+    with pytest.raises(Exception, match=r"agent\.dqn\.update=jit") as e:
+        compose(["agent.dqn.update=jit"])
+    assert "analytic" in str(e.value.__cause__), e.value.__cause__  # the allowed values
 
 
 def test_analytic_update_refuses_what_it_does_not_reproduce(transitions):

@@ -2,7 +2,7 @@
 
 :class:`~findrl.trainers.dqn_update.FusedDqnUpdate` (``fused``) runs DQNLoss's update on plain
 tensors; what is left of its time is ~70 torch calls and autograd building and walking a graph
-for every update. :class:`AnalyticDqnUpdate` does the same update in about 45 calls and no
+for every update. :class:`AnalyticDqnUpdate` does the same update in about 47 calls and no
 graph, for the Q-networks made of ``nn.Linear``, ``nn.ReLU``, ``nn.Dropout`` (and
 ``nn.Identity``) layers, which is what :class:`~findrl.modules.qnet.HelQNetwork` is:
 
@@ -13,7 +13,9 @@ graph, for the Q-networks made of ``nn.Linear``, ``nn.ReLU``, ``nn.Dropout`` (an
   gradient), each ReLU's output (``threshold_backward``, as autograd's ``ReluBackward``) and
   each dropout mask;
 * for double DQN the online network runs once on the observation and the next observation
-  stacked (2·batch rows), the target network on the next observation;
+  stacked (2·batch rows), the target network on the next observation; with one dropout layer
+  (HelQNetwork) the three masks are one ``bernoulli_`` on one buffer (torch draws them one
+  after the other, so that is the three draws ``fused`` makes);
 * the gradient of the l2 loss's mean reaches the output only at the taken action
   (``2·(pred − target)/batch``, scattered there, zero where the action mask rules the action
   out); it goes back through the layers by hand (``dW = gᵀx``, ``db = Σg``, ``dx = gW``,
@@ -30,13 +32,21 @@ masks in ``fused``'s order (online network on the observation, online on the nex
 for double DQN, target on the next observation; each drawn by ``bernoulli_`` on a tensor of the
 same shape, so the same masks). It therefore draws what ``fused`` draws, in the same order, and
 differs from it only by float rounding (a different summation order in the matrix products,
-the fused Adam kernel instead of the multi-tensor one, the clipping as a division): the
-gradients equal autograd's to ~1e-6 and the parameters after hundreds of updates ``fused``'s to
-~1e-5 (``tests/test_dqn_update.py``). DqnTrainer's training stream is not bit-identical to
+the fused Adam kernel instead of the multi-tensor one, the clipping as a division): on the
+test buffers the gradients equal autograd's to ~1e-7 of their largest value and the parameters
+after 300 updates ``fused``'s to ~1e-6 (``tests/test_dqn_update.py`` asserts 1e-4 / 1e-5). DqnTrainer's training stream is not bit-identical to
 ``fused``'s, which is why it is not the default.
 
-``torch.compile`` of the update (inductor, with ``fallback_random`` so that the masks stay
-torch's) was measured and is not offered: see the bench's notes (``bench/dqn_updates.py``).
+Where the time goes (batch 128, double DQN, one thread, a loaded 2-core machine): the three
+dropout masks (3 × 128 × 64 draws of torch's Mersenne Twister, ~190 µs, the same numbers as
+``fused`` has to draw) and the matrix products (~110 µs forward, ~60 µs backward, near the
+core's peak); the other ~40 calls are the per-call overhead that is left.
+
+``torch.compile`` was tried on the forward/backward/norm part (inductor, the masks drawn
+outside it so that the stream stays torch's): 428 µs per call against ~590 µs eager for the
+same part, after 45 s of compiling with ``cpp_wrapper`` (557 µs after 62 s without); measured
+on the loaded machine, so it is not offered here (it would be a second code path to test for
+~1.3× on that part).
 """
 
 from __future__ import annotations
