@@ -235,24 +235,27 @@ def test_analytic_gradients_equal_autograds(
 
 
 @pytest.mark.parametrize(
-    ("sampler", "double", "masked"),
+    ("sampler", "double", "masked", "size"),
     [
-        (BufferSampler.uniform, True, False),
-        (BufferSampler.uniform, True, True),
-        (BufferSampler.uniform, False, False),
-        (BufferSampler.without_replacement, True, False),
+        (BufferSampler.uniform, True, False, 20_000),
+        (BufferSampler.uniform, True, True, 20_000),
+        (BufferSampler.uniform, False, False, 20_000),
+        (BufferSampler.without_replacement, True, False, 20_000),
+        # 2,000 stored: every pass without replacement ends with a batch of 80
+        (BufferSampler.without_replacement, True, True, 2_000),
     ],
 )
 def test_analytic_update_tracks_the_fused_one(
-    tmp_path, transitions, study_task, sampler, double, masked
+    tmp_path, transitions, study_task, sampler, double, masked, size
 ):
     """From the same seed and buffer, 300 analytic updates (target copy every 50) end close
     to the fused path's parameters, with close losses and the same draws from torch's stream:
     they differ by float rounding only."""
-    kw = {"sampler": sampler, "double": double, "size": 20_000}
+    kw = {"sampler": sampler, "double": double, "size": size}
     ref = _trainer(tmp_path, transitions, study_task, UpdateImpl.fused, masked, **kw)
     new = _trainer(tmp_path, transitions, study_task, UpdateImpl.analytic, masked, **kw)
     assert isinstance(new.fused, AnalyticDqnUpdate)
+    assert len(new.rb) == min(size, 3072)
     losses_ref = _train(ref, 300)
     state_ref = torch.get_rng_state()
     losses_new = _train(new, 300)

@@ -30,12 +30,14 @@ graph, for the Q-networks made of ``nn.Linear``, ``nn.ReLU``, ``nn.Dropout`` (an
 Random numbers: the minibatch comes from the buffer's sampler (as ``fused``), then the dropout
 masks in ``fused``'s order (online network on the observation, online on the next observation
 for double DQN, target on the next observation; each drawn by ``bernoulli_`` on a tensor of the
-same shape, so the same masks). It therefore draws what ``fused`` draws, in the same order, and
+same shape, so the same masks; a last, smaller batch of a sampler without replacement gets
+buffers of its size). It therefore draws what ``fused`` draws, in the same order, and
 differs from it only by float rounding (a different summation order in the matrix products,
 the fused Adam kernel instead of the multi-tensor one, the clipping as a division): on the
 test buffers the gradients equal autograd's to ~1e-7 of their largest value and the parameters
-after 300 updates ``fused``'s to ~1e-6 (``tests/test_dqn_update.py`` asserts 1e-4 / 1e-5). DqnTrainer's training stream is not bit-identical to
-``fused``'s, which is why it is not the default.
+after 300 updates ``fused``'s to ~1e-6 (``tests/test_dqn_update.py`` asserts 1e-4 / 1e-5).
+DqnTrainer's training stream is therefore not bit-identical to ``fused``'s (a seeded run may
+part from it where a near-tie flips an argmax), which is why it is not the default.
 
 Where the time goes (batch 128, double DQN, one thread, a loaded 2-core machine): the three
 dropout masks (3 × 128 × 64 draws of torch's Mersenne Twister, ~190 µs, the same numbers as
@@ -70,7 +72,8 @@ _SUPPORTED = (nn.Linear, nn.ReLU, nn.Dropout, nn.Identity)
 class _Plan:
     """The bound calls of one update for one setting of the dropout layers' ``training``."""
 
-    def __init__(self) -> None:
+    def __init__(self, batch: _Batch) -> None:
+        self.batch = batch
         self.draws: list[Callable[[], object]] = []  # dropout masks, in fused's order
         self.forward: list[Callable[[], object]] = []  # online pass, then target pass
         self.backward: list[Callable[[], object]] = []  # from the output's gradient down
@@ -80,6 +83,36 @@ class _Plan:
         # network's on the observation and on the next observation (double DQN)
         self.q_online_obs = torch.empty(0)
         self.q_online_next = torch.empty(0)
+
+
+class _Batch:
+    """The buffers of one update for a batch of ``B`` transitions (every op writes into them;
+    a sampler without replacement ends a pass with a smaller batch, which gets its own)."""
+
+    def __init__(self, B: int, in_features: int, n: int, double: bool) -> None:
+        self.rows_online = 2 * B if double else B
+        self.x = torch.empty(2 * B, in_features)  # rows: obs, next obs
+        self.action = torch.empty(B, dtype=torch.long)
+        self.action_col = self.action.unsqueeze(1)
+        self.reward = torch.empty(B, 1)
+        self.terminated = torch.empty(B, 1, dtype=torch.bool)
+        self.allowed = torch.empty(2 * B, n, dtype=torch.bool)  # rows: mask, next mask
+        self.ruled_out = torch.empty(2 * B, n, dtype=torch.bool)
+        self.q_online_masked = torch.empty(self.rows_online, n)
+        self.q_target_masked = torch.empty(B, n)
+        self.two_over_b = torch.tensor(2.0 / B)
+        # the views the update reads (made once: slicing is a call too)
+        self.x_obs, self.x_next = self.x[:B], self.x[B:]
+        self.allowed_obs, self.allowed_next = self.allowed[:B], self.allowed[B:]
+        self.allowed_online = self.allowed[: self.rows_online]
+        self.ruled_out_obs = self.ruled_out[:B]
+        self.pred = torch.empty(B, 1)
+        self.next_action = torch.empty(B, 1, dtype=torch.long)
+        self.next_value = torch.empty(B, 1)
+        self.td_target = torch.empty(B, 1)
+        self.diff = torch.empty(B, 1)
+        self.d_pred = torch.empty(B, 1)
+        self.d_out = torch.empty(B, n)  # the loss's gradient at the network's output
 
 
 class AnalyticDqnUpdate(FusedDqnUpdate):
@@ -144,33 +177,8 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
         # parameters without autograd (same storage): ops on them record nothing
         self._online = [p.detach() for p in self.online]
         self._target = [p.detach() for p in self.target]
-        B = batch_size
-        self._rows_online = 2 * B if self.double else B
-        self.x = torch.empty(2 * B, self.in_features)  # rows: obs, next obs
-        self.action = torch.empty(B, dtype=torch.long)
-        self.action_col = self.action.unsqueeze(1)
-        self.reward = torch.empty(B, 1)
-        self.terminated = torch.empty(B, 1, dtype=torch.bool)
-        n = self.n_actions
-        self.allowed = torch.empty(2 * B, n, dtype=torch.bool)  # rows: mask, next mask
-        self.ruled_out = torch.empty(2 * B, n, dtype=torch.bool)
-        self.q_online_masked = torch.empty(self._rows_online, n)
-        self.q_target_masked = torch.empty(B, n)
         self.lowest = torch.tensor(torch.finfo(torch.float32).min)
-        self.two_over_b = torch.tensor(2.0 / B)
-        # the views the update reads (made once: slicing is a call too)
-        self.x_obs, self.x_next = self.x[:B], self.x[B:]
-        self.allowed_obs, self.allowed_next = self.allowed[:B], self.allowed[B:]
-        self.allowed_online = self.allowed[: self._rows_online]
-        self.ruled_out_obs = self.ruled_out[:B]
-        self.pred = torch.empty(B, 1)
-        self.next_action = torch.empty(B, 1, dtype=torch.long)
-        self.next_value = torch.empty(B, 1)
-        self.td_target = torch.empty(B, 1)
-        self.diff = torch.empty(B, 1)
-        self.d_pred = torch.empty(B, 1)
-        self.d_out = torch.empty(B, n)  # the loss's gradient at the network's output
-        self._plans: dict[tuple[bool, ...], _Plan] = {}
+        self._plans: dict[tuple[int, tuple[bool, ...]], _Plan] = {}
         # the optimiser's state dict, its lists (exp_avg, exp_avg_sq, step) and the steps'
         # flat tensor (each parameter's step a view of it: one add_ counts them all)
         self._adam: tuple[object, list[list[torch.Tensor]], torch.Tensor] = (
@@ -202,20 +210,25 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
         return None
 
     # -- the bound calls -------------------------------------------------------------------
-    def _plan(self) -> _Plan:
-        key = tuple(
-            layer.training and layer.p > 0
-            for layer, _ in self.layers
-            if isinstance(layer, nn.Dropout)
+    def _plan(self, b: int) -> _Plan:
+        key = (
+            b,
+            tuple(
+                layer.training and layer.p > 0
+                for layer, _ in self.layers
+                if isinstance(layer, nn.Dropout)
+            ),
         )
         plan = self._plans.get(key)
         if plan is None:
-            plan = self._plans[key] = self._build(key)
+            plan = self._plans[key] = self._build(*key)
         return plan
 
-    def _build(self, active: tuple[bool, ...]) -> _Plan:
-        B, R = self.batch_size, self._rows_online
-        plan = _Plan()
+    def _build(self, b: int, active: tuple[bool, ...]) -> _Plan:
+        """The bound calls for a batch of ``b`` and these dropout layers on (``active``)."""
+        bf = _Batch(b, self.in_features, self.n_actions, self.double)
+        B, R = b, bf.rows_online
+        plan = _Plan(bf)
         # one mask buffer per active dropout layer: rows of the online pass, then the target's
         masks: dict[int, torch.Tensor] = {}
         width = self.in_features
@@ -269,18 +282,18 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
                 x = out
             return saved
 
-        saved = run(self.x[:R], self._online, slice(0, R))
+        saved = run(bf.x[:R], self._online, slice(0, R))
         plan.q_online = saved[-1][3]
         plan.q_online_obs, plan.q_online_next = plan.q_online[:B], plan.q_online[B:]
-        plan.q_target = run(self.x[B:], self._target, slice(R, R + B))[-1][3]
+        plan.q_target = run(bf.x[B:], self._target, slice(R, R + B))[-1][3]
         if self.masked:
-            plan.q_online_obs = self.q_online_masked[:B]
-            plan.q_online_next = self.q_online_masked[B:]
+            plan.q_online_obs = bf.q_online_masked[:B]
+            plan.q_online_next = bf.q_online_masked[B:]
         # backward, on the online pass's observation rows
         first_linear = next(
             j for j, (layer, _) in enumerate(self.layers) if isinstance(layer, nn.Linear)
         )
-        g = self.d_out
+        g = bf.d_out
         for j in range(len(saved) - 1, first_linear - 1, -1):
             layer, i, x, out, mask = saved[j]
             x, out = x[:B], out[:B]
@@ -311,45 +324,43 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
         the loss (0-d)."""
         if len(self.rb) == 0:
             raise RuntimeError("DQN update on an empty replay buffer")
-        B = self.batch_size
-        idx, _ = self.rb.sampler.sample(self.rb.storage, B)
+        idx, _ = self.rb.sampler.sample(self.rb.storage, self.batch_size)
+        plan = self._plan(idx.shape[0])
+        bf = plan.batch
         leaves = self._storage_leaves()
-        torch.index_select(leaves[0], 0, idx, out=self.x_obs)
-        torch.index_select(leaves[1], 0, idx, out=self.action)
-        torch.index_select(leaves[2], 0, idx, out=self.x_next)
-        torch.index_select(leaves[3], 0, idx, out=self.reward)
-        torch.index_select(leaves[4], 0, idx, out=self.terminated)
-        plan = self._plan()
+        torch.index_select(leaves[0], 0, idx, out=bf.x_obs)
+        torch.index_select(leaves[1], 0, idx, out=bf.action)
+        torch.index_select(leaves[2], 0, idx, out=bf.x_next)
+        torch.index_select(leaves[3], 0, idx, out=bf.reward)
+        torch.index_select(leaves[4], 0, idx, out=bf.terminated)
         for call in plan.draws:
             call()
         for call in plan.forward:
             call()
         q_target = plan.q_target
         if self.masked:  # QValueModule: ruled-out actions get the dtype's lowest value
-            torch.index_select(leaves[5], 0, idx, out=self.allowed_obs)
-            torch.index_select(leaves[6], 0, idx, out=self.allowed_next)
-            torch.logical_not(self.allowed, out=self.ruled_out)
-            torch.where(self.allowed_online, plan.q_online, self.lowest, out=self.q_online_masked)
-            q_target = torch.where(
-                self.allowed_next, q_target, self.lowest, out=self.q_target_masked
-            )
-        pred = torch.gather(plan.q_online_obs, 1, self.action_col, out=self.pred)
+            torch.index_select(leaves[5], 0, idx, out=bf.allowed_obs)
+            torch.index_select(leaves[6], 0, idx, out=bf.allowed_next)
+            torch.logical_not(bf.allowed, out=bf.ruled_out)
+            torch.where(bf.allowed_online, plan.q_online, self.lowest, out=bf.q_online_masked)
+            q_target = torch.where(bf.allowed_next, q_target, self.lowest, out=bf.q_target_masked)
+        pred = torch.gather(plan.q_online_obs, 1, bf.action_col, out=bf.pred)
         if self.double:
-            torch.argmax(plan.q_online_next, 1, keepdim=True, out=self.next_action)
-            torch.gather(q_target, 1, self.next_action, out=self.next_value)
+            torch.argmax(plan.q_online_next, 1, keepdim=True, out=bf.next_action)
+            torch.gather(q_target, 1, bf.next_action, out=bf.next_value)
         else:
-            torch.amax(q_target, 1, keepdim=True, out=self.next_value)
-        self.next_value.masked_fill_(self.terminated, 0.0)
+            torch.amax(q_target, 1, keepdim=True, out=bf.next_value)
+        bf.next_value.masked_fill_(bf.terminated, 0.0)
         # reward + gamma * (not terminated) * next value
         gamma = self.loss.value_estimator.gamma  # a 0-d buffer
-        target = torch.addcmul(self.reward, self.next_value, gamma, out=self.td_target)
+        target = torch.addcmul(bf.reward, bf.next_value, gamma, out=bf.td_target)
         loss = torch._C._nn.mse_loss(pred, target, 1)  # F.mse_loss(reduction="mean")
         # d mean((pred - target)^2) / d pred = 2 (pred - target) / batch, at the taken action
-        diff = torch.sub(pred, target, out=self.diff)
-        torch.mul(diff, self.two_over_b, out=self.d_pred)
-        self.d_out.zero_().scatter_(1, self.action_col, self.d_pred)
+        diff = torch.sub(pred, target, out=bf.diff)
+        torch.mul(diff, bf.two_over_b, out=bf.d_pred)
+        bf.d_out.zero_().scatter_(1, bf.action_col, bf.d_pred)
         if self.masked:
-            self.d_out.masked_fill_(self.ruled_out_obs, 0.0)
+            bf.d_out.masked_fill_(bf.ruled_out_obs, 0.0)
         for call in plan.backward:
             call()
         return loss
