@@ -111,6 +111,8 @@ class _Batch:
         self.next_value = torch.empty(B, 1)
         self.td_target = torch.empty(B, 1)
         self.diff = torch.empty(B, 1)
+        self.diff_flat = self.diff.view(B)
+        self.batch = torch.tensor(float(B))
         self.d_pred = torch.empty(B, 1)
         self.d_out = torch.empty(B, n)  # the loss's gradient at the network's output
 
@@ -354,9 +356,9 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
         # reward + gamma * (not terminated) * next value
         gamma = self.loss.value_estimator.gamma  # a 0-d buffer
         target = torch.addcmul(bf.reward, bf.next_value, gamma, out=bf.td_target)
-        loss = torch._C._nn.mse_loss(pred, target, 1)  # F.mse_loss(reduction="mean")
         # d mean((pred - target)^2) / d pred = 2 (pred - target) / batch, at the taken action
         diff = torch.sub(pred, target, out=bf.diff)
+        loss = torch.dot(bf.diff_flat, bf.diff_flat).div_(bf.batch)  # the l2 loss's mean
         torch.mul(diff, bf.two_over_b, out=bf.d_pred)
         bf.d_out.zero_().scatter_(1, bf.action_col, bf.d_pred)
         if self.masked:
