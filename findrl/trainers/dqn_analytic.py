@@ -2,7 +2,7 @@
 
 :class:`~findrl.trainers.dqn_update.FusedDqnUpdate` (``fused``) runs DQNLoss's update on plain
 tensors; what is left of its time is ~70 torch calls and autograd building and walking a graph
-for every update. :class:`AnalyticDqnUpdate` does the same update in about 47 calls and no
+for every update. :class:`AnalyticDqnUpdate` does the same update in about 48 calls and no
 graph, for the Q-networks made of ``nn.Linear``, ``nn.ReLU``, ``nn.Dropout`` (and
 ``nn.Identity``) layers, which is what :class:`~findrl.modules.qnet.HelQNetwork` is:
 
