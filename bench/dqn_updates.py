@@ -4,13 +4,15 @@ Runs the real DqnTrainer.update on a replay buffer filled from FindEnv, for batc
 (the default) and 256 and each ``agent.dqn.update`` implementation (``torchrl``: the replay
 buffer's sample() and DQNLoss.forward; ``fused``: the same ops without tensordicts, see
 findrl.trainers.dqn_update; ``analytic``: fused's update with a hand-written backward pass and
-fused Adam, see findrl.trainers.dqn_analytic), in one process with the implementations'
-repeats interleaved (so a loaded machine slows them alike). Prints, per batch and
-implementation, the median and the best repeat (wall clock, and process CPU time, which a busy
-machine inflates less), and the ratios of the medians for every pair of implementations.
+fused Adam, see findrl.trainers.dqn_analytic; ``analytic+packed``: the same with
+``agent.dqn.dropout_draws: packed``, 16 random bits per dropout mask entry), in one process with
+the implementations' repeats interleaved (so a loaded machine slows them alike). Prints, per
+batch and implementation, the median and the best repeat (wall clock, and process CPU time,
+which a busy machine inflates less), and the ratios of the medians for every pair of
+implementations.
 
     python bench/dqn_updates.py [--repeats 7] [--updates 200] [--threads 1]
-        [--update torchrl fused] [--batches 64 128 256]
+        [--update torchrl fused analytic analytic+packed] [--batches 64 128 256]
 """
 
 from __future__ import annotations
@@ -30,7 +32,13 @@ from findrl.modules.qnet import HelQNetwork
 from findrl.policies import RandomPolicy
 from findrl.task import load_task
 from findrl.trainers import SimulatorTrainer
-from findrl.trainers.dqn import BufferConfig, DqnConfig, DqnTrainer, UpdateImpl
+from findrl.trainers.dqn import BufferConfig, DqnConfig, DqnTrainer, DropoutDraws, UpdateImpl
+
+#: the rows: name -> (agent.dqn.update, agent.dqn.dropout_draws)
+VARIANTS: dict[str, tuple[UpdateImpl, DropoutDraws]] = {
+    **{u.value: (u, DropoutDraws.exact) for u in UpdateImpl},
+    "analytic+packed": (UpdateImpl.analytic, DropoutDraws.packed),
+}
 
 
 def main() -> None:
@@ -38,9 +46,7 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=7)
     p.add_argument("--updates", type=int, default=200)
     p.add_argument("--threads", type=int, default=1)
-    p.add_argument(
-        "--update", nargs="+", default=[u.value for u in UpdateImpl], choices=list(UpdateImpl)
-    )
+    p.add_argument("--update", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     p.add_argument("--batches", type=int, nargs="+", default=[64, 128, 256])
     args = p.parse_args()
     torch.set_num_threads(args.threads)
@@ -59,14 +65,14 @@ def main() -> None:
         PreconditionConfig(),
     )
     pairs = env.base_env.pairs
-    impls = [UpdateImpl(u) for u in args.update]
+    impls = list(args.update)
     print(
         f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), Q-network hidden "
         f"(64, 64), dropout 0.1, double DQN, MSE, Adam, grad clipping; {args.repeats} repeats x "
         f"{args.updates} updates, interleaved; updates/s: median (best) of the repeats"
     )
-    medians: dict[tuple[int, UpdateImpl], float] = {}
-    cpu_medians: dict[tuple[int, UpdateImpl], float] = {}
+    medians: dict[tuple[int, str], float] = {}
+    cpu_medians: dict[tuple[int, str], float] = {}
     for batch in args.batches:
         with tempfile.TemporaryDirectory() as out:
             trainers = {}
@@ -76,12 +82,13 @@ def main() -> None:
                 out_td, td = env.step_and_maybe_reset(policy(td))
                 steps.append(out_td)
             for impl in impls:
+                update, draws = VARIANTS[impl]
                 trainer = DqnTrainer(
                     env,
                     HelQNetwork(env.base_env.obs_dim, len(pairs)),
-                    DqnConfig(update=impl),
+                    DqnConfig(update=update, dropout_draws=draws),
                     BufferConfig(batch_size=batch),
-                    f"{out}/{impl}",
+                    f"{out}/{impl.replace('+', '_')}",
                     task=task,
                     pairs=pairs,
                     masked=False,
@@ -92,8 +99,8 @@ def main() -> None:
                 for _ in range(20):  # the first samples of a new buffer are slow
                     trainer.update()
                 trainers[impl] = trainer
-            wall: dict[UpdateImpl, list[float]] = {i: [] for i in impls}
-            cpu: dict[UpdateImpl, list[float]] = {i: [] for i in impls}
+            wall: dict[str, list[float]] = {i: [] for i in impls}
+            cpu: dict[str, list[float]] = {i: [] for i in impls}
             for _ in range(args.repeats):
                 for impl, trainer in trainers.items():
                     t0, c0 = time.perf_counter(), time.process_time()
@@ -105,12 +112,12 @@ def main() -> None:
             medians[batch, impl] = statistics.median(wall[impl])
             cpu_medians[batch, impl] = statistics.median(cpu[impl])
             print(
-                f"batch {batch:4d} {impl:8s}: {medians[batch, impl]:7.0f} ({max(wall[impl]):.0f})"
+                f"batch {batch:4d} {impl:15s}: {medians[batch, impl]:7.0f} ({max(wall[impl]):.0f})"
                 f" updates/s wall, {1e3 / medians[batch, impl]:.2f} ms/update; CPU time "
                 f"{cpu_medians[batch, impl]:7.0f} ({max(cpu[impl]):.0f}) updates/s"
             )
-    # every pair of implementations, the later one over the earlier (the order of UpdateImpl:
-    # torchrl, fused, analytic)
+    # every pair of implementations, the later one over the earlier (the order of VARIANTS:
+    # torchrl, fused, analytic, analytic+packed)
     for batch in args.batches:
         for i, base in enumerate(impls):
             for impl in impls[i + 1 :]:

@@ -148,7 +148,17 @@ def test_dagger_imitates_the_expert_and_saves_every_iteration(
     assert res.agreement["expert"] > 0.8
 
 
-def _dqn(tmp_path, env_factory, pairs, study_task, episodes, evaluate=None, seed=0, update="fused"):
+def _dqn(
+    tmp_path,
+    env_factory,
+    pairs,
+    study_task,
+    episodes,
+    evaluate=None,
+    seed=0,
+    update="fused",
+    dropout_draws="exact",
+):
     torch.manual_seed(seed)
     net = HelQNetwork(30, len(pairs))
     cfg = DqnConfig(
@@ -158,6 +168,7 @@ def _dqn(tmp_path, env_factory, pairs, study_task, episodes, evaluate=None, seed
         eps_decay_episodes=600,
         learning_starts=500,
         update=update,
+        dropout_draws=dropout_draws,
     )
     return DqnTrainer(
         env_factory(64, seed=seed),
@@ -173,17 +184,31 @@ def _dqn(tmp_path, env_factory, pairs, study_task, episodes, evaluate=None, seed
     )
 
 
-@pytest.mark.parametrize("update", ["fused", "analytic"])
-def test_dqn_learns_past_a_threshold(tmp_path, env_factory, pairs, study_task, update):
+@pytest.mark.parametrize(
+    ("update", "dropout_draws"), [("fused", "exact"), ("analytic", "exact"), ("analytic", "packed")]
+)
+def test_dqn_learns_past_a_threshold(
+    tmp_path, env_factory, pairs, study_task, update, dropout_draws
+):
     """Both fast updates learn (agent.dqn.update = analytic draws the same random numbers as
-    fused and differs from it by float rounding, so its run is a different one)."""
+    fused and differs from it by float rounding, so its run is a different one; with
+    dropout_draws = packed its dropout masks are other draws of Bernoulli(p))."""
     eval_env = env_factory(500, seed=11)
 
     def evaluate(net):
         actor = make_actor(net.eval(), len(pairs), False)
         return evaluate_policy(eval_env, actor, 500, 20, seed=11, n_resamples=0).to_dict()
 
-    trainer = _dqn(tmp_path, env_factory, pairs, study_task, 1200, evaluate, update=update)
+    trainer = _dqn(
+        tmp_path,
+        env_factory,
+        pairs,
+        study_task,
+        1200,
+        evaluate,
+        update=update,
+        dropout_draws=dropout_draws,
+    )
     best = trainer.run()
     net, _ = load_qnet(best, pairs, study_task.name, 30)
     res = evaluate_policy(eval_env, make_actor(net.eval(), len(pairs), False), 500, 20, seed=12)

@@ -22,7 +22,7 @@ from findrl.trainers.dqn import (
     UpdateImpl,
     make_actor,
 )
-from findrl.trainers.dqn_analytic import AnalyticDqnUpdate
+from findrl.trainers.dqn_analytic import AnalyticDqnUpdate, DropoutDraws, packed_threshold
 from findrl.trainers.dqn_update import FusedDqnUpdate
 
 from .conftest import make_env
@@ -332,3 +332,176 @@ def test_analytic_update_refuses_what_it_does_not_reproduce(transitions):
     loss.make_value_estimator(gamma=0.9)
     with pytest.raises(ValueError, match=r"agent\.dqn\.update = analytic: .*Tanh.*fused"):
         AnalyticDqnUpdate(loss, net.net, rb, torch.optim.Adam(loss.parameters(), fused=True), **kw)
+
+
+# -- agent.dqn.dropout_draws = packed ----------------------------------------------------------
+
+
+def _packed(tmp_path, transitions, study_task, masked=False, double=True, draws="packed"):
+    env, pairs, steps = transitions[masked]
+    torch.manual_seed(0)
+    trainer = DqnTrainer(
+        env,
+        HelQNetwork(30, len(pairs)),
+        DqnConfig(update=UpdateImpl.analytic, dropout_draws=draws, double_dqn=double),
+        BufferConfig(size=20_000, batch_size=128),
+        tmp_path / f"{draws}-{masked}-{double}",
+        task=study_task,
+        pairs=pairs,
+        masked=masked,
+        tensorboard=False,
+    )
+    for o in steps:
+        trainer.rb.extend(o.select(*trainer.keys).clone())
+    trainer.net.train()
+    return trainer
+
+
+def test_packed_threshold_quantises_p_to_16_bits():
+    assert packed_threshold(0.0) == -32768  # every int16 chunk >= it: nothing dropped
+    assert packed_threshold(0.1) == 6554 - 32768  # dropped: 6554 / 65536 = 0.1000061
+    assert packed_threshold(0.5) == 0
+    assert abs((packed_threshold(0.1) + 32768) / 65536 - 0.1) <= 2**-17
+    with pytest.raises(ValueError, match=r"dropout_draws = packed: dropout p = 0\.999999"):
+        packed_threshold(0.999999)
+    with pytest.raises(ValueError, match=r"dropout p = 1\.0"):
+        packed_threshold(1.0)
+
+
+def test_packed_masks_are_bernoulli_p(tmp_path, transitions, study_task):
+    """400 updates' masks (400 x 384 x 64 entries): the drop rate is p (to its 2^-16
+    quantisation) overall and at each of the four 16-bit chunks of a word (the top chunk
+    included: the words are drawn over the full 64 bits, not random_()'s [0, 2^63)),
+    neighbouring entries are uncorrelated, and a kept entry is 1/(1-p) as bernoulli_'s."""
+    trainer = _packed(tmp_path, transitions, study_task)
+    update = trainer.fused
+    plan = update._plan(128)
+    (mask,) = plan.masks.values()
+    assert mask.shape == (3 * 128, 64)  # online on obs and next obs, target on next obs
+    torch.manual_seed(5)
+    kept, signs = [], []
+    for _ in range(400):
+        update.backward()
+        kept.append(mask.flatten() != 0)
+        signs.append((plan.words < 0).float().mean())
+        assert torch.equal(mask[mask != 0], torch.full_like(mask[mask != 0], 1.0).div_(0.9))
+    k = torch.stack(kept).double()  # (400, 24576)
+    p = 6554 / 65536
+    n = k.numel()
+    sd = (p * (1 - p) / n) ** 0.5
+    assert abs(1 - k.mean().item() - p) < 5 * sd, k.mean()
+    for pos in range(4):  # the chunk's place in its 64-bit word
+        rate = 1 - k[:, pos::4].mean().item()
+        assert abs(rate - p) < 5 * sd * 2, (pos, rate)
+    assert abs(torch.stack(signs).mean().item() - 0.5) < 0.01  # words' top bits are random
+    x = k - k.mean()
+    for lag in (1, 2, 3, 4, 64):  # within a word, across words, across rows
+        corr = (x[:, :-lag] * x[:, lag:]).mean() / x.var()
+        assert abs(corr.item()) < 5 / (n**0.5), (lag, corr)
+    # consecutive updates' masks are not the same draws
+    corr = (x[:-1] * x[1:]).mean() / x.var()
+    assert abs(corr.item()) < 5 / (n**0.5)
+
+
+def test_packed_draws_one_random_word_per_four_entries(tmp_path, transitions, study_task):
+    """What packed takes from torch's stream: the minibatch (torch.randint, as RandomSampler
+    draws it), then one random_ of 384 x 64 / 4 words over the full int64 range; nothing else."""
+    update = _packed(tmp_path, transitions, study_task).fused
+    torch.manual_seed(3)
+    idx = torch.randint(0, len(update.rb), (128,))
+    torch.empty(3 * 128 * 64 // 4, dtype=torch.int64).random_(-(2**63), None)
+    expected = torch.get_rng_state()
+    torch.manual_seed(3)
+    update.backward()
+    assert torch.equal(torch.get_rng_state(), expected)
+    assert torch.equal(update._idx, idx)  # the minibatch the buffer's sampler would draw
+    torch.manual_seed(3)
+    sampled, _ = update.rb.sampler.sample(update.rb.storage, 128)
+    assert torch.equal(sampled, idx)
+
+
+@pytest.mark.parametrize(("double", "masked"), [(True, False), (True, True), (False, False)])
+def test_packed_gradients_equal_autograds_on_its_masks(
+    tmp_path, transitions, study_task, double, masked
+):
+    """The hand-written backward pass with packed masks: autograd's gradients of the same loss
+    computed with those masks (rows: online pass on the observation, on the next observation
+    for double DQN, target pass on the next observation)."""
+    trainer = _packed(tmp_path, transitions, study_task, masked=masked, double=double)
+    update = trainer.fused
+    for _ in range(30):  # move the parameters and the target network off their init
+        trainer.update()
+    trainer.target_copy.step()
+    for _ in range(10):
+        trainer.update()
+    torch.manual_seed(11)
+    update.backward()
+    plan = update._plan(128)
+    bf, (mask,) = plan.batch, plan.masks.values()
+    B = 128
+    R = bf.rows_online
+    online = [p.detach().clone().requires_grad_() for p in update.online]
+    target = [p.detach() for p in update.target]
+    lowest = torch.finfo(torch.float32).min
+
+    def q(x, ps, m):
+        h = torch.relu(x @ ps[0].t() + ps[1])
+        h = torch.relu(h @ ps[2].t() + ps[3]) * m
+        return h @ ps[4].t() + ps[5]
+
+    x_obs, x_next = bf.x[:B].clone(), bf.x[B:].clone()
+    allowed_obs, allowed_next = bf.allowed[:B].clone(), bf.allowed[B:].clone()
+    q_obs = q(x_obs, online, mask[:B])
+    q_tgt = q(x_next, target, mask[R:])
+    if masked:
+        q_obs = torch.where(allowed_obs, q_obs, lowest)
+        q_tgt = torch.where(allowed_next, q_tgt, lowest)
+    pred = q_obs.gather(1, bf.action.unsqueeze(1))
+    with torch.no_grad():
+        if double:
+            q_next = q(x_next, online, mask[B:R])
+            if masked:
+                q_next = torch.where(allowed_next, q_next, lowest)
+            nv = q_tgt.gather(1, q_next.argmax(1, keepdim=True))
+        else:
+            nv = q_tgt.amax(1, keepdim=True)
+        nv = nv.masked_fill(bf.terminated, 0.0)
+        tgt = bf.reward + update.gamma * nv
+    loss = ((pred - tgt) ** 2).mean()
+    loss.backward()
+    assert any(g.abs().sum() > 0 for g in update.grads)
+    for a, p in zip(update.grads, online, strict=True):
+        torch.testing.assert_close(a, p.grad, rtol=1e-4, atol=1e-6)
+
+
+def test_packed_seeded_runs_repeat_and_differ_from_exact(tmp_path, transitions, study_task):
+    """Same seed, same buffer: packed ends with the same parameters bit for bit; it is a
+    different stream from exact's (other random numbers), so those differ."""
+    runs = {}
+    for name, draws in (("a", "packed"), ("b", "packed"), ("exact", "exact")):
+        trainer = _packed(tmp_path / name, transitions, study_task, draws=draws)
+        _train(trainer, 150)
+        runs[name] = trainer
+    _assert_same(runs["a"], runs["b"])
+    sa, se = runs["a"].loss.state_dict(), runs["exact"].loss.state_dict()
+    assert any(not torch.equal(sa[k], se[k]) for k in sa)
+
+
+def test_dropout_draws_is_checked_at_compose_time():
+    assert DqnConfig().dropout_draws is DropoutDraws.exact
+    assert DqnConfig(update="analytic", dropout_draws="packed").dropout_draws is (
+        DropoutDraws.packed
+    )
+    with pytest.raises(ValueError, match=r"agent\.dqn\.dropout_draws = 'fast'.*exact.*packed"):
+        DqnConfig(update="analytic", dropout_draws="fast")
+    for update in ("fused", "torchrl"):
+        needs = rf"dropout_draws = packed: needs agent\.dqn\.update = analytic.*{update}"
+        with pytest.raises(ValueError, match=needs):
+            DqnConfig(update=update, dropout_draws="packed")
+    cfg = compose(["agent.dqn.update=analytic", "agent.dqn.dropout_draws=packed"])
+    assert group(cfg, "agent").dqn.dropout_draws is DropoutDraws.packed
+    with pytest.raises(Exception, match=r"agent\.dqn\.dropout_draws=fast") as e:
+        compose(["agent.dqn.dropout_draws=fast"])
+    assert "exact" in str(e.value.__cause__) and "packed" in str(e.value.__cause__)
+    with pytest.raises(ValueError, match=r"needs agent\.dqn\.update = analytic"):
+        group(compose(["agent.dqn.dropout_draws=packed"]), "agent")

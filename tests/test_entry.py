@@ -17,6 +17,7 @@ BAD_OVERRIDES = [
     (["buffer.size=0"], "buffer.size = 0: expected >= 1"),
     (["agent.dqn.gamma=1.5"], "agent.dqn.gamma = 1.5: expected [0, 1]"),
     (["agent.dqn.lr=-1"], "agent.dqn.lr = -1.0: expected > 0"),
+    (["agent.dqn.dropout_draws=packed"], "agent.dqn.dropout_draws = packed: needs agent.dqn"),
     (["agent.dagger.lr=0"], "agent.dagger.lr = 0.0: expected > 0"),
     (["agent.dagger.warmup_iteration=30"], "agent.dagger.warmup_iteration = 30: expected 1..25"),
     (["simulator.trainer.lr=-1"], "simulator.trainer.lr = -1.0: expected > 0"),

@@ -49,7 +49,7 @@ from torchrl.objectives import DQNLoss, HardUpdate
 from findrl.modules.qnet import HelQNetwork, save_qnet
 from findrl.policies.actor import make_actor
 from findrl.task import FindTask
-from findrl.trainers.dqn_analytic import AnalyticDqnUpdate
+from findrl.trainers.dqn_analytic import AnalyticDqnUpdate, DropoutDraws
 from findrl.trainers.dqn_update import FusedDqnUpdate
 from findrl.trainers.selection import selection_score
 from findrl.utils.atomic import atomic_write
@@ -137,16 +137,27 @@ class DqnConfig:
     #: (findrl.trainers.dqn_update); analytic: fused's update with a hand-written backward
     #: pass and fused Adam, the same up to float rounding (findrl.trainers.dqn_analytic)
     update: UpdateImpl = UpdateImpl.fused
+    #: how the analytic update draws its dropout masks: exact (bernoulli_, the numbers fused
+    #: draws; the default) or packed (16 random bits per mask entry, one random_ per update:
+    #: Bernoulli(p) up to p's 2^-16 quantisation, ~4x cheaper; a different seeded stream).
+    #: packed needs update = analytic (findrl.trainers.dqn_analytic)
+    dropout_draws: DropoutDraws = DropoutDraws.exact
 
     def __post_init__(self) -> None:
         self.schedule = Schedule(self.schedule)
-        try:
-            self.update = UpdateImpl(self.update)
-        except ValueError:
+        for name, kind in (("update", UpdateImpl), ("dropout_draws", DropoutDraws)):
+            try:
+                setattr(self, name, kind(getattr(self, name)))
+            except ValueError:
+                raise ValueError(
+                    f"agent.dqn.{name} = {getattr(self, name)!r}: expected one of "
+                    f"{[u.value for u in kind]}"
+                ) from None
+        if self.dropout_draws is DropoutDraws.packed and self.update is not UpdateImpl.analytic:
             raise ValueError(
-                f"agent.dqn.update = {self.update!r}: expected one of "
-                f"{[u.value for u in UpdateImpl]}"
-            ) from None
+                f"agent.dqn.dropout_draws = packed: needs agent.dqn.update = analytic (given "
+                f"{self.update.value}, which draws its dropout masks with nn.Dropout)"
+            )
         for name in (
             "episodes",
             "optimise_every",
@@ -282,6 +293,11 @@ class DqnTrainer:
                 batch_size=buffer.batch_size,
                 max_grad_norm=cfg.max_grad_norm,
                 masked=masked,
+                **(
+                    {"dropout_draws": cfg.dropout_draws}
+                    if cfg.update is UpdateImpl.analytic
+                    else {}
+                ),
             )
         self.metrics = MetricsRecorder(self.out_dir, "dqn", tensorboard=tensorboard, logger=logger)
         B = env.batch_size[0]

@@ -37,12 +37,37 @@ the fused Adam kernel instead of the multi-tensor one, the clipping as a divisio
 test buffers the gradients equal autograd's to ~1e-7 of their largest value and the parameters
 after 300 updates ``fused``'s to ~1e-6 (``tests/test_dqn_update.py`` asserts 1e-4 / 1e-5).
 DqnTrainer's training stream is therefore not bit-identical to ``fused``'s (a seeded run may
-part from it where a near-tie flips an argmax), which is why it is not the default.
+part from it where a near-tie flips an argmax), which is why it is not the default. With a
+:class:`~torchrl.data.replay_buffers.RandomSampler` the minibatch is the ``torch.randint`` that
+sampler makes (same bounds, generator and stream), called directly into a buffer: the
+sampler's wrappers cost ~25 µs of Python a call. The TD target's ``gamma`` is the value
+estimator's buffer, looked up once at construction (a resume loads into that tensor).
 
-Where the time goes (batch 128, double DQN, one thread, a loaded 2-core machine): the three
-dropout masks (3 × 128 × 64 draws of torch's Mersenne Twister, ~190 µs, the same numbers as
-``fused`` has to draw) and the matrix products (~110 µs forward, ~60 µs backward, near the
-core's peak); the other ~40 calls are the per-call overhead that is left.
+Dropout draws (``agent.dqn.dropout_draws``, :class:`DropoutDraws`):
+
+* ``exact`` (the default): the ``bernoulli_`` draws above. On CPU ``bernoulli_(p)`` draws a
+  53-bit double uniform per entry, i.e. two 32-bit Mersenne Twister outputs (``random64()``),
+  ~7–9 µs per thousand entries: ~190–250 µs of each update for the 3 × 128 × 64 entries.
+* ``packed``: one ``random_`` per update on an int64 buffer of a quarter of the mask entries,
+  over the full 64 bits (``random_(-2**63, None)``: ``random64()`` unchanged; plain
+  ``random_()`` fills [0, 2^63), which would leave every word's top 16-bit chunk without its
+  sign bit), read as int16 chunks, one per entry; an entry is dropped where its chunk is below
+  :func:`packed_threshold` (``round(p·2^16) − 2^15``), kept as 1/(1−p) as ``bernoulli_``'s masks
+  are. So each entry is Bernoulli(1 − p′) with p′ = round(p·2^16)/2^16, |p′ − p| ≤ 2^-17 (p =
+  0.1: p′ = 0.1000061; the kept mean is then (1 − p′)/(1 − p) = 1 − 6.8e-6 rather than 1), the
+  entries independent as the generator's 16-bit halves are (``tests/test_dqn_update.py``
+  checks the rate overall and at each chunk of a word, and the correlation of neighbouring
+  entries and of consecutive updates, over 400 updates). A quarter of ``exact``'s random bits
+  and no double arithmetic: ~50 µs instead of ~250 µs (CPU time, loaded machine). These are
+  other random numbers than ``fused``'s: a seeded run repeats itself bit for bit but is a
+  different stream from ``exact``'s. The minibatch draw comes first, then this one ``random_``
+  (so ``torch``'s stream advances by the minibatch and 2 outputs per word, nothing else).
+
+Where the time goes (batch 128, double DQN, one thread, a loaded 2-core machine): with
+``exact`` draws, the three dropout masks (3 × 128 × 64 Bernoulli draws, two Mersenne Twister
+outputs each, ~190–250 µs, the same numbers as ``fused`` has to draw; ``packed``: ~50 µs) and
+the matrix products (~110 µs forward, ~60 µs backward, near the core's peak); the other ~40
+calls are the per-call overhead that is left.
 
 ``torch.compile`` was tried on the forward/backward/norm part (inductor, the masks drawn
 outside it so that the stream stays torch's): 428 µs per call against ~590 µs eager for the
@@ -53,17 +78,54 @@ on the loaded machine, so it is not offered here (it would be a second code path
 
 from __future__ import annotations
 
+import enum
 import functools
 from collections.abc import Callable
 
 import torch
 from torch import nn
 from torchrl.data import TensorDictReplayBuffer
+from torchrl.data.replay_buffers import RandomSampler
 from torchrl.objectives import DQNLoss
 
 from findrl.trainers.dqn_update import FusedDqnUpdate
 
 _threshold_backward = torch.ops.aten.threshold_backward.grad_input
+
+#: ``random_(from=_INT64_MIN, to=None)`` fills an int64 tensor with all 64 bits of
+#: ``random64()`` (two Mersenne Twister outputs); plain ``random_()`` fills [0, 2^63) and
+#: would leave the top 16-bit chunk of every word with a zero sign bit
+_INT64_MIN = -(2**63)
+#: the resolution of a packed draw: each mask entry reads one 16-bit chunk
+PACKED_BITS = 16
+
+
+class DropoutDraws(enum.StrEnum):
+    """How the analytic update draws its dropout masks (``agent.dqn.dropout_draws``)."""
+
+    #: ``bernoulli_`` per pass, as ``fused`` (and nn.Dropout) draw them: the same numbers
+    exact = "exact"
+    #: one ``random_`` of 16 random bits per mask entry, compared with ``round(p·2^16)``:
+    #: Bernoulli(p) up to p's 2^-16 quantisation, a quarter of the random bits
+    packed = "packed"
+
+
+def packed_threshold(p: float) -> int:
+    """The int16 threshold of a packed dropout draw: an entry (a uniform int16 chunk) is kept
+    where ``chunk >= packed_threshold(p)``, i.e. dropped with probability
+    ``round(p·2^16) / 2^16`` (within 2^-17 of ``p``; 0 drops nothing).
+
+    Raises ``ValueError`` for a ``p`` outside [0, 1) or one that rounds to 1."""
+    if not 0.0 <= p < 1.0:
+        raise ValueError(f"dropout p = {p!r}: expected [0, 1)")
+    drop = round(p * 2**PACKED_BITS)
+    if drop >= 2**PACKED_BITS:
+        raise ValueError(
+            f"agent.dqn.dropout_draws = packed: dropout p = {p!r} rounds to 1 at "
+            f"{PACKED_BITS} bits; use agent.dqn.dropout_draws = exact"
+        )
+    return drop - 2 ** (PACKED_BITS - 1)
+
 
 #: the layers the hand-written backward pass knows
 _SUPPORTED = (nn.Linear, nn.ReLU, nn.Dropout, nn.Identity)
@@ -83,6 +145,10 @@ class _Plan:
         # network's on the observation and on the next observation (double DQN)
         self.q_online_obs = torch.empty(0)
         self.q_online_next = torch.empty(0)
+        # each active dropout layer's mask (by layer index; rows: online pass, target pass)
+        # and, for packed draws, the words they are read from
+        self.masks: dict[int, torch.Tensor] = {}
+        self.words = torch.empty(0, dtype=torch.int64)
 
 
 class _Batch:
@@ -122,7 +188,9 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
     see the module docstring for what it computes and how it relates to ``fused``.
 
     ``seq`` is the Q-network's ``nn.Sequential`` of Linear/ReLU/Dropout/Identity layers;
-    ``opt`` the ``torch.optim.Adam(fused=True)`` over ``loss.parameters()`` (one group).
+    ``opt`` the ``torch.optim.Adam(fused=True)`` over ``loss.parameters()`` (one group);
+    ``dropout_draws`` how the dropout masks are drawn (:class:`DropoutDraws`; ``packed``
+    refuses a dropout p that rounds to 1 at 16 bits).
     """
 
     name = "analytic"
@@ -137,6 +205,7 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
         batch_size: int,
         max_grad_norm: float,
         masked: bool,
+        dropout_draws: DropoutDraws = DropoutDraws.exact,
     ) -> None:
         super().__init__(
             loss,
@@ -168,6 +237,19 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
         why = self._unsupported_optimizer(opt)
         if why:
             raise ValueError(f"agent.dqn.update = analytic: {why}; use agent.dqn.update = fused")
+        self.dropout_draws = DropoutDraws(dropout_draws)
+        if self.dropout_draws is DropoutDraws.packed:
+            for layer, _ in self.layers:
+                if isinstance(layer, nn.Dropout):
+                    packed_threshold(layer.p)  # p rounding to 1 is refused here
+        # uniform sampling: torch.randint as RandomSampler draws it (the same numbers), without
+        # its wrappers (~25 µs of Python a call); a sampler with a state is called as it is
+        self._randint = type(rb.sampler) is RandomSampler and rb.storage.ndim == 1
+        self._idx = torch.empty(batch_size, dtype=torch.long)
+        # the TD target's gamma: the estimator's buffer (DqnTrainer makes the estimator before
+        # the update; a resume loads into this tensor), read once (the lookup costs ~10 µs)
+        self.gamma = loss.value_estimator.gamma
+        self._scale = torch.empty(())  # the clipping factor (Adam's grad_scale)
         self.in_features = linears[0].in_features
         self.n_actions = linears[-1].out_features
         # the gradient: one flat buffer, each parameter's gradient a view of it
@@ -247,7 +329,23 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
         # that order) a single draw on its whole buffer is the passes' draws one by one
         # (tests/test_dqn_update.py checks the masks through the gradients and the state
         # of torch's stream)
-        if len(masks) == 1:
+        plan.masks = masks
+        if masks and self.dropout_draws is DropoutDraws.packed:
+            # one random_ of 64-bit words, read as 16-bit chunks (one per mask entry, layer
+            # after layer), each compared with its layer's threshold into the mask (1 kept,
+            # 0 dropped; then scaled below as bernoulli_'s masks are)
+            total = sum(m.numel() for m in masks.values())
+            words = torch.empty(-(-total * PACKED_BITS // 64), dtype=torch.int64)
+            chunks = words.view(torch.int16)
+            plan.words = words
+            plan.draws.append(functools.partial(words.random_, _INT64_MIN, None))
+            start = 0
+            for j, m in masks.items():
+                c = chunks[start : start + m.numel()].view(m.shape)
+                start += m.numel()
+                threshold = packed_threshold(self.layers[j][0].p)
+                plan.draws.append(functools.partial(torch.ge, c, threshold, out=m))
+        elif len(masks) == 1:
             ((j, m),) = masks.items()
             plan.draws.append(functools.partial(m.bernoulli_, 1 - self.layers[j][0].p))
         else:
@@ -324,9 +422,14 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
         """The update up to its gradients: sample, forward, loss and the hand-written backward
         pass into :attr:`grad` (``grads``: its views, one per parameter, unclipped); returns
         the loss (0-d)."""
-        if len(self.rb) == 0:
+        storage = self.rb.storage
+        n = len(storage)
+        if n == 0:
             raise RuntimeError("DQN update on an empty replay buffer")
-        idx, _ = self.rb.sampler.sample(self.rb.storage, self.batch_size)
+        if self._randint:  # RandomSampler's torch.randint, into a buffer
+            idx = torch.randint(0, n, (self.batch_size,), generator=storage._rng, out=self._idx)
+        else:
+            idx, _ = self.rb.sampler.sample(storage, self.batch_size)
         plan = self._plan(idx.shape[0])
         bf = plan.batch
         leaves = self._storage_leaves()
@@ -354,8 +457,7 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
             torch.amax(q_target, 1, keepdim=True, out=bf.next_value)
         bf.next_value.masked_fill_(bf.terminated, 0.0)
         # reward + gamma * (not terminated) * next value
-        gamma = self.loss.value_estimator.gamma  # a 0-d buffer
-        target = torch.addcmul(bf.reward, bf.next_value, gamma, out=bf.td_target)
+        target = torch.addcmul(bf.reward, bf.next_value, self.gamma, out=bf.td_target)
         # d mean((pred - target)^2) / d pred = 2 (pred - target) / batch, at the taken action
         diff = torch.sub(pred, target, out=bf.diff)
         loss = torch.dot(bf.diff_flat, bf.diff_flat).div_(bf.batch)  # the l2 loss's mean
@@ -393,8 +495,10 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
         """One update; returns the loss (a 0-d tensor)."""
         loss = self.backward()
         # clip_grad_norm_'s factor min(1, max_norm / (norm + 1e-6)), as Adam's divisor
-        scale = torch.linalg.vector_norm(self.grad).add_(1e-6).div_(self.max_grad_norm)
-        scale.clamp_(min=1.0)
+        # (as a division: n/M + 1e-6/M in one call rounds differently and parts a seeded
+        # run from fused's sooner, a near-tie flipping after ~200 updates in the tests)
+        scale = torch.linalg.vector_norm(self.grad, out=self._scale)
+        scale.add_(1e-6).div_(self.max_grad_norm).clamp_(min=1.0)
         (exp_avgs, exp_avg_sqs, steps), flat_steps = self._adam_state()
         group = self.opt.param_groups[0]
         beta1, beta2 = group["betas"]
