@@ -67,7 +67,10 @@ Where the time goes (batch 128, double DQN, one thread, a loaded 2-core machine)
 ``exact`` draws, the three dropout masks (3 × 128 × 64 Bernoulli draws, two Mersenne Twister
 outputs each, ~190–250 µs, the same numbers as ``fused`` has to draw; ``packed``: ~50 µs) and
 the matrix products (~110 µs forward, ~60 µs backward, near the core's peak); the other ~40
-calls are the per-call overhead that is left.
+calls are the per-call overhead that is left. ``bench/dqn_updates.py --batches 128 64 256``
+(one process, load average ~13 on the 2 cores, process CPU time medians): batch 128 fused
+298/s, analytic 867/s, analytic+packed 1,195/s (4.0x fused); batch 64 326, 1,102, 1,671;
+batch 256 236, 507, 612.
 
 ``torch.compile`` was tried on the forward/backward/norm part (inductor, the masks drawn
 outside it so that the stream stays torch's): 428 µs per call against ~590 µs eager for the
