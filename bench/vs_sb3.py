@@ -6,9 +6,12 @@
 The same task for everyone: the ``find_study`` task, the default user simulator (trained on the
 default synthetic corpus, cached), error 0.25, the precondition penalty, the paper's reward and
 20 turns. findrl's agents (``--agents``: any DQN/PPO experiment of conf/experiment/; by default
+``dqn_warm_quick``, the warm start tuned for time to success (3 DAgger iterations of 100
+minibatch steps, DQN from ε 0.1, evaluated at its start and every 50 episodes),
 ``dqn_warm_fast``, dqn_warm's very policy with DAgger stopped at its warm-up checkpoint, and
 ``ppo_warm``) train on the batched FindEnv through findrl's own trainers (DAgger, then
-DqnTrainer / PpoTrainer); SB3's learn on
+DqnTrainer / PpoTrainer; they write their CSVs and checkpoints as in a run, but no PNG
+figure: ``plot=False``, as SB3 draws none); SB3's learn on
 ``gymnasium.make("findrl/Find-v0")`` (the same FindEnv logic, one episode at a time, with the
 very same simulator object).
 
@@ -31,7 +34,9 @@ at the first periodic evaluation that reaches it, as wall time and as this proce
 (one torch thread: the CPU time is what a quiet machine's wall time would be, so compare that
 one when other processes share the cores). The time spent evaluating is **excluded** for
 every agent (both clocks stop while the evaluation runs). Its resolution is the spacing of the
-evaluations, reported per agent (``eval spacing``, CPU s).
+evaluations, reported per agent (``eval spacing``, CPU s); ``SB3/findrl (CPU, lower)`` takes
+each SB3 seed's time at its last evaluation *before* the target instead (the target was reached
+after it), so the resolution counts in SB3's favour there.
 
 Over seeds: mean ± 95% t-interval. ``SB3/findrl`` is the mean SB3 time over the best findrl
 agent's (the findrl agent with the highest mean final return), by wall and by CPU time. A
@@ -41,6 +46,14 @@ says ``≥``).
 One torch thread; agents run one at a time in this process. Writes ``vs_sb3.md`` and
 ``vs_sb3.json`` (atomically, after every run, so an interrupted one keeps what it did) under
 ``--out``.
+
+``--resume`` keeps the (agent, seed) runs already in ``--out``'s ``vs_sb3.json`` and runs only
+the missing ones, then rebuilds the table from all of them (e.g. SB3's seeds in one process,
+findrl's agents later in another; ``--redo AGENT`` drops that agent's kept runs first). The
+file must have been written with the same settings (task, error, turns, ``--budget``,
+``--target``, ``--eval-episodes``, ``--eval-interval``, the evaluation seeds, and, where it holds
+findrl or SB3 runs, the same findrl overrides or SB3 keyword arguments), else it is an error
+naming the setting.
 """
 
 from __future__ import annotations
@@ -86,7 +99,7 @@ log = logging.getLogger("bench.vs_sb3")
 
 Sb3Agent = Literal["sb3_dqn", "sb3_ppo"]
 SB3_AGENTS: tuple[str, ...] = ("sb3_dqn", "sb3_ppo")
-DEFAULT_AGENTS = ("dqn_warm_fast", "ppo_warm", "sb3_dqn", "sb3_ppo")
+DEFAULT_AGENTS = ("dqn_warm_quick", "dqn_warm_fast", "ppo_warm", "sb3_dqn", "sb3_ppo")
 
 TASK = "find_study"
 ERROR = 0.25
@@ -247,6 +260,17 @@ class RunResult:
     points: list[Point] = field(default_factory=list)
     final: dict[str, float] = field(default_factory=dict)
 
+    def cpu_before_target(self, target: float) -> float:
+        """The CPU time of the last evaluation before the first one that reached ``target``
+        (0 where the first did; the whole training CPU time where none did): the target was
+        reached after it, so this bounds the time to target from below (its resolution)."""
+        before = 0.0
+        for p in self.points:
+            if p.success >= target:
+                return before
+            before = p.cpu_s
+        return self.cpu_s
+
     @property
     def eval_spacing(self) -> float:
         ts = [p.cpu_s for p in self.points]  # CPU s between evaluations
@@ -365,6 +389,7 @@ def run_findrl(
             evaluate=None,  # only logging in the pipeline; warmup.pt is a fixed iteration
             seed=s,
             logger=logger_of(cfg),
+            plot=False,
         )
         dagger.run()
         net, _ = load_qnet(out / "warmup.pt", pairs, task.name, obs_dim)
@@ -384,6 +409,7 @@ def run_findrl(
             masked=masked,
             evaluate=evaluate,
             tensorboard=False,
+            plot=False,
             logger=logger_of(cfg),
         )
         torch.manual_seed(s)
@@ -400,6 +426,7 @@ def run_findrl(
             warm_start=agent.warm_start,
             evaluate=evaluate,
             tensorboard=False,
+            plot=False,
         )
     else:
         raise ValueError(f"experiment {experiment!r}: agent.kind {agent.kind} is not dqn or ppo")
@@ -539,6 +566,7 @@ def summarise(runs: Sequence[RunResult], target: float) -> dict[str, Any]:
             "cpu_s": mean_ci([r.cpu_s for r in rs]),
             "train_s": mean_ci([r.train_s for r in rs]),
             "eval_spacing_s": statistics.median(r.eval_spacing for r in rs),
+            "cpu_before_target_s": mean_ci([r.cpu_before_target(target) for r in rs]),
         }
         for k in rs[0].final:
             row[k] = mean_ci([r.final[k] for r in rs])
@@ -553,6 +581,13 @@ def summarise(runs: Sequence[RunResult], target: float) -> dict[str, Any]:
                 if best and name in SB3_AGENTS
                 else None
             )
+        # the resolution taken out in SB3's favour: its last evaluation before the target over
+        # findrl's time to it
+        row["cpu_ratio_vs_best_findrl_lower"] = (
+            row["cpu_before_target_s"][0] / out[best]["cpu_to_target_s"][0]
+            if best and name in SB3_AGENTS
+            else None
+        )
     sb3 = [a for a in out if a in SB3_AGENTS]
     verdict = None
     if best and sb3:
@@ -565,6 +600,18 @@ def summarise(runs: Sequence[RunResult], target: float) -> dict[str, Any]:
                 out[best]["reached"] == len(out[best]["seeds"])
                 and (out[a]["ratio_vs_best_findrl"] or 0) >= 5.0
                 and (out[a]["cpu_ratio_vs_best_findrl"] or 0) >= 5.0
+                for a in sb3
+            ),
+            # CPU time alone (the clock to compare on a loaded machine), and with SB3's time
+            # taken at its last evaluation before the target (the resolution in its favour)
+            "at_least_5x_faster_by_cpu_than_every_sb3": all(
+                out[best]["reached"] == len(out[best]["seeds"])
+                and (out[a]["cpu_ratio_vs_best_findrl"] or 0) >= 5.0
+                for a in sb3
+            ),
+            "at_least_5x_faster_by_cpu_lower_bound_than_every_sb3": all(
+                out[best]["reached"] == len(out[best]["seeds"])
+                and (out[a]["cpu_ratio_vs_best_findrl_lower"] or 0) >= 5.0
                 for a in sb3
             ),
         }
@@ -589,9 +636,9 @@ def markdown(summary: dict[str, Any], runs: Sequence[RunResult], meta: dict[str,
         f"torch threads 1, agents one at a time.",
         "",
         f"| Agent | Time to {tgt} (s) | CPU to {tgt} (s) | reached | SB3/findrl | "
-        "SB3/findrl (CPU) | Return | Success | Turns | Non-elig./ep. | Train (s) | "
-        "Eval spacing (CPU s) |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "SB3/findrl (CPU) | SB3/findrl (CPU, lower) | Return | Success | Turns | "
+        "Non-elig./ep. | Train (s) | Eval spacing (CPU s) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for name, row in agents.items():
         censored = row["reached"] < len(row["seeds"])
@@ -610,6 +657,7 @@ def markdown(summary: dict[str, Any], runs: Sequence[RunResult], meta: dict[str,
                     f"{row['reached']}/{len(row['seeds'])}",
                     ratio("ratio_vs_best_findrl"),
                     ratio("cpu_ratio_vs_best_findrl"),
+                    ratio("cpu_ratio_vs_best_findrl_lower"),
                     _pm_t(row["return"], 2),
                     _pm_t(row["success"], 1, pct=True),
                     _pm_t(row["turns"], 2),
@@ -627,8 +675,11 @@ def markdown(summary: dict[str, Any], runs: Sequence[RunResult], meta: dict[str,
             f"Best findrl agent (highest mean final return): {v['best_findrl']}. "
             f"Higher final mean return than every SB3 agent: "
             f"{'yes' if v['higher_return_than_every_sb3'] else 'no'}; "
-            f"≥ 5× faster to {tgt} than every SB3 agent: "
-            f"{'yes' if v['at_least_5x_faster_than_every_sb3'] else 'no'}.",
+            f"≥ 5× faster to {tgt} than every SB3 agent (wall and CPU): "
+            f"{'yes' if v['at_least_5x_faster_than_every_sb3'] else 'no'}; by CPU: "
+            f"{'yes' if v['at_least_5x_faster_by_cpu_than_every_sb3'] else 'no'}; by CPU with "
+            f"SB3's time at its last evaluation before {tgt} (lower): "
+            f"{'yes' if v['at_least_5x_faster_by_cpu_lower_bound_than_every_sb3'] else 'no'}.",
         ]
     lines += ["", "Per seed: time to target (s, CPU s) / final return / success", ""]
     for r in runs:
@@ -654,6 +705,62 @@ def _pm_t(mc: tuple[float, float], digits: int, pct: bool = False) -> str:
     return s + ("%" if pct else "")
 
 
+# -- resume ------------------------------------------------------------------------------------
+#: The settings a kept run must share with this invocation (meta keys of vs_sb3.json).
+RESUME_SETTINGS = (
+    "task",
+    "error",
+    "max_turns",
+    "budget",
+    "target",
+    "eval_episodes",
+    "eval_interval_s",
+    "periodic_eval_seed",
+    "final_eval_seed",
+    "torch_threads",
+)
+#: Written by this script from the start, as module constants: a file without them had these.
+_CONSTANT_SETTINGS = {"task": TASK, "error": ERROR, "max_turns": MAX_TURNS}
+
+
+def run_from_dict(d: dict[str, Any]) -> RunResult:
+    """A :class:`RunResult` from its ``asdict`` form in vs_sb3.json."""
+    d = dict(d)
+    d["points"] = [Point(**p) for p in d.get("points", [])]
+    return RunResult(**d)
+
+
+def load_runs(path: Path, meta: dict[str, Any], redo: Sequence[str] = ()) -> list[RunResult]:
+    """The runs of an earlier ``vs_sb3.json`` (``--resume``), checked against this
+    invocation's ``meta``; those of the agents in ``redo`` are dropped.
+
+    Raises:
+        ValueError: the file is not a vs_sb3.json, or a setting differs (named, both values).
+    """
+    try:
+        doc = json.loads(path.read_text())
+        old, rows = doc["meta"], doc["runs"]
+        old.setdefault("target", doc["summary"]["target"])
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ValueError(f"--resume: {path} is not a readable vs_sb3.json ({e!r})") from None
+    runs = [run_from_dict(r) for r in rows]
+    runs = [r for r in runs if r.agent not in redo]
+    keys = list(RESUME_SETTINGS)
+    if any(r.agent not in SB3_AGENTS for r in runs):
+        keys.append("findrl_overrides")
+    if any(r.agent in SB3_AGENTS for r in runs):
+        keys.append("sb3_kwargs")
+    for k in keys:
+        was = old.get(k, _CONSTANT_SETTINGS.get(k))
+        now = meta[k]
+        if json.loads(json.dumps(was)) != json.loads(json.dumps(now)):
+            raise ValueError(
+                f"--resume: {path} was written with {k} = {was!r}, this run has {now!r}; "
+                f"use the same setting or another --out"
+            )
+    return runs
+
+
 # -- the run -----------------------------------------------------------------------------------
 def run_all(
     agents: Sequence[str],
@@ -668,8 +775,12 @@ def run_all(
     sb3_kwargs: dict[str, dict[str, Any]] | None = None,
     world: World | None = None,
     on_run: Callable[[list[RunResult]], None] | None = None,
+    done: Sequence[RunResult] = (),
 ) -> tuple[dict[str, Any], list[RunResult]]:
     """Every agent on every seed, one at a time; the summary (see :func:`summarise`).
+
+    ``done``: runs kept from an earlier invocation (``--resume``, :func:`load_runs`): an
+    (agent, seed) among them is not run again, and the summary covers them and the new ones.
 
     ``sb3_kwargs``: per SB3 agent, keyword arguments over :data:`SB3_KWARGS`; ``world``:
     a prepared :func:`make_world` (default: built here with ``eval_episodes``); ``on_run``:
@@ -677,6 +788,8 @@ def run_all(
     interrupted run keeps what it did).
     """
     known = findrl_agents() + SB3_AGENTS
+    runs: list[RunResult] = list(done)
+    kept = {(r.agent, r.seed) for r in runs}
     for a in agents:
         if a not in known:
             raise ValueError(f"agent {a!r}: expected one of {known}")
@@ -687,34 +800,32 @@ def run_all(
             f"budget={budget}, eval_episodes={eval_episodes}, eval_interval={eval_interval}: "
             "expected >= 1, >= 1, > 0"
         )
+    todo = [(seed, a) for seed in seeds for a in agents if (a, seed) not in kept]
     torch.set_num_threads(1)
-    world = world or make_world(eval_episodes)
-    runs: list[RunResult] = []
-    for seed in seeds:
-        for a in agents:
-            if a not in SB3_AGENTS:
-                r = run_findrl(
-                    world, a, seed, out / "runs" / f"{a}-seed{seed}", target, findrl_overrides
-                )
-            else:
-                r = run_sb3(
-                    world, a, seed, budget, target, eval_interval, (sb3_kwargs or {}).get(a)
-                )
-            runs.append(r)
-            if on_run is not None:
-                on_run(runs)
-            t = "not reached" if r.time_to_target is None else f"{r.time_to_target:.1f} s"
-            log.warning(
-                "%s seed %d: to %.2f %s, return %.3f, success %.3f, turns %.2f, train %.1f s",
-                a,
-                seed,
-                target,
-                t,
-                r.final["return"],
-                r.final["success"],
-                r.final["turns"],
-                r.train_s,
+    if todo:
+        world = world or make_world(eval_episodes)
+    for seed, a in todo:
+        if a not in SB3_AGENTS:
+            r = run_findrl(
+                world, a, seed, out / "runs" / f"{a}-seed{seed}", target, findrl_overrides
             )
+        else:
+            r = run_sb3(world, a, seed, budget, target, eval_interval, (sb3_kwargs or {}).get(a))
+        runs.append(r)
+        if on_run is not None:
+            on_run(runs)
+        t = "not reached" if r.time_to_target is None else f"{r.time_to_target:.1f} s"
+        log.warning(
+            "%s seed %d: to %.2f %s, return %.3f, success %.3f, turns %.2f, train %.1f s",
+            a,
+            seed,
+            target,
+            t,
+            r.final["return"],
+            r.final["success"],
+            r.final["turns"],
+            r.train_s,
+        )
     return summarise(runs, target), runs
 
 
@@ -731,6 +842,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     p.add_argument("--quick", action="store_true", help="small budgets: a smoke run")
     p.add_argument("--out", type=Path, default=Path("outputs/bench_vs_sb3"))
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the (agent, seed) runs already in --out's vs_sb3.json; run the others",
+    )
+    p.add_argument(
+        "--redo", nargs="+", default=[], help="with --resume: run these agents' seeds again"
+    )
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s: %(message)s")
     log.setLevel(logging.INFO)
@@ -740,9 +859,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     budget = args.budget or (QUICK_BUDGET if args.quick else 20_000)
     overrides = [*(QUICK_FINDRL if args.quick else []), *args.findrl_override]
     t0 = time.perf_counter()
-    meta = {
+    meta: dict[str, Any] = {
         "command": "python bench/vs_sb3.py " + " ".join(argv if argv is not None else sys.argv[1:]),
         "wall_s": math.nan,
+        "task": TASK,
+        "error": ERROR,
+        "max_turns": MAX_TURNS,
+        "target": args.target,
         "budget": budget,
         "eval_episodes": args.eval_episodes,
         "eval_interval_s": args.eval_interval,
@@ -752,6 +875,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         "final_eval_seed": FINAL_EVAL_SEED,
         "torch_threads": 1,
     }
+    done: list[RunResult] = []
+    json_path = args.out / "vs_sb3.json"
+    if args.redo and not args.resume:
+        print("--redo needs --resume", file=sys.stderr)
+        return 2
+    if args.resume and json_path.exists():
+        try:
+            done = load_runs(json_path, meta, args.redo)
+        except ValueError as e:
+            print(e, file=sys.stderr)
+            return 2
+        previous = json.loads(json_path.read_text())["meta"]
+        meta["earlier_commands"] = [
+            *previous.get("earlier_commands", []),
+            previous["command"],
+        ]
+        log.warning("--resume: %d runs kept from %s", len(done), json_path)
 
     def write(runs: list[RunResult], done: bool = False) -> str:
         meta["wall_s"] = time.perf_counter() - t0
@@ -774,6 +914,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         eval_interval=args.eval_interval,
         findrl_overrides=overrides,
         on_run=write,
+        done=done,
     )
     print(write(runs, done=True))
     return 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import math
@@ -83,3 +84,106 @@ def test_every_agent_in_the_table_with_finite_figures(vs_sb3, study_simulator, t
     for name in agents:
         assert f"| {name} |" in md
     json.dumps(summary)  # the JSON the script writes
+
+
+def _run(vs_sb3, agent: str, seed: int, cpu: float):
+    P = vs_sb3.Point
+    return vs_sb3.RunResult(
+        agent,
+        seed,
+        train_s=2 * cpu,
+        eval_s=1.0,
+        time_to_target=cpu,
+        cpu_s=cpu + 1,
+        cpu_to_target=cpu,
+        points=[P(cpu / 2, cpu / 2, 0.5, -5.0, 9.0, -5.0), P(2 * cpu, cpu, 0.97, -1.5, 4.5, -1.5)],
+        final={"return": -1.5, "success": 0.99, "turns": 4.5, "non_eligible_per_episode": 0.0},
+    )
+
+
+def _write_json(vs_sb3, path: Path, runs, **meta_over) -> dict:
+    meta = {
+        "command": "python bench/vs_sb3.py --agents sb3_dqn",
+        "task": vs_sb3.TASK,
+        "error": vs_sb3.ERROR,
+        "max_turns": vs_sb3.MAX_TURNS,
+        "target": 0.96,
+        "budget": 20_000,
+        "eval_episodes": 1000,
+        "eval_interval_s": 2.0,
+        "findrl_overrides": [],
+        "sb3_kwargs": vs_sb3.SB3_KWARGS,
+        "periodic_eval_seed": vs_sb3.PERIODIC_EVAL_SEED,
+        "final_eval_seed": vs_sb3.FINAL_EVAL_SEED,
+        "torch_threads": 1,
+    } | meta_over
+    doc = {
+        "meta": meta,
+        "summary": vs_sb3.summarise(runs, 0.96),
+        "runs": [dataclasses.asdict(r) for r in runs],
+    }
+    path.write_text(json.dumps(doc, default=str))
+    return meta
+
+
+def test_resume_keeps_the_runs_in_the_file_and_runs_none_again(vs_sb3, tmp_path, monkeypatch):
+    runs = [_run(vs_sb3, "sb3_dqn", s, 20.0 + s) for s in (0, 1)]
+    _write_json(vs_sb3, tmp_path / "vs_sb3.json", runs)
+    monkeypatch.setattr(vs_sb3, "sb3_available", lambda: True)
+
+    def no_world(*a, **k):
+        raise AssertionError("a kept (agent, seed) was run again")
+
+    monkeypatch.setattr(vs_sb3, "make_world", no_world)
+    argv = ["--resume", "--agents", "sb3_dqn", "--seeds", "0", "1", "--out", str(tmp_path)]
+    assert vs_sb3.main(argv) == 0
+    doc = json.loads((tmp_path / "vs_sb3.json").read_text())
+    assert [(r["agent"], r["seed"]) for r in doc["runs"]] == [("sb3_dqn", 0), ("sb3_dqn", 1)]
+    assert [vs_sb3.run_from_dict(r) for r in doc["runs"]] == runs  # round trip
+    assert doc["summary"]["agents"]["sb3_dqn"]["cpu_to_target_per_seed"] == [20.0, 21.0]
+    assert doc["meta"]["earlier_commands"] == ["python bench/vs_sb3.py --agents sb3_dqn"]
+    assert "| sb3_dqn |" in (tmp_path / "vs_sb3.md").read_text()
+
+
+def test_resume_runs_only_the_missing_pairs(vs_sb3, tmp_path, monkeypatch):
+    kept = [_run(vs_sb3, "sb3_dqn", 0, 20.0)]
+    calls = []
+
+    def fake_sb3(world, agent, seed, *a, **k):
+        calls.append((agent, seed))
+        return _run(vs_sb3, agent, seed, 30.0)
+
+    monkeypatch.setattr(vs_sb3, "run_sb3", fake_sb3)
+    monkeypatch.setattr(vs_sb3, "sb3_available", lambda: True)
+    summary, runs = vs_sb3.run_all(["sb3_dqn"], [0, 1], 100, tmp_path, world=object(), done=kept)
+    assert calls == [("sb3_dqn", 1)]
+    assert [(r.agent, r.seed) for r in runs] == [("sb3_dqn", 0), ("sb3_dqn", 1)]
+    assert summary["agents"]["sb3_dqn"]["cpu_to_target_per_seed"] == [20.0, 30.0]
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [("budget", 5000), ("eval_episodes", 500), ("target", 0.9), ("error", 0.1)],
+)
+def test_resume_refuses_a_file_of_other_settings_naming_it(vs_sb3, tmp_path, key, value):
+    path = tmp_path / "vs_sb3.json"
+    meta = _write_json(vs_sb3, path, [_run(vs_sb3, "sb3_dqn", 0, 20.0)], **{key: value})
+    now = meta | {key: {"budget": 20_000, "eval_episodes": 1000, "target": 0.96}.get(key, 0.25)}
+    with pytest.raises(ValueError, match=rf"{key} = {value!r}"):
+        vs_sb3.load_runs(path, now)
+    assert vs_sb3.load_runs(path, meta)[0].seed == 0
+
+
+def test_resume_checks_findrl_overrides_only_with_findrl_runs_and_redo_drops(vs_sb3, tmp_path):
+    path = tmp_path / "vs_sb3.json"
+    runs = [_run(vs_sb3, "sb3_dqn", 0, 20.0), _run(vs_sb3, "dqn_warm_fast", 0, 5.0)]
+    meta = _write_json(vs_sb3, path, runs, findrl_overrides=["agent.dqn.episodes=10"])
+    other = meta | {"findrl_overrides": []}
+    with pytest.raises(ValueError, match="findrl_overrides"):
+        vs_sb3.load_runs(path, other)
+    # findrl's runs dropped (--redo): the overrides no longer matter
+    kept = vs_sb3.load_runs(path, other, redo=["dqn_warm_fast"])
+    assert [r.agent for r in kept] == ["sb3_dqn"]
+    (tmp_path / "bad.json").write_text("{}")
+    with pytest.raises(ValueError, match=r"not a readable vs_sb3\.json"):
+        vs_sb3.load_runs(tmp_path / "bad.json", meta)

@@ -66,7 +66,12 @@ class DaggerConfig:
     max_turns: int = 25
     #: β_i = beta_decay^(i-1) (DAgger's exponentially decaying mixture).
     beta_decay: float = 0.5
+    #: Retraining per iteration: ``epochs`` full passes over the aggregate (the paper's
+    #: re-fit; its cost grows with the aggregate), unless ``steps_per_iteration`` > 0.
     epochs: int = 10
+    #: > 0: instead of ``epochs``, exactly this many minibatch steps per iteration, whatever
+    #: the aggregate's size (minibatches of successive random permutations of it); 0: epochs.
+    steps_per_iteration: int = 0
     batch_size: int = 64
     lr: float = 1e-3
     #: The paper's warm-up checkpoint: the iteration whose policy warm-starts DQN (or PPO).
@@ -78,6 +83,11 @@ class DaggerConfig:
         for name in ("iterations", "episodes_per_iteration", "max_turns", "epochs", "batch_size"):
             if getattr(self, name) < 1:
                 raise ValueError(f"agent.dagger.{name} = {getattr(self, name)!r}: expected >= 1")
+        if self.steps_per_iteration < 0:
+            raise ValueError(
+                f"agent.dagger.steps_per_iteration = {self.steps_per_iteration!r}: expected >= 0 "
+                "(0: agent.dagger.epochs full passes)"
+            )
         if not 1 <= self.warmup_iteration <= self.iterations:
             raise ValueError(
                 f"agent.dagger.warmup_iteration = {self.warmup_iteration!r}: "
@@ -127,8 +137,10 @@ class DaggerTrainer:
         evaluate: Evaluate | None = None,
         seed: int = 0,
         logger: LoggerConfig | None = None,
+        plot: bool = True,
     ) -> None:
         self.env, self.net, self.expert, self.cfg = env, net, expert, cfg
+        self.plot = plot  # write dagger.png at the end (false: the CSV only)
         self.out_dir = Path(out_dir)
         self.task, self.pairs, self.evaluate = task, pairs, evaluate
         self.gen = torch.Generator().manual_seed(seed)
@@ -207,25 +219,39 @@ class DaggerTrainer:
         }
 
     def fit_aggregate(self) -> float:
-        """Cross-entropy epochs over the aggregate; returns the last epoch's mean loss."""
+        """Cross-entropy on the aggregate: ``epochs`` full passes (returns the last epoch's
+        mean loss) or, with ``steps_per_iteration`` > 0, that many minibatch steps over
+        successive random permutations of it (returns their mean loss)."""
         x, y = torch.cat(self.data_obs), torch.cat(self.data_act)
         n, bs = x.shape[0], self.cfg.batch_size
         self.net.train()
         loss_fn = nn.CrossEntropyLoss()
-        epoch_loss = 0.0
-        for _ in range(self.cfg.epochs):
-            perm = torch.randperm(n, generator=self.gen)
-            total = 0.0
-            for i in range(0, n, bs):
-                idx = perm[i : i + bs]
-                loss = loss_fn(self.net(x[idx]), y[idx])
-                self.opt.zero_grad()
-                loss.backward()
-                self.opt.step()
-                total += loss.item() * idx.numel()
-            epoch_loss = total / n
+
+        def step(idx: torch.Tensor) -> float:
+            loss = loss_fn(self.net(x[idx]), y[idx])
+            self.opt.zero_grad()
+            loss.backward()
+            self.opt.step()
+            return loss.item() * idx.numel()
+
+        result = 0.0
+        if self.cfg.steps_per_iteration > 0:
+            total, seen, perm, at = 0.0, 0, torch.randperm(n, generator=self.gen), 0
+            for _ in range(self.cfg.steps_per_iteration):
+                if at >= n:
+                    perm, at = torch.randperm(n, generator=self.gen), 0
+                idx = perm[at : at + bs]
+                at += bs
+                total += step(idx)
+                seen += idx.numel()
+            result = total / seen
+        else:
+            for _ in range(self.cfg.epochs):
+                perm = torch.randperm(n, generator=self.gen)
+                total = sum(step(perm[i : i + bs]) for i in range(0, n, bs))
+                result = total / n
         self.net.eval()
-        return epoch_loss
+        return result
 
     def run(self) -> Path:
         """All iterations (from the one after :attr:`iteration`, after a resume); returns the
@@ -277,15 +303,16 @@ class DaggerTrainer:
                 time.perf_counter() - t0,
             )
         self.metrics.write_csv()
-        self.metrics.plot(
-            [
-                ["warmup/loss"],
-                ["warmup/success_rate", "warmup/eval_success_rate"],
-                ["warmup/avg_turns", "warmup/eval_avg_turns"],
-            ],
-            xlabel="DAgger iteration",
-            title="DAgger warm-up (paper Fig. 3)",
-        )
+        if self.plot:
+            self.metrics.plot(
+                [
+                    ["warmup/loss"],
+                    ["warmup/success_rate", "warmup/eval_success_rate"],
+                    ["warmup/avg_turns", "warmup/eval_avg_turns"],
+                ],
+                xlabel="DAgger iteration",
+                title="DAgger warm-up (paper Fig. 3)",
+            )
         self.metrics.close()
         return self.out_dir / "warmup.pt"
 

@@ -126,6 +126,9 @@ class DqnConfig:
     warm_q_scale: float = 0.1
     warm_q_offset: float = -5.0
     eval_every: int = 500
+    #: Evaluate the starting network too (episode 0, before any update: a warm start's
+    #: DAgger policy), as a candidate for best.pt like every other evaluation.
+    eval_at_start: bool = False
     log_every: int = 100
     #: how an update runs TorchRL's DQNLoss: fused (plain tensors, ~2x faster; the default)
     #: or torchrl (its tensordict path); both give the same parameters bit for bit
@@ -218,11 +221,13 @@ class DqnTrainer:
         masked: bool,
         evaluate: Evaluate | None = None,
         tensorboard: bool = True,
+        plot: bool = True,
         logger: LoggerConfig | None = None,
     ) -> None:
         self.env, self.net, self.cfg, self.buffer_cfg = env, net, cfg, buffer
         self.out_dir, self.task, self.pairs = Path(out_dir), task, pairs
         self.evaluate = evaluate
+        self.plot = plot  # write dqn.png at the end (false: the CSV only)
         self.masked = masked
         n = len(pairs)
         self.actor = make_actor(net, n, masked)
@@ -349,6 +354,8 @@ class DqnTrainer:
         cfg = self.cfg
         collector = self._collector()
         t0, steps0 = time.perf_counter(), self.steps
+        if cfg.eval_at_start and self.steps == 0:  # not again after a resume
+            self._evaluate_and_checkpoint()
         bar = progress_bar(cfg.episodes, "dqn", "episode", initial=self.episodes)
         while self.episodes < cfg.episodes:
             # -- 1.-2. act (ε-greedy), step and store: one batch of the collector --------------
@@ -396,16 +403,17 @@ class DqnTrainer:
             episodes=self.episodes,
         )
         self.metrics.write_csv()
-        self.metrics.plot(
-            [
-                ["train/loss"],
-                ["train/avg_reward"],
-                ["train/success_rate", "eval/success_rate"],
-                ["train/avg_turns", "eval/avg_turns"],
-            ],
-            xlabel="episode",
-            title="DQN training (paper Fig. 4)",
-        )
+        if self.plot:
+            self.metrics.plot(
+                [
+                    ["train/loss"],
+                    ["train/avg_reward"],
+                    ["train/success_rate", "eval/success_rate"],
+                    ["train/avg_turns", "eval/avg_turns"],
+                ],
+                xlabel="episode",
+                title="DQN training (paper Fig. 4)",
+            )
         self.metrics.close()
         return self.out_dir / "best.pt"
 

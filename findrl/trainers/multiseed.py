@@ -411,6 +411,9 @@ class MultiSeedDqnTrainer:
         if self.td is None:
             self.td = env.reset()
         t0, steps0 = time.perf_counter(), self.steps
+        if cfg.eval_at_start and self.steps == 0:  # each seed's starting network (episode 0)
+            for i in range(self.n):
+                self._evaluate(i)
         bar = progress_bar(cfg.episodes * self.n, f"dqn x{self.n}", "episode")
         while not all(s.finished for s in self.slots):
             # -- 1. act; 2. step and store ----------------------------------------------------

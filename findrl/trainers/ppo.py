@@ -222,9 +222,11 @@ class PpoTrainer:
         warm_start: bool,
         evaluate: Evaluate | None = None,
         tensorboard: bool = True,
+        plot: bool = True,
     ) -> None:
         self.env, self.net, self.cfg = env, net.eval(), cfg
         self.out_dir, self.task, self.pairs = Path(out_dir), task, pairs
+        self.plot = plot  # write ppo.png at the end (false: the CSV only)
         self.masked, self.warm_start, self.evaluate = masked, warm_start, evaluate
         max_turns = env.base_env.cfg.max_turns
         if cfg.rollout_steps < max_turns:  # a batch starts fresh episodes (see the docstring)
@@ -376,16 +378,17 @@ class PpoTrainer:
             episodes=self.episodes,
         )
         self.metrics.write_csv()
-        self.metrics.plot(
-            [
-                ["train/loss"],
-                ["train/avg_reward", "eval/avg_return"],
-                ["train/success_rate", "eval/success_rate"],
-                ["train/kl_warm", "train/entropy"],
-            ],
-            xlabel="episode",
-            title="PPO training",
-        )
+        if self.plot:
+            self.metrics.plot(
+                [
+                    ["train/loss"],
+                    ["train/avg_reward", "eval/avg_return"],
+                    ["train/success_rate", "eval/success_rate"],
+                    ["train/kl_warm", "train/entropy"],
+                ],
+                xlabel="episode",
+                title="PPO training",
+            )
         self.metrics.close()
         return self.out_dir / "best.pt"
 
