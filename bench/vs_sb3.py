@@ -49,7 +49,8 @@ One torch thread; agents run one at a time in this process. Writes ``vs_sb3.md``
 
 ``--resume`` keeps the (agent, seed) runs already in ``--out``'s ``vs_sb3.json`` and runs only
 the missing ones, then rebuilds the table from all of them (e.g. SB3's seeds in one process,
-findrl's agents later in another; ``--redo AGENT`` drops that agent's kept runs first). The
+findrl's agents later in another; ``--redo AGENT`` drops that agent's kept runs first;
+``--also FILE ...`` keeps the runs of more vs_sb3.json files, e.g. seeds run in parallel). The
 file must have been written with the same settings (task, error, turns, ``--budget``,
 ``--target``, ``--eval-episodes``, ``--eval-interval``, the evaluation seeds, and, where it holds
 findrl or SB3 runs, the same findrl overrides or SB3 keyword arguments), else it is an error
@@ -850,6 +851,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument(
         "--redo", nargs="+", default=[], help="with --resume: run these agents' seeds again"
     )
+    p.add_argument(
+        "--also",
+        nargs="+",
+        type=Path,
+        default=[],
+        help="with --resume: more vs_sb3.json files (e.g. seeds run in another process) whose "
+        "runs are kept too (same settings; an (agent, seed) in two files is an error)",
+    )
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s: %(message)s")
     log.setLevel(logging.INFO)
@@ -877,21 +886,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     done: list[RunResult] = []
     json_path = args.out / "vs_sb3.json"
-    if args.redo and not args.resume:
-        print("--redo needs --resume", file=sys.stderr)
+    if (args.redo or args.also) and not args.resume:
+        print("--redo and --also need --resume", file=sys.stderr)
         return 2
-    if args.resume and json_path.exists():
+    if args.resume:
+        sources = [json_path] if json_path.exists() else []
+        sources += args.also
         try:
-            done = load_runs(json_path, meta, args.redo)
+            for src in sources:
+                more = load_runs(src, meta, args.redo)
+                twice = {(r.agent, r.seed) for r in more} & {(r.agent, r.seed) for r in done}
+                if twice:
+                    raise ValueError(f"--resume: {src} repeats the runs {sorted(twice)}")
+                done += more
+                previous = json.loads(src.read_text())["meta"]
+                meta["earlier_commands"] = [
+                    *meta.get("earlier_commands", []),
+                    *previous.get("earlier_commands", []),
+                    previous["command"],
+                ]
         except ValueError as e:
             print(e, file=sys.stderr)
             return 2
-        previous = json.loads(json_path.read_text())["meta"]
-        meta["earlier_commands"] = [
-            *previous.get("earlier_commands", []),
-            previous["command"],
-        ]
-        log.warning("--resume: %d runs kept from %s", len(done), json_path)
+        log.warning("--resume: %d runs kept from %s", len(done), ", ".join(map(str, sources)))
 
     def write(runs: list[RunResult], done: bool = False) -> str:
         meta["wall_s"] = time.perf_counter() - t0

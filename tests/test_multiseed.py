@@ -320,3 +320,14 @@ def test_one_seed_repeats_the_single_run_up_to_rounding(
     want = single.net.state_dict()
     for k, v in multi.net.network(0).state_dict().items():
         assert torch.allclose(v, want[k], atol=1e-3), k
+
+
+def test_eval_at_start_evaluates_each_seeds_starting_network(multi):
+    trainer = multi([0, 1], 100, "start", evaluate=True)
+    trainer.cfg.eval_at_start = True
+    starts = [copy.deepcopy(trainer.net.network(i)) for i in range(2)]
+    trainer.run()
+    for slot, net in zip(trainer.slots, starts, strict=True):
+        first = slot.metrics.rows[0]
+        assert first["step"] == 0.0  # before any step
+        assert first == {"step": 0.0, **slot.evaluate(net)}  # the starting network's figures

@@ -187,3 +187,22 @@ def test_resume_checks_findrl_overrides_only_with_findrl_runs_and_redo_drops(vs_
     (tmp_path / "bad.json").write_text("{}")
     with pytest.raises(ValueError, match=r"not a readable vs_sb3\.json"):
         vs_sb3.load_runs(tmp_path / "bad.json", meta)
+
+
+def test_resume_also_merges_files_and_refuses_a_run_in_two(vs_sb3, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(vs_sb3, "sb3_available", lambda: True)
+    monkeypatch.setattr(vs_sb3, "make_world", lambda *a, **k: pytest.fail("nothing to run"))
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    _write_json(vs_sb3, tmp_path / "a" / "vs_sb3.json", [_run(vs_sb3, "sb3_dqn", 0, 20.0)])
+    _write_json(vs_sb3, tmp_path / "b" / "vs_sb3.json", [_run(vs_sb3, "sb3_dqn", 1, 30.0)])
+    out = tmp_path / "all"
+    argv = ["--resume", "--agents", "sb3_dqn", "--seeds", "0", "1", "--out", str(out)]
+    also = ["--also", str(tmp_path / "a" / "vs_sb3.json"), str(tmp_path / "b" / "vs_sb3.json")]
+    assert vs_sb3.main([*argv, *also]) == 0
+    doc = json.loads((out / "vs_sb3.json").read_text())
+    assert doc["summary"]["agents"]["sb3_dqn"]["cpu_to_target_per_seed"] == [20.0, 30.0]
+    # the merged file again, with one of its sources: seed 0 twice
+    assert vs_sb3.main([*argv, "--also", str(tmp_path / "a" / "vs_sb3.json")]) == 2
+    assert "repeats the runs [('sb3_dqn', 0)]" in capsys.readouterr().err
+    assert vs_sb3.main(["--also", str(tmp_path / "a" / "vs_sb3.json"), "--out", str(out)]) == 2
