@@ -827,7 +827,15 @@ def run_all(
             r.final["turns"],
             r.train_s,
         )
-    return summarise(runs, target), runs
+    return summarise(selected(runs, agents, seeds), target), runs
+
+
+def selected(runs: Sequence[RunResult], agents: Sequence[str], seeds: Sequence[int]) -> list:
+    """The runs of these agents and seeds, by agent in ``agents``' order then seed (the
+    table's; runs kept by ``--resume`` for other agents or seeds stay in vs_sb3.json's runs)."""
+    rank = {a: i for i, a in enumerate(agents)}
+    keep = [r for r in runs if r.agent in rank and r.seed in seeds]
+    return sorted(keep, key=lambda r: (rank[r.agent], list(seeds).index(r.seed)))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -913,10 +921,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     def write(runs: list[RunResult], done: bool = False) -> str:
         meta["wall_s"] = time.perf_counter() - t0
         meta["complete"] = done
-        md = markdown(summarise(runs, args.target), runs, meta)
+        table = selected(runs, args.agents, args.seeds)
+        md = markdown(summarise(table, args.target), table, meta)
         args.out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(args.out / "vs_sb3.md", md)
-        doc = {"meta": meta, "summary": summarise(runs, args.target)}
+        doc = {"meta": meta, "summary": summarise(table, args.target)}
         doc["runs"] = [asdict(r) for r in runs]
         atomic_write_text(args.out / "vs_sb3.json", json.dumps(doc, indent=2, default=str))
         return md

@@ -206,3 +206,17 @@ def test_resume_also_merges_files_and_refuses_a_run_in_two(vs_sb3, tmp_path, mon
     assert vs_sb3.main([*argv, "--also", str(tmp_path / "a" / "vs_sb3.json")]) == 2
     assert "repeats the runs [('sb3_dqn', 0)]" in capsys.readouterr().err
     assert vs_sb3.main(["--also", str(tmp_path / "a" / "vs_sb3.json"), "--out", str(out)]) == 2
+
+
+def test_the_table_is_the_asked_agents_and_seeds_the_file_keeps_all(vs_sb3, tmp_path, monkeypatch):
+    monkeypatch.setattr(vs_sb3, "sb3_available", lambda: True)
+    monkeypatch.setattr(vs_sb3, "make_world", lambda *a, **k: pytest.fail("nothing to run"))
+    runs = [_run(vs_sb3, a, s, 10.0 + s) for s in (0, 1) for a in ("sb3_dqn", "sb3_ppo")]
+    _write_json(vs_sb3, tmp_path / "vs_sb3.json", runs)
+    argv = ["--resume", "--agents", "sb3_ppo", "--seeds", "1", "--out", str(tmp_path)]
+    assert vs_sb3.main(argv) == 0
+    doc = json.loads((tmp_path / "vs_sb3.json").read_text())
+    assert list(doc["summary"]["agents"]) == ["sb3_ppo"]
+    assert doc["summary"]["agents"]["sb3_ppo"]["seeds"] == [1]
+    assert len(doc["runs"]) == 4  # the others stay for a later --resume
+    assert "sb3_dqn" not in (tmp_path / "vs_sb3.md").read_text()
