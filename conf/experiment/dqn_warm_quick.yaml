@@ -9,8 +9,9 @@
 # - Evaluated at its start (the warm-up policy, agent.dqn.eval_at_start) and every 50
 #   episodes (not 500): the time to target is read at the first evaluation that reaches
 #   it, so coarse spacing inflated it.
-# Measured (seeds 0-2, one torch thread, loaded 2-core machine): 0.96 after 3.1-4.6 CPU s
-# (dqn_warm_fast: 15 CPU s), final return -1.23/-1.49/-1.34 on the bench's final episodes.
+# Measured by bench/vs_sb3.py (seeds 0-2, one torch thread, loaded 2-core machine): 0.96 after
+# 3.7/3.5/3.2 CPU s (dqn_warm_fast: 16.6/15.4/14.3; SB3 DQN 24.0/36.1/42.1; SB3 PPO
+# 57.9/67.6/60.4), final return -1.23/-1.49/-1.34 (SB3 DQN mean -1.44, SB3 PPO -1.40).
 # The warm start does not survive DQN's first updates (success falls to about 0 within
 # 100 episodes, then DQN relearns in about 1.5 CPU s); dqn_warm keeps the paper's stream.
 defaults:
