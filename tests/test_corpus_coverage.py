@@ -119,23 +119,31 @@ def test_default_corpus_says_okay_as_an_acknowledgement(default_corpus):
     assert eld[("okay", "acknowledge")] >= 1
 
 
-@pytest.mark.parametrize("name", ["eld_utterances_independent.tsv", "eld_utterances_dev.tsv"])
+HAND_WRITTEN = [
+    "eld_utterances_independent.tsv",
+    "eld_utterances_dev.tsv",
+    "eld_utterances_fresh.tsv",
+]
+
+
+@pytest.mark.parametrize("name", HAND_WRITTEN)
 def test_hand_written_sets_never_occur_in_the_training_corpus(default_corpus, name):
     corpus = {normalise(m.text) for t in default_corpus for m in t.moves if m.text.strip()}
     seen = [x for x in _texts(name) if normalise(x) in corpus]
     assert seen == []
 
 
-def test_test_and_dev_sets_share_no_utterance():
-    test = {normalise(x) for x in _texts("eld_utterances_independent.tsv")}
-    dev = {normalise(x) for x in _texts("eld_utterances_dev.tsv")}
-    assert test & dev == set()
+def test_test_dev_and_fresh_sets_share_no_utterance():
+    sets = {name: {normalise(x) for x in _texts(name)} for name in HAND_WRITTEN}
+    for i, a in enumerate(HAND_WRITTEN):
+        for b in HAND_WRITTEN[i + 1 :]:
+            assert sets[a] & sets[b] == set(), (a, b)
 
 
-def test_common_set_is_kept_apart_from_both():
-    # the hand-written lines a version of the corpus said too ("yes", "okay") are their own set
+def test_common_set_is_kept_apart_from_the_others():
+    # the hand-written lines the training data says too ("yes", "okay") are their own set
     common = {normalise(x) for x in _texts("eld_utterances_common.tsv")}
-    for name in ("eld_utterances_independent.tsv", "eld_utterances_dev.tsv"):
+    for name in HAND_WRITTEN:
         assert common & {normalise(x) for x in _texts(name)} == set()
 
 

@@ -13,8 +13,9 @@ from findrl.perception.da_phrases import (
     load_phrases,
     phrase_file,
     phrases_digest,
+    unused_eld_das,
 )
-from tests.test_corpus_coverage import normalise
+from tests.test_corpus_coverage import HAND_WRITTEN, normalise
 
 
 def _texts(name: str) -> list[str]:
@@ -30,10 +31,16 @@ def phrases(study_task):
 
 def test_every_pair_is_allowed_and_every_slotless_da_is_covered(study_task, phrases):
     groups, expanded = phrases
+    unused = unused_eld_das(study_task)
+    assert unused == ("query_w",)  # find_study's ELD actions never allow a wh-question
     for g in groups:
-        assert g.da in study_task.eld_action(g.action).das
+        # a DA no ELD action allows goes with action none
+        assert g.da in study_task.eld_action(g.action).das or (
+            g.action == "none" and g.da in unused
+        )
         assert set(g.after) <= set(study_task.hel_action_names)
     pairs = {(g.action, g.da) for g in groups}
+    assert {("none", d) for d in unused} <= pairs  # the classifier learns every DA
     for action in ("acknowledge", "affirm", "negate", "none"):
         for da in study_task.eld_action(action).das:
             assert (action, da) in pairs
@@ -41,7 +48,7 @@ def test_every_pair_is_allowed_and_every_slotless_da_is_covered(study_task, phra
     assert all("{" not in t for t, _, _ in expanded)
 
 
-@pytest.mark.parametrize("name", ["eld_utterances_independent.tsv", "eld_utterances_dev.tsv"])
+@pytest.mark.parametrize("name", HAND_WRITTEN)
 def test_hand_written_sets_never_occur_among_the_phrases(study_task, phrases, name):
     # every filling of every placeholder, not only the drawn ones
     groups, _ = phrases

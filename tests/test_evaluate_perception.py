@@ -183,7 +183,9 @@ def test_command_exits_2_with_the_message_and_no_traceback(tmp_path, capsys):
         assert f"{p}:2: field 'da' = 'ack'" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("name", ["eld_utterances_independent.tsv", "eld_utterances_dev.tsv"])
+@pytest.mark.parametrize(
+    "name", ["eld_utterances_independent.tsv", "eld_utterances_dev.tsv", "eld_utterances_fresh.tsv"]
+)
 def test_shipped_sets_read_and_cover_every_eld_da(study_task, name):
     items = read_annotations(DATA_DIR / name, study_task)
     main_tags = {u.main_da for u in items}
@@ -194,3 +196,6 @@ def test_shipped_sets_read_and_cover_every_eld_da(study_task, name):
         assert len(items) >= 240
         counts = {d: sum(u.main_da == d for u in items) for d in eld_das}
         assert min(counts.values()) >= 10, counts
+    if name == "eld_utterances_fresh.tsv":  # every DA of the scheme, query_w too
+        assert len(items) >= 120
+        assert main_tags == set(study_task.dialogue_acts)

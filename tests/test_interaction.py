@@ -190,8 +190,14 @@ def test_perception_combines_extraction_and_dialogue_act(study_task, rules):
     # pointing alone: give L without a DA
     heard = p.perceive("<point cabinet>", t)
     assert (heard.action, heard.da, heard.l, heard.text) == ("give_l", "none", "cabinet", "")
-    # a colour without a kind to attach it to: the robot asks which object
-    assert "which object" in p.perceive("the green one", t).problem
+    # a colour that several objects share, with no kind to attach it to: the first of them
+    # (HEL verifies it) rather than asking again; a kind said after it picks the object
+    heard = p.perceive("the green one", t)
+    assert heard.problem is None and (heard.action, heard.ot) == ("give_ot", "green_cup")
+    assert p.perceive("the green one, the ball", t).ot == "green_ball"
+    assert p.perceive("the white one", t).ot == "white_ball"  # the only white object
+    t.eld_move("give_ot", "instruct", ot="ball")
+    assert p.perceive("the green one", t).ot == "green_ball"  # the kind HEL believes
     t.eld_move("give_ot", "instruct", ot="cup")
     heard = p.perceive("the green one", t)
     assert (heard.action, heard.ot) == ("give_ot", "green_cup")

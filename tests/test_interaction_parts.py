@@ -247,6 +247,46 @@ def test_yes_after_a_verification_is_an_acceptance(study_task, after):
     assert heard.confidence == pytest.approx(0.7)
 
 
+@pytest.mark.parametrize("after", ["verify_o", "verify_l", "verify_ot"])
+@pytest.mark.parametrize("text", ["no thanks", "i don't think that's it", "not really"])
+def test_words_that_say_no_are_never_an_acceptance(study_task, after, text):
+    # the classifier takes them for a yes: the words still keep them from accepting
+    p = _perception(study_task, FixedProba({"reply_y": 0.6, "state_y": 0.2, "reply_n": 0.2}))
+    heard = p.perceive(text, _after(study_task, after))
+    assert (heard.action, heard.da) == ("negate", "reply_n"), heard
+    # with a yes-word too the DA decides
+    assert p.perceive(f"yes, {text}", _after(study_task, after)).action == "affirm"
+    # an acknowledgement that says no answers the verification: a no
+    p = _perception(study_task, FixedProba({"acknowledge": 0.7, "reply_n": 0.2, "state_n": 0.1}))
+    heard = p.perceive(text, _after(study_task, after))
+    assert (heard.action, heard.da) == ("negate", "reply_n"), heard
+    assert heard.confidence == pytest.approx(0.9)
+
+
+@pytest.mark.parametrize("after", [None, "verify_o", "request_l", "acknowledge"])
+def test_a_wh_question_to_the_robot_is_recognised_as_action_none(study_task, after):
+    # no ELD action of find_study allows query_w: perception still perceives it, as action none
+    proba = {"query_w": 0.7, "query_yn": 0.2, "none": 0.1}
+    heard = _perception(study_task, FixedProba(proba)).perceive(
+        "where did you look", _after(study_task, after)
+    )
+    assert heard.problem is None and (heard.action, heard.da) == ("none", "query_w"), heard
+    assert heard.confidence == pytest.approx(0.7 / 0.8)  # among the slot-less DAs (not query_yn)
+    t = _after(study_task, after)
+    t.eld_move(heard.action, heard.da)  # the tracker and the observation take it
+    assert t.observation(list(study_task.hel_pairs))["observation"].sum() == 5
+
+
+def test_drawn_out_and_english_words_are_not_unknown_words(study_task):
+    p = _perception(study_task, FixedProba({"reply_n": 0.8, "acknowledge": 0.2}))
+    t = _after(study_task, "verify_o")
+    assert p.perceive("nooo", t).problem is None  # "no", drawn out
+    assert p.perceive("negative", t).problem is None  # an English word: the classifier reads it
+    heard = p.perceive("blorf zzyzx", t)
+    assert heard.problem_kind is InputProblem.unknown_words
+    assert p.perceive("s d", t).problem_kind is InputProblem.unknown_words  # letters: no words
+
+
 def test_the_trained_classifier_keeps_the_rule(study_task, study_da_folder):
     from findrl.perception.da_classifier import DaClassifier
 

@@ -26,7 +26,16 @@ give O_T and L; the ALBERT DA classifier gives the dialogue act. How the two com
   an acknowledgement, whatever DA the classifier gives them (affirm and its DAs are left out
   of the choice, and ``instruct`` counts only as a negation). Right after a verification ELD
   answers it: an acknowledgement ("okay", "right") is a yes (its probability counts for
-  affirm's first DA, ``reply_y``);
+  affirm's first DA, ``reply_y``); but words that say no and not yes ("no thanks", "i don't
+  think that's it") are never an acceptance either (accepting the shown object ends the trial);
+* a DA of the task's scheme that no ELD action allows (find_study: ``query_w``, a wh-question
+  to the robot such as "where did you look?") is still recognised (the classifier learns it
+  from its phrases, :func:`~findrl.perception.da_phrases.unused_eld_das`): the move is the
+  action ``none`` with that DA, as it gives no slot value;
+* a colour said alone that several objects share ("the red one", with no kind said or
+  known) gives the first object of that colour in the task's order, and a bare kind after a
+  colour said alone ("the white one, the ball") gives the object of both: HEL verifies it
+  rather than asking again about what was just said;
 * pointing alone is give L with no DA.
 
 The classifier reads HEL's previous action too when it was trained with
@@ -44,7 +53,8 @@ become spaces and undecodable bytes (U+FFFD from the console's replacement decod
 surrogates) make it :attr:`InputProblem.unusable`; a line longer than
 :data:`MAX_UTTERANCE_CHARS` is :attr:`InputProblem.too_long` (asked again, not truncated: a
 truncated line is not what the person said); a line with no word of the task's language (no
-word the corpus, the task or the short answers know: only symbols, emoji, another script) is
+word the corpus, the task, the short answers or the classifier know, even drawn out as in
+"nooo", and no English word of CMUdict: only symbols, emoji, another script, made-up words) is
 :attr:`InputProblem.unknown_words`, never a move; a malformed gesture (``<point>``,
 ``<point nowhere>``, a stray ``<`` or ``>``) is asked again with the allowed locations.
 """
@@ -52,6 +62,7 @@ word the corpus, the task or the short answers know: only symbols, emoji, anothe
 from __future__ import annotations
 
 import logging
+import re
 import unicodedata
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -64,7 +75,8 @@ from findrl.interaction.session import Heard, InputProblem, parse_gestures
 from findrl.interaction.tracker import TrialTracker
 from findrl.perception.action_extractor import ActionExtractor
 from findrl.perception.da_classifier import DaClassifierConfig, DaContext
-from findrl.perception.phonetic import PhoneticConfig, tokenize
+from findrl.perception.da_phrases import unused_eld_das
+from findrl.perception.phonetic import PhoneticConfig, pronunciations, tokenize
 from findrl.perception.pointing import (
     CameraCalibration,
     PointingConfig,
@@ -91,7 +103,15 @@ MAX_UTTERANCE_CHARS = 1000
 _UNDECODABLE = "\ufffd"
 
 _GIVES = ("give_ot", "give_l", "give_ot_l")
-_NEGATIVE = frozenset({"no", "not", "nope", "nah", "wrong", "isn't", "isnt", "don't", "never"})
+_NEGATIVE = frozenset(
+    {"no", "not", "nope", "nah", "nay", "wrong", "isn't", "isnt", "don't", "never", "negative"}
+    | {"nothing", "nowhere", "neither", "nor"}
+)
+#: Words that say yes: with one of them a move with a negative word can still accept ("yes,
+#: nothing else"); without, a negative word ("no thanks", "i don't think so") never accepts.
+_YES = frozenset({"yes", "yeah", "yep", "yup", "ya", "aye", "correct", "exactly", "indeed"})
+#: A letter said three or more times in a row ("nooo", "mmm", "yesss"): drawn out speech.
+_DRAWN_OUT = re.compile(r"(.)\1{2,}")
 #: Words that make an instruction a rejection of what HEL shows ("put it back", "try somewhere
 #: else", "another place") rather than an acceptance ("bring it here").
 _REJECTING = _NEGATIVE | frozenset({"back", "else", "elsewhere", "another", "other", "different"})
@@ -265,12 +285,12 @@ class Perception:
                 problem_kind=kind,
             )
         tokens = tokenize(text)
-        if pointing is not None and not any(t in self.known for t in tokens):
+        if pointing is not None and not any(self._known(t) for t in tokens):
             text = ""  # a gesture with noise around it (symbols, unknown words): the gesture
         kind = None if tracker.hel_ot is None else self.task.kind_of(tracker.hel_ot)
         ex = self.extractor.extract(text, pointing, kind_hint=kind)
         corrections = {c.heard: c.task_word for c in ex.corrections}
-        if text.strip() and ex.action.name == "none" and not any(t in self.known for t in tokens):
+        if text.strip() and ex.action.name == "none" and not any(self._known(t) for t in tokens):
             # no word of the task's language (unknown words, or none at all: symbols, emoji,
             # another script): never a move
             unknown = ", ".join(repr(t[:20]) for t in (tokens or text.split())[:3])
@@ -282,7 +302,8 @@ class Perception:
                 problem_kind=InputProblem.unknown_words,
             )
         action = ex.action.name
-        if action in ("give_ot", "give_ot_l") and ex.ot is None:
+        ot = _resolved_ot(self.task, ex, kind)
+        if action in ("give_ot", "give_ot_l") and ot is None:
             return Heard(
                 text,
                 "none",
@@ -316,13 +337,26 @@ class Perception:
             text,
             da,
             action,
-            ot=ex.ot if action in ("give_ot", "give_ot_l") else None,
+            ot=ot if action in ("give_ot", "give_ot_l") else None,
             l=ex.l if action in ("give_l", "give_ot_l") else None,
             pointing=pointing,
             gold_text=gold,
             corrections=corrections,
             confidence=confidence,
         )
+
+    def _known(self, token: str) -> bool:
+        """A word of the task's language: one the corpus, the task, the short answers or the
+        classifier know, drawn out or not ("nooo" is "no", "mmm" is "mm"), or an English word
+        of CMUdict of two letters or more ("cool", "negative": the classifier reads it, and its
+        confidence decides; single letters such as "s" or "d" are no words)."""
+        if token in self.known:
+            return True
+        if _DRAWN_OUT.search(token) and any(
+            _DRAWN_OUT.sub(r, token) in self.known for r in (r"\1", r"\1\1")
+        ):
+            return True
+        return len(token) > 1 and token.isalpha() and bool(pronunciations(token))
 
     def _words(self, words: str) -> tuple[str, str | None]:
         """The recognised text of the input's words, and the gold text where known."""
@@ -383,22 +417,36 @@ class Perception:
         """The slot-less action, its DA and the DA's probability among the candidates."""
         names = [a for a in _SLOTLESS if a in self.task.eld_action_names]
         negative = any(t in _REJECTING for t in tokens)
+        says_no = any(t in _NEGATIVE or t.endswith("n't") for t in tokens) and not any(
+            t in _YES for t in tokens
+        )
         affirm_das = set(self.task.eld_action("affirm").das) if "affirm" in names else set()
         owners = {
             d: [a for a in names if d in self.task.eld_action(a).das]
             for a in names
             for d in self.task.eld_action(a).das
         }
+        if "none" in names:
+            # a DA of the scheme no ELD action allows (find_study: query_w, a wh-question to
+            # the robot) is recognised, and changes no slot: the action none
+            for d in unused_eld_das(self.task):
+                if d in proba:
+                    owners[d] = ["none"]
         proba = dict(proba)
-        if previous_hel not in VERIFICATIONS:  # nothing to accept
+        if previous_hel not in VERIFICATIONS or says_no:
+            # nothing to accept; or the words say no and not yes ("no thanks", "i don't think
+            # that's it"): accepting ends the trial, so a no is never taken for a yes
             owners = {d: [a for a in own if a != "affirm"] for d, own in owners.items()}
-        elif "affirm" in names:
-            # ELD answers HEL's question: "okay" / "right" to "is this it?" is a yes (the
-            # acknowledgement's probability goes to affirm's first DA)
-            yes = self.task.eld_action("affirm").das[0]
+        answer = {False: "affirm", True: "negate"}[says_no]
+        if previous_hel in VERIFICATIONS and answer in names:
+            # ELD answers HEL's question: "okay" / "right" to "is this it?" is a yes, "no
+            # thanks" a no (the acknowledgement's probability goes to affirm's first DA, or,
+            # when the words say no, to negate's likeliest DA)
+            answer_das = list(self.task.eld_action(answer).das)
+            to = _best(proba, answer_das) if says_no else answer_das[0]
             for d, own in list(owners.items()):
                 if own == ["acknowledge"]:
-                    proba[yes] = proba.get(yes, 0.0) + proba.pop(d, 0.0)
+                    proba[to] = proba.get(to, 0.0) + proba.pop(d, 0.0)
                     del owners[d]
         for d, own in owners.items():
             if "negate" in own and (len(own) > 1 or d in affirm_das):
@@ -410,6 +458,32 @@ class Perception:
         mass = sum(proba.get(d, 0.0) for d in das)
         confidence = proba.get(da, 0.0) / mass if mass > 0 else 0.0
         return owners[da][0], da, confidence
+
+
+def _resolved_ot(task: FindTask, ex: Any, kind_hint: str | None) -> str | None:
+    """The O_T a give action gives: the extractor's, made as specific as the words allow.
+
+    * A bare kind after a colour said alone ("the white one, the ball") is that colour's object
+      of the kind.
+    * A colour alone that several objects share ("the red one", with no kind said or known):
+      the first of them in the task's order (the extractor gives none; HEL verifies it, and ELD
+      corrects a wrong guess, as after any mishearing) rather than asking again about what was
+      just said. A colour no object has gives nothing.
+    """
+    ot = ex.ot
+    colours = [m.colour for m in ex.objects if m.colour_only and m.colour is not None]
+    if not colours:
+        return ot
+    colour = colours[-1]
+    if ot is not None and task.has("kind", ot):
+        named = [o.name for o in task.objects if o.colour == colour and o.kind == ot]
+        return named[0] if named else ot
+    if ot is not None:
+        return ot
+    same = [o for o in task.objects if o.colour == colour]
+    if kind_hint is not None:
+        same = [o for o in same if o.kind == kind_hint] or same
+    return same[0].name if same else None
 
 
 def _gold_text(path: Path) -> str | None:

@@ -11,7 +11,10 @@ mapping with one key, ``groups``: a list of groups, each with
 
 ==========  =====================================================================================
 action      ELD's action (a name of the task's ``eld_actions``)
-da          the dialogue act, one the task allows for that action
+da          the dialogue act, one the task allows for that action; with action ``none`` also a
+            DA of the task's scheme that **no** ELD action allows (find_study: ``query_w``, a
+            wh-question to the robot), so that the classifier knows every DA of the scheme;
+            perception gives such a move the action ``none`` (it changes no slot)
 after       HEL's previous actions the phrases are said after (names of the task's
             ``hel_actions``; ``none``: at the trial's start, or with no context)
 texts       the phrases; placeholders ``{ot}`` (an object: colour and kind word, "red mug"),
@@ -54,6 +57,7 @@ __all__ = [
     "load_phrases",
     "phrase_file",
     "phrases_digest",
+    "unused_eld_das",
 ]
 
 #: ``phrases: builtin`` names the shipped file.
@@ -117,8 +121,10 @@ def load_phrases(name: str, task: FindTask) -> list[PhraseGroup]:
             if k not in items:
                 f.fail(node, f"{key}.{k}", f"missing; a group has {', '.join(_KEYS)}", None)
         action = f.choice(items["action"], f"{key}.action", task.eld_action_names, "ELD action")
-        das = task.eld_action(action).das
-        da = f.choice(items["da"], f"{key}.da", tuple(das), f"DA of ELD {action}")
+        das = tuple(task.eld_action(action).das)
+        if action == "none":
+            das += unused_eld_das(task)
+        da = f.choice(items["da"], f"{key}.da", das, f"DA of ELD {action}")
         after = tuple(f.strings(items["after"], f"{key}.after"))
         for i, a in enumerate(after):
             if a not in hel:
@@ -137,6 +143,14 @@ def load_phrases(name: str, task: FindTask) -> list[PhraseGroup]:
             texts.append(text)
         out.append(PhraseGroup(action, da, after, tuple(texts)))
     return out
+
+
+def unused_eld_das(task: FindTask) -> tuple[str, ...]:
+    """The DAs of the task's scheme that no ELD action allows (find_study: ``query_w``), in
+    tag order, ``none`` never among them: the classifier learns them from the phrases alone,
+    and perception perceives them as the action ``none``."""
+    used = {d for a in task.eld_actions for d in a.das}
+    return tuple(d for d in task.dialogue_acts if d not in used and d != "none")
 
 
 def _fillers(task: FindTask) -> dict[str, list[str]]:
