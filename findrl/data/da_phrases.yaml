@@ -405,9 +405,6 @@ groups:
       - "ah"
       - "oh, okay"
       - "i see, okay"
-      - "mhmm"
-      - "mm hm"
-      - "cool, thanks"
       - "cool beans"
       - "very good"
       - "lovely"
@@ -442,18 +439,6 @@ groups:
       - "can we continue?"
       - "you see what i mean?"
       - "does that help?"
-      - "did you hear me?"
-      - "did you follow that?"
-      - "did that come across?"
-      - "do you see what i'm after?"
-      - "understand what i want?"
-      - "follow what i'm saying?"
-      - "see what i'm getting at?"
-      - "are you clear on what i need?"
-      - "do you know what i'm after?"
-      - "you know what i'm asking?"
-      - "get what i said?"
-      - "did i make myself clear?"
   # ---------------------------------------------------------------- affirm
   - action: affirm
     da: reply_y

@@ -113,8 +113,11 @@ _YES = frozenset({"yes", "yeah", "yep", "yup", "ya", "aye", "correct", "exactly"
 #: A letter said three or more times in a row ("nooo", "mmm", "yesss"): drawn out speech.
 _DRAWN_OUT = re.compile(r"(.)\1{2,}")
 #: Words that make an instruction a rejection of what HEL shows ("put it back", "try somewhere
-#: else", "another place") rather than an acceptance ("bring it here").
-_REJECTING = _NEGATIVE | frozenset({"back", "else", "elsewhere", "another", "other", "different"})
+#: else", "another place", "put it down again", "leave it") rather than an acceptance ("bring
+#: it here").
+_REJECTING = _NEGATIVE | frozenset(
+    {"back", "else", "elsewhere", "another", "other", "different", "again", "away", "down", "leave"}
+)
 _SLOTLESS = ("acknowledge", "affirm", "negate", "none")
 #: Yes/no/okay words a person says whether or not the corpus has them: never "unknown words".
 _SHORT_ANSWERS = frozenset(
