@@ -248,7 +248,7 @@ def test_yes_after_a_verification_is_an_acceptance(study_task, after):
 
 
 @pytest.mark.parametrize("after", ["verify_o", "verify_l", "verify_ot"])
-@pytest.mark.parametrize("text", ["no thanks", "i don't think that's it", "not really"])
+@pytest.mark.parametrize("text", ["no thanks", "i don't think that's it", "not really", "nooo"])
 def test_words_that_say_no_are_never_an_acceptance(study_task, after, text):
     # the classifier takes them for a yes: the words still keep them from accepting
     p = _perception(study_task, FixedProba({"reply_y": 0.6, "state_y": 0.2, "reply_n": 0.2}))

@@ -355,9 +355,7 @@ class Perception:
         confidence decides; single letters such as "s" or "d" are no words)."""
         if token in self.known:
             return True
-        if _DRAWN_OUT.search(token) and any(
-            _DRAWN_OUT.sub(r, token) in self.known for r in (r"\1", r"\1\1")
-        ):
+        if any(f in self.known for f in _plain_forms(token)):
             return True
         return len(token) > 1 and token.isalpha() and bool(pronunciations(token))
 
@@ -419,9 +417,10 @@ class Perception:
     ) -> tuple[str, str, float]:
         """The slot-less action, its DA and the DA's probability among the candidates."""
         names = [a for a in _SLOTLESS if a in self.task.eld_action_names]
-        negative = any(t in _REJECTING for t in tokens)
-        says_no = any(t in _NEGATIVE or t.endswith("n't") for t in tokens) and not any(
-            t in _YES for t in tokens
+        forms = {f for t in tokens for f in _plain_forms(t)}  # "nooo" says "no"
+        negative = bool(forms & _REJECTING)
+        says_no = bool(forms & _NEGATIVE or any(t.endswith("n't") for t in tokens)) and not (
+            forms & _YES
         )
         affirm_das = set(self.task.eld_action("affirm").das) if "affirm" in names else set()
         owners = {
@@ -461,6 +460,14 @@ class Perception:
         mass = sum(proba.get(d, 0.0) for d in das)
         confidence = proba.get(da, 0.0) / mass if mass > 0 else 0.0
         return owners[da][0], da, confidence
+
+
+def _plain_forms(token: str) -> tuple[str, ...]:
+    """The token and, drawn out ("nooo", "yesss"), its forms with each run of three or more
+    letters said once and twice ("no", "noo")."""
+    if not _DRAWN_OUT.search(token):
+        return (token,)
+    return (token, _DRAWN_OUT.sub(r"\1", token), _DRAWN_OUT.sub(r"\1\1", token))
 
 
 def _resolved_ot(task: FindTask, ex: Any, kind_hint: str | None) -> str | None:
