@@ -195,6 +195,7 @@ def test_perception_combines_extraction_and_dialogue_act(study_task, rules):
     heard = p.perceive("the green one", t)
     assert heard.problem is None and (heard.action, heard.ot) == ("give_ot", "green_cup")
     assert p.perceive("the green one, the ball", t).ot == "green_ball"
+    assert p.perceive("not the green one, the ball", t).ot == "ball"
     assert p.perceive("the white one", t).ot == "white_ball"  # the only white object
     t.eld_move("give_ot", "instruct", ot="ball")
     assert p.perceive("the green one", t).ot == "green_ball"  # the kind HEL believes

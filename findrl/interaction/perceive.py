@@ -73,7 +73,7 @@ import numpy as np
 
 from findrl.interaction.session import Heard, InputProblem, parse_gestures
 from findrl.interaction.tracker import TrialTracker
-from findrl.perception.action_extractor import ActionExtractor
+from findrl.perception.action_extractor import ActionExtractor, Extraction
 from findrl.perception.da_classifier import DaClassifierConfig, DaContext
 from findrl.perception.da_phrases import unused_eld_das
 from findrl.perception.phonetic import PhoneticConfig, pronunciations, tokenize
@@ -470,11 +470,11 @@ def _plain_forms(token: str) -> tuple[str, ...]:
     return (token, _DRAWN_OUT.sub(r"\1", token), _DRAWN_OUT.sub(r"\1\1", token))
 
 
-def _resolved_ot(task: FindTask, ex: Any, kind_hint: str | None) -> str | None:
+def _resolved_ot(task: FindTask, ex: Extraction, kind_hint: str | None) -> str | None:
     """The O_T a give action gives: the extractor's, made as specific as the words allow.
 
     * A bare kind after a colour said alone ("the white one, the ball") is that colour's object
-      of the kind.
+      of the kind, unless the words say no ("not the red one, the ball": a ball).
     * A colour alone that several objects share ("the red one", with no kind said or known):
       the first of them in the task's order (the extractor gives none; HEL verifies it, and ELD
       corrects a wrong guess, as after any mishearing) rather than asking again about what was
@@ -486,6 +486,8 @@ def _resolved_ot(task: FindTask, ex: Any, kind_hint: str | None) -> str | None:
         return ot
     colour = colours[-1]
     if ot is not None and task.has("kind", ot):
+        if any(f in _NEGATIVE for t in ex.tokens for f in _plain_forms(t)):
+            return ot
         named = [o.name for o in task.objects if o.colour == colour and o.kind == ot]
         return named[0] if named else ot
     if ot is not None:
