@@ -17,7 +17,7 @@ from findrl.execution import LoggingRobot, RobotConfig, SilentSpeech, TextGenera
 from findrl.interaction.execute import MoveExecutor
 from findrl.interaction.perceive import Perception, PerceptionConfig, default_calibration
 from findrl.interaction.session import InteractionConfig, InteractiveSession, parse_gestures
-from findrl.interaction.study import UserStudyReport, judge_input, measure_session
+from findrl.interaction.study import StudyConfig, UserStudyReport, judge_input, measure_session
 from findrl.interaction.virtual import (
     Channel,
     GoldInput,
@@ -29,6 +29,7 @@ from findrl.interaction.virtual import (
 from findrl.perception import ActionExtractor, PhoneticLexicon, PointingRecognizer
 from findrl.perception.da_classifier import DaClassifier
 from findrl.perception.phonetic import corpus_vocabulary, tokenize
+from findrl.perception.voices import HELD_OUT, VOICE_SET, Voice
 from findrl.policies import load_policy
 from findrl.task import Speaker
 
@@ -318,9 +319,36 @@ def test_the_measures_on_a_hand_made_log(study_task):
     t1.moves[1] = _hel("verify_l", "check", l="shelf")
     c = measure_session(study_task, [t0, t1], record)
     assert dict(c.rules) == {"redundant_request_ot": 1, "asked_again": 2, "precondition": 1}
+    assert (c.words, c.word_errors) == (0, 0)  # typed text: no word accuracy
+    # the same record spoken: every input with words counts its recognised words against the
+    # gold ones ("i need the red cup" -> "bread cop": 5 errors; -> "... green cup": 1)
+    record.voice = "flite:slt@150"
+    c = measure_session(study_task, [t0, t1], record)
+    assert (c.words, c.word_errors) == (5 + 3 + 3 + 1 + 2 + 5 + 5, 5 + 1)
+    v = UserStudyReport("hbatn", "wav", c, by_voice={"flite:slt@150": c}).measures()
+    assert v["word_accuracy"] == 1 - 6 / 24
     table = UserStudyReport("hbatn", "text", c).to_markdown()
     assert "| Avg. #Turns | Success Rate | Non-eligible Actions | SSREs | Wrong DAs |" in table
     assert "| paper | 6.3 | 96.00% | 9.80% | 6.40% | 15.14% | 13.64% | 98.11% |" in table
+    assert "By voice" not in table
+    spoken = UserStudyReport("hbatn", "wav", c, by_voice={"flite:slt@150": c})
+    assert "| flite:slt@150 (held out) | 1 | 2 | 24 | 0.750 | 50.00% |" in spoken.to_markdown()
+    assert spoken.to_json()["by_voice"]["flite:slt@150"]["counts"]["word_errors"] == 6
+
+
+def test_the_study_mixes_voices_with_the_held_out_one():
+    study = StudyConfig()
+    assert (study.participants, study.trials) == (12, 6)
+    voices = [Voice.parse(study.voice_of(i)) for i in range(study.participants)]
+    assert {(v.engine, v.name) for v in voices} == {(v.engine, v.name) for v in VOICE_SET}
+    assert (HELD_OUT.engine, HELD_OUT.name) in {(v.engine, v.name) for v in voices}
+    assert {v.rate for v in voices} == {175}  # no @rate: Voice.parse's default, overridden below
+    assert len({study.persona_of(i) for i in range(study.participants)}) == len(study.personas)
+    assert StudyConfig(voices=["en-us"]).voice_of(7) == "en-us"
+    with pytest.raises(ValueError, match=r"study\.voices\[1\] = 'flite:nobody'.*allowed: kal"):
+        StudyConfig(voices=["en-us", "flite:nobody"])
+    with pytest.raises(ValueError, match=r"study\.voices = \[\]: expected at least one"):
+        StudyConfig(voices=[])
 
 
 def test_the_entry_point_writes_the_table(study_da_folder, tmp_path):

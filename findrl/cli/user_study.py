@@ -5,7 +5,9 @@ Each participant is a :class:`~findrl.interaction.virtual.VirtualParticipant` wi
 ELD and every held-out persona of :mod:`findrl.participants.personas`, participant i the i-th
 mod their number; ``study.personas=[corpus]`` the corpus' ELD alone), in a full interactive
 session (perception with the DA classifier, the action extractor, pointing recognition and,
-with ``perception=wav``, speech recognition of espeak-ng's voice; the policy as HEL; execution
+with ``perception=wav``, speech recognition of the participant's synthetic voice,
+``study.voices``: by default the speech bench's five, espeak-ng's and flite's, the held-out
+``flite:slt`` among them, participant i the i-th mod their number; the policy as HEL; execution
 without speech or robot). The measures are the paper's Table "Results of the preliminary user study"
 (:mod:`findrl.interaction.study`). Writes into the run folder ``user_study.md`` /
 ``user_study.json`` and, per participant, ``participants/pNN/session.jsonl`` (the corpus
@@ -14,6 +16,7 @@ schema), ``gold.json`` (the participant's record) and ``wav/`` (channel wav)::
     python -m findrl.user_study +policy=hbatn study.participants=12 study.trials=6
     python -m findrl.user_study +policy=hbatn 'study.personas=[corpus]'   # the corpus' ELD only
     python -m findrl.user_study +policy=/tmp/dqnrun/best.pt perception=wav study.participants=2
+    python -m findrl.user_study +policy=hbatn perception=wav 'study.voices=[en-us]'  # one voice
 """
 
 from __future__ import annotations
@@ -79,6 +82,8 @@ def run(cfg: DictConfig, out: Path) -> UserStudyReport:
     total = StudyCounts()
     # in the study's order, each persona once
     by_persona = {name: StudyCounts() for name in dict.fromkeys(study.personas)}
+    speaks = channel == Channel.wav
+    by_voice: dict[str, StudyCounts] = {}
     start = time.perf_counter()
     for i in progress_iter(range(study.participants), "user study", "participant"):
         name = f"p{i:02d}"
@@ -86,9 +91,12 @@ def run(cfg: DictConfig, out: Path) -> UserStudyReport:
         folder.mkdir(parents=True, exist_ok=True)
         seed = study.seed + i
         who = study.persona_of(i)
+        pc = dataclasses.replace(study.participant, channel=Channel(channel))
+        if speaks:
+            pc = dataclasses.replace(pc, voice=study.voice_of(i))
         vp = VirtualParticipant(
             task,
-            dataclasses.replace(study.participant, channel=Channel(channel)),
+            pc,
             seed=seed,
             placement=None if study.own_room else (icfg.placement or None),
             wav_dir=folder / "wav",
@@ -129,16 +137,19 @@ def run(cfg: DictConfig, out: Path) -> UserStudyReport:
         counts = measure_session(task, logged, vp.record, max_turns=icfg.max_turns)
         total.add(counts)
         by_persona[who].add(counts)
+        if speaks:
+            by_voice.setdefault(vp.record.voice, StudyCounts()).add(counts)
         if len(result.trials) < study.trials:
             log.warning("%s: the session stopped after %d trials", name, len(result.trials))
         m = UserStudyReport(spec, channel, total).measures()
         elapsed = time.perf_counter() - start
         log.info(
-            "participant %d/%d (%s): %d trials, %d inputs in %.1f s (%.2f inputs/s); so far "
+            "participant %d/%d (%s%s): %d trials, %d inputs in %.1f s (%.2f inputs/s); so far "
             "success %.0f%%, non-eligible %.1f%%, SSRE %.1f%%, wrong DA %.1f%%, policy acc. %.1f%%",
             i + 1,
             study.participants,
             who,
+            f", {vp.record.voice}" if speaks else "",
             counts.trials,
             counts.inputs,
             elapsed,
@@ -155,6 +166,7 @@ def run(cfg: DictConfig, out: Path) -> UserStudyReport:
         total,
         seconds=time.perf_counter() - start,
         by_persona={k: v for k, v in by_persona.items() if v.participants},
+        by_voice=by_voice,
     )
     report.to_json(out / "user_study.json")
     report.to_markdown(out / "user_study.md")

@@ -60,6 +60,8 @@ from findrl.interaction.session import InputProblem
 from findrl.interaction.virtual import GoldInput, HelContext, ParticipantConfig, ParticipantRecord
 from findrl.participants.personas import PERSONAS
 from findrl.perception.phonetic import tokenize
+from findrl.perception.recognition import word_errors
+from findrl.perception.voices import HELD_OUT, VOICE_SET, Voice, VoiceError
 from findrl.task import FindTask, Speaker
 from findrl.utils.atomic import atomic_write_text
 
@@ -98,6 +100,12 @@ def _all_participants() -> list[str]:
     return [CORPUS_PARTICIPANT, *PERSONAS]
 
 
+def _all_voices() -> list[str]:
+    """The speech bench's voices (:data:`~findrl.perception.voices.VOICE_SET`, the held-out
+    ``flite:slt`` among them), at the participant's speed."""
+    return [f"{v.engine}:{v.name}" for v in VOICE_SET]
+
+
 @dataclass
 class StudyConfig:
     """The user study (the ``study`` group)."""
@@ -116,6 +124,12 @@ class StudyConfig:
     #: ELD) or a persona's name (its default parameters). Default: the corpus' ELD and every
     #: persona; ``[corpus]`` is the study of the corpus' ELD alone.
     personas: list[str] = field(default_factory=_all_participants)
+    #: Who speaks (channel ``wav``): participant i speaks with ``voices[i % len(voices)]``
+    #: (:meth:`~findrl.perception.voices.Voice.parse`: ``engine:name``, a bare espeak-ng
+    #: name, optionally ``@wpm``; without it, ``participant.speed``). Default: the speech
+    #: bench's five voices, two espeak-ng and three flite, the held-out ``flite:slt`` among
+    #: them; ``[en-us]`` is espeak-ng's plain voice alone. Ignored for typed text.
+    voices: list[str] = field(default_factory=_all_voices)
 
     def __post_init__(self) -> None:
         for name in ("participants", "trials"):
@@ -132,10 +146,24 @@ class StudyConfig:
                     f"study.personas[{i}] = {name!r}: unknown participant; allowed: "
                     f"{', '.join(_all_participants())}"
                 )
+        self.voices = [str(v) for v in self.voices]
+        if not self.voices:
+            raise ValueError(
+                f"study.voices = []: expected at least one voice, e.g. {', '.join(_all_voices())}"
+            )
+        for i, spec in enumerate(self.voices):
+            try:
+                Voice.parse(spec)
+            except VoiceError as e:
+                raise ValueError(f"study.voices[{i}] = {spec!r}: {e}") from None
 
     def persona_of(self, i: int) -> str:
         """The persona participant ``i`` plays."""
         return self.personas[i % len(self.personas)]
+
+    def voice_of(self, i: int) -> str:
+        """The voice participant ``i`` speaks with (channel ``wav``)."""
+        return self.voices[i % len(self.voices)]
 
 
 class ResponseRule(enum.StrEnum):
@@ -176,6 +204,10 @@ class StudyCounts:
     error_free_non_eligible: int = 0
     #: Trials the participant gave up (impatient; failures).
     gave_up: int = 0
+    #: Spoken inputs' gold words and the recognition's word errors (substitutions, deletions,
+    #: insertions against them): word accuracy = 1 - errors / words.
+    words: int = 0
+    word_errors: int = 0
     rules: Counter[str] = field(default_factory=Counter)
 
     def add(self, other: StudyCounts) -> None:
@@ -200,6 +232,16 @@ def _ssre(g: GoldInput) -> bool:
     if _meaning_right(g):
         return False
     return g.words_gold is not None and g.words_gold != g.words_heard
+
+
+def _recognised(g: GoldInput) -> bool:
+    """A spoken input whose words went through the recogniser (not a gesture alone, nor a
+    line refused before recognition)."""
+    return (
+        bool(g.text.strip())
+        and g.heard is not None
+        and g.heard.get("problem_kind") not in (InputProblem.unusable, InputProblem.too_long)
+    )
 
 
 def _meaning_right(g: GoldInput) -> bool:
@@ -384,6 +426,10 @@ def measure_session(
         )
         c.successes += int(closed_on_target and len(inputs) <= max_turns)
         for g, rule in zip(inputs, rules, strict=True):
+            if record.voice and _recognised(g):
+                e = word_errors(tokenize(g.text), tokenize(g.heard["text"]))  # type: ignore[index]
+                c.words += e.reference_words
+                c.word_errors += e.errors
             c.taken_in += int(g.accepted)
             c.asked_again += int(not g.accepted)
             v = judge_input(g)
@@ -418,6 +464,7 @@ def study_measures(c: StudyCounts) -> dict[str, float | None]:
         "by_policy": _rate(c.error_free_non_eligible, c.non_eligible),
         "asked_again": _rate(c.asked_again, c.inputs),
         "gave_up": _rate(c.gave_up, c.trials),
+        "word_accuracy": None if not c.words else 1.0 - c.word_errors / c.words,
     }
 
 
@@ -431,6 +478,8 @@ class UserStudyReport:
     seconds: float = 0.0
     #: The counts of each persona's participants (``corpus``: the corpus' ELD).
     by_persona: dict[str, StudyCounts] = field(default_factory=dict)
+    #: The counts of each voice's participants (channel ``wav``; ``engine:name@wpm``).
+    by_voice: dict[str, StudyCounts] = field(default_factory=dict)
 
     def measures(self) -> dict[str, float | None]:
         return study_measures(self.counts)
@@ -450,6 +499,13 @@ class UserStudyReport:
                     "non_eligible_by_rule": dict(sorted(pc.rules.items())),
                 }
                 for name, pc in self.by_persona.items()
+            },
+            "by_voice": {
+                name: {
+                    "measures": study_measures(vc),
+                    "counts": {k: getattr(vc, k) for k in vc.__dataclass_fields__ if k != "rules"},
+                }
+                for name, vc in self.by_voice.items()
             },
             "seconds": self.seconds,
             "paper": dict(PAPER_USER_STUDY),
@@ -489,6 +545,8 @@ class UserStudyReport:
         ]
         if self.by_persona:
             lines += ["", *self._persona_table(pct)]
+        if self.by_voice:
+            lines += ["", *self._voice_table(pct)]
         text = "\n".join(lines) + "\n"
         if path is not None:
             atomic_write_text(path, text)
@@ -524,3 +582,35 @@ class UserStudyReport:
                 + " |"
             )
         return lines
+
+    def _voice_table(self, pct: Callable[[float | None], str]) -> list[str]:
+        """One row per voice (in the study's order; the held-out voice marked) and pooled."""
+        lines = [
+            "By voice (word accuracy of the spoken inputs' recognised words against what was "
+            f"said; {HELD_OUT.engine}:{HELD_OUT.name} is held out from all tuning):",
+            "",
+            "| voice | participants | trials | words | Word Acc. | Success Rate | SSREs | "
+            "Wrong DAs | Asked again |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for name, vc in [*self.by_voice.items(), ("pooled", self.counts)]:
+            v = study_measures(vc)
+            label = name
+            if name != "pooled" and _same_voice(name, HELD_OUT):
+                label += " (held out)"
+            acc = "-" if v["word_accuracy"] is None else f"{v['word_accuracy']:.3f}"
+            cells = [pct(v[k]) for k in ("success_rate", "ssre", "wrong_da", "asked_again")]
+            lines.append(
+                f"| {label} | {vc.participants} | {vc.trials} | {vc.words} | {acc} | "
+                + " | ".join(cells)
+                + " |"
+            )
+        return lines
+
+
+def _same_voice(spec: str, voice: Voice) -> bool:
+    try:
+        v = Voice.parse(spec)
+    except VoiceError:
+        return False
+    return (v.engine, v.name) == (voice.engine, voice.name)

@@ -209,6 +209,8 @@ class ParticipantRecord:
     final_targets: list[str] = field(default_factory=list)
     #: The trials ELD gave up (impatient).
     gave_up: list[int] = field(default_factory=list)
+    #: The voice that spoke (``engine:name@wpm``; "" for typed text).
+    voice: str = ""
 
     def final_target(self, trial: int) -> str:
         """The target that counts for success in trial ``trial``."""
@@ -237,6 +239,7 @@ class ParticipantRecord:
             persona=str(d.get("persona", "corpus")),
             final_targets=list(d.get("final_targets", [])),
             gave_up=[int(x) for x in d.get("gave_up", [])],
+            voice=str(d.get("voice", "")),
         )
 
     def save(self, path: str | Path) -> Path:
@@ -295,6 +298,7 @@ class VirtualParticipant:
                     "study.participant.channel = 'wav' needs a wav_dir for the WAV files"
                 )
             voice = Voice.parse(self.cfg.voice, self.cfg.speed)
+            self.record.voice = voice.spec
             if not voice.available:
                 raise RuntimeError(
                     f"channel 'wav' speaks with {voice.engine}, which is not installed "
