@@ -17,7 +17,7 @@ from findrl.corpus.io import load_trials
 from findrl.execution import LoggingRobot, RobotConfig, SilentSpeech, TextGenerator
 from findrl.interaction.execute import MoveExecutor
 from findrl.interaction.perceive import Perception, PerceptionConfig, default_calibration
-from findrl.interaction.session import InteractionConfig, InteractiveSession, lines_io
+from findrl.interaction.session import Heard, InteractionConfig, InteractiveSession, lines_io
 from findrl.interaction.survey import QUESTIONS
 from findrl.interaction.tracker import TrialTracker
 from findrl.modules.qnet import HelQNetwork, save_qnet
@@ -25,6 +25,7 @@ from findrl.perception import ActionExtractor, PhoneticLexicon, PointingRecogniz
 from findrl.perception.da_classifier import DaClassifier
 from findrl.perception.phonetic import corpus_vocabulary
 from findrl.policies import load_policy
+from findrl.task import Speaker
 
 from .conftest import STUDY_PLACEMENT as PLACEMENT
 
@@ -345,3 +346,41 @@ def test_a_search_that_finds_nothing_is_not_worded_as_a_find(study_task):
     empty_text, _ = executor.execute(empty)
     nothing = {generator.generate("state_n", "negate", ot="red_cup", l="shelf") for _ in range(40)}
     assert empty_text in nothing and found_text not in nothing
+
+
+class _FillerFirst:
+    """The real perception, except that the first line is heard as a filler: words, no DA."""
+
+    def __init__(self, inner):
+        self.inner, self.first = inner, True
+
+    def perceive(self, line, tracker):
+        if self.first:
+            self.first = False
+            return Heard("erm let me think", "none", "none", gold_text="Erm, let me think.")
+        return self.inner.perceive(line, tracker)
+
+
+def test_words_heard_without_a_dialogue_act_are_logged_as_a_silent_move(
+    study_task, perception, tmp_path
+):
+    # a filler the classifier calls DA none is ELD's "none" move; the log stays a valid corpus
+    # (a move with speech needs a DA), with the words said as the move's gold text
+    robot = LoggingRobot(study_task, RobotConfig())
+    lines = ["red_cup", "erm, let me think", *SCRIPT[3:]]
+    InteractiveSession(
+        study_task,
+        load_policy("hbatn", study_task, list(study_task.hel_pairs)),
+        _FillerFirst(perception),
+        MoveExecutor(study_task, TextGenerator(study_task), SilentSpeech(), robot),
+        lines_io(lines),
+        tmp_path / "session.jsonl",
+        InteractionConfig(trials=1, survey=False, placement=PLACEMENT),
+    ).run()
+    [logged] = load_trials(tmp_path / "session.jsonl", study_task)
+    first = logged.moves[0]
+    assert (first.text, first.da, first.action) == ("", "none", "none")
+    assert first.gold == {"text": "Erm, let me think."}
+    eld = [m for m in logged.moves if m.speaker is Speaker.ELD]
+    assert eld[1].ot == "red_cup" and eld[1].gold is None  # the next move as before
+    assert logged.success

@@ -373,11 +373,17 @@ class InteractiveSession:
         )
 
     def _log_eld(self, heard: Heard, tracker: TrialTracker) -> None:
-        gold = {"text": heard.gold_text} if heard.gold_text not in (None, heard.text) else None
+        text = heard.text
+        said = heard.gold_text if heard.gold_text is not None else heard.text
+        if heard.da == "none" and text.strip():
+            # words with no dialogue act (a filler, "erm", "let me think"): in the corpus
+            # schema that is ELD's silent move; the words said go into its gold text
+            text = ""
+        gold = {"text": said} if said != text else None
         move = Move(
             Speaker.ELD,
-            heard.text,
-            heard.da if heard.text.strip() or heard.da == "none" else "none",
+            text,
+            heard.da if text.strip() or heard.da == "none" else "none",
             heard.action,
             tracker.state,
             ot=heard.ot,
