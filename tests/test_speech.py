@@ -48,6 +48,7 @@ from findrl.perception.recognition import (
     WavChannel,
     WordErrors,
     build_speech_models,
+    lm_phrase_texts,
     read_wav,
     resample,
     word_errors,
@@ -419,11 +420,47 @@ def test_text_channel_returns_transcripts_through_the_same_interface():
         ("dither", -1.0, "a standard deviation from 0"),
         ("n_best", 0, "an integer from 1"),
         ("context_weight", -0.5, "a weight from 0 to 100"),
+        ("lm_phrases", " ", "'builtin', a YAML file of DA phrases, or null"),
+        ("lm_phrase_fills", 0, "an integer >= 1"),
     ],
 )
 def test_speech_config_rejects_bad_values(field, value, allowed):
     with pytest.raises(ValueError, match=f"speech.{field} = {value!r}.*allowed: {allowed}"):
         SpeechConfig(**{field: value})
+
+
+def test_the_lm_learns_the_da_phrases_wordings(study_task, train_corpus, tmp_path):
+    # the DA classifier's hand-written phrases say words the corpus grammar never does: with
+    # lm_phrases (the default) the recogniser's dictionary and LM have them, without it not
+    grammar_words = {w for s in corpus_sentences(train_corpus) for w in words(s)}
+    texts = lm_phrase_texts(study_task, SpeechConfig())
+    assert texts and len(texts) == len(set(texts))  # each distinct text once
+    assert texts == lm_phrase_texts(study_task, SpeechConfig())  # seeded fillings
+    assert lm_phrase_texts(study_task, SpeechConfig(lm_phrases=None)) == []
+    new = sorted({w for t in texts for w in words(t)} - grammar_words)
+    assert "hang" in new and "dunno" in new, new[:20]
+    vocab = {}
+    for name, phrases in (("with", "builtin"), ("without", None)):
+        cfg = SpeechConfig(channel="wav", lm_phrases=phrases, model_dir=str(tmp_path / name))
+        rec = SpeechRecognizer(study_task, trials=train_corpus, config=cfg)
+        assert rec.models.lm is not None
+        vocab[name] = set(PronunciationDict.read(rec.models.dictionary).entries)
+    assert {"hang", "dunno"} <= vocab["with"]
+    assert not {"hang", "dunno"} & vocab["without"]
+
+
+@needs_espeak
+def test_a_phrase_wording_is_recognised_only_with_the_phrases(study_task, train_corpus, tmp_path):
+    # a DA phrase (written apart from the test and dev sets), not a grammar line
+    said = ("give", "me", "a", "minute")
+    wav = _speak(" ".join(said), tmp_path / "minute.wav")
+    heard = {}
+    for phrases in ("builtin", None):
+        cfg = SpeechConfig(channel="wav", lm_phrases=phrases)
+        rec = SpeechRecognizer(study_task, trials=train_corpus, config=cfg)
+        heard[phrases] = rec.transcribe_wav(wav).words
+    assert heard["builtin"] == said, heard
+    assert heard[None] != said, heard
 
 
 def test_grammar_and_generic_models_load(study_task, train_corpus, tmp_path):

@@ -143,6 +143,14 @@ class SpeechConfig:
     extra_sentences: tuple[str, ...] = ()
     #: How often the one-phrase-per-task-word list is added to the LM's training text.
     task_phrase_weight: int = 1
+    #: The DA classifier's hand-written ELD phrases (:mod:`findrl.perception.da_phrases`:
+    #: ``builtin``, a YAML path, or null) added, each distinct text once, to the LM's training
+    #: text: the recogniser can then say the wordings perception understands beyond the corpus
+    #: grammar ("hang on", "and", "it'll be"). Word accuracy on the hand-written dev set,
+    #: espeak-ng en-us: 0.597 without, 0.756 with.
+    lm_phrases: str | None = "builtin"
+    #: Fillings of each phrase with placeholders (seeded with 0, as the classifier's).
+    lm_phrase_fills: int = 3
     #: Where the LM, dictionary and grammar files go (``None``: a temporary folder).
     model_dir: str | None = None
     #: Silence added before and after each utterance, seconds: the decoder's silence model and
@@ -205,6 +213,12 @@ class SpeechConfig:
         self.extra_sentences = tuple(self.extra_sentences)
         if not isinstance(self.task_phrase_weight, int) or self.task_phrase_weight < 0:
             bad("task_phrase_weight", "an integer >= 0")
+        if self.lm_phrases is not None and (
+            not isinstance(self.lm_phrases, str) or not self.lm_phrases.strip()
+        ):
+            bad("lm_phrases", "'builtin', a YAML file of DA phrases, or null")
+        if not isinstance(self.lm_phrase_fills, int) or self.lm_phrase_fills < 1:
+            bad("lm_phrase_fills", "an integer >= 1")
         if not 0.0 <= self.min_speech_s <= 5.0:
             bad("min_speech_s", "seconds from 0 (decode everything) to 5")
         if not 0.0 <= self.pad_silence_s <= 5.0:
@@ -436,6 +450,19 @@ def build_speech_models(
     return SpeechModelFiles(dictionary=dic, jsgf=gram)
 
 
+def lm_phrase_texts(task: FindTask, config: SpeechConfig) -> list[str]:
+    """The distinct texts of ``config.lm_phrases``' DA phrases (none when it is null), in a
+    fixed order: the LM learns the wordings the DA classifier was given beyond the corpus."""
+    if config.lm_phrases is None:
+        return []
+    from findrl.perception.da_phrases import expand_phrases, load_phrases
+
+    expanded = expand_phrases(
+        load_phrases(config.lm_phrases, task), task, config.lm_phrase_fills, 0
+    )
+    return list(dict.fromkeys(text for text, _, _ in expanded))
+
+
 # ------------------------------------------------------------------------------------------
 # The recogniser
 # ------------------------------------------------------------------------------------------
@@ -478,6 +505,7 @@ class SpeechRecognizer:
             texts = list(sentences)
             if trials is not None:
                 texts += corpus_sentences(trials, cfg.speakers)
+            texts += lm_phrase_texts(task, cfg)
             if cfg.model_dir is not None:
                 models = build_speech_models(task, texts, cfg.model_dir, cfg)
                 self._decoder = self._make_decoder(models)
