@@ -288,3 +288,19 @@ def test_perception_gives_a_context_classifier_hels_previous_action(study_task):
     plain = FixedProba({"acknowledge": 1.0})
     _perception(study_task, plain).perceive("okay", _after(study_task, "verify_l"))
     assert plain.seen == [None]  # the sentence alone
+
+
+def test_a_correction_keeps_the_classifiers_own_da(study_task):
+    # "no, the shelf" after verify L names a location: perceived as give L, whose DAs have no
+    # negation; the classifier's own most probable DA (reply_n) is kept beside it
+    proba = {"reply_n": 0.6, "instruct": 0.3, "reply_w": 0.1}
+    p = _perception(study_task, FixedProba(proba))
+    heard = p.perceive("no the shelf", _after(study_task, "verify_l"))
+    assert (heard.action, heard.l) == ("give_l", "shelf")
+    assert heard.da in study_task.eld_action("give_l").das and heard.da != "reply_n"
+    assert heard.classifier_da == "reply_n"
+    # where the DA decides the move, the two agree unless perception refits it
+    heard = p.perceive("no not that", _after(study_task, "verify_l"))
+    assert (heard.action, heard.da, heard.classifier_da) == ("negate", "reply_n", "reply_n")
+    # a gesture alone classifies no words
+    assert p.perceive("<point drawer>", _after(study_task, None)).classifier_da is None

@@ -215,6 +215,7 @@ def test_the_measures_on_a_hand_made_log(study_task):
                 "da": "query_yn",
                 "action": "give_ot",
                 "ot": "red_cup",
+                "classifier_da": "instruct",  # the classifier was right; perception refitted
             },
         ),
         _input(
@@ -255,7 +256,7 @@ def test_the_measures_on_a_hand_made_log(study_task):
             "that's it",
             "reply_y",
             "affirm",
-            {"text": "that's it", "da": "reply_y", "action": "affirm"},
+            {"text": "that's it", "da": "reply_y", "action": "affirm", "classifier_da": "state_y"},
             move=6,
         ),
     ]
@@ -310,11 +311,13 @@ def test_the_measures_on_a_hand_made_log(study_task):
     c = measure_session(study_task, [t0, t1], record)
     assert (c.trials, c.successes, c.inputs, c.taken_in, c.asked_again) == (2, 1, 7, 5, 2)
     assert (c.wrong_da, c.ssre, c.gestures, c.wrong_pointing) == (1, 2, 2, 1)
+    assert c.wrong_classifier_da == 1  # "that's it": the classifier said state_y, gold reply_y
     assert c.non_eligible == 3 and dict(c.rules) == {"redundant_request_ot": 1, "asked_again": 2}
     assert (c.error_free, c.error_free_non_eligible) == (3, 0)
     m = UserStudyReport("hbatn", "text", c).measures()
     assert m["avg_turns"] == 3.5 and m["success_rate"] == 0.5 and m["wrong_pointing"] == 0.5
     assert m["wrong_da"] == 1 / 5 and m["non_eligible"] == 3 / 7 and m["policy_accuracy"] == 1.0
+    assert m["wrong_da_classifier"] == 1 / 5
     # a precondition broken on the truth: verify L before ELD said any location
     t1.moves[1] = _hel("verify_l", "check", l="shelf")
     c = measure_session(study_task, [t0, t1], record)

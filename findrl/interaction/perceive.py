@@ -298,6 +298,7 @@ class Perception:
         else:
             proba = self.classifier.predict_proba(text, previous_hel=previous_hel)  # type: ignore[call-arg]
         confidence = None
+        classifier_da = max(proba, key=lambda d: proba[d]) if proba else None
         if action in _GIVES:
             da = _best(proba, [d for d in self.task.eld_action(action).das if d != "none"])
         else:
@@ -311,6 +312,7 @@ class Perception:
                     problem="Sorry, I'm not sure what you mean. Could you say it another way?",
                     problem_kind=InputProblem.unsure,
                     confidence=confidence,
+                    classifier_da=classifier_da,
                 )
         return Heard(
             text,
@@ -322,6 +324,7 @@ class Perception:
             gold_text=gold,
             corrections=corrections,
             confidence=confidence,
+            classifier_da=classifier_da,
         )
 
     def _words(self, words: str) -> tuple[str, str | None]:

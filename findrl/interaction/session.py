@@ -140,6 +140,10 @@ class Heard:
     #: How sure perception is of the DA it chose (its probability among the DAs it chose
     #: from), where the DA decided the move; None otherwise.
     confidence: float | None = None
+    #: The DA classifier's own most probable DA, before perception fits the DA to the
+    #: perceived action (a give action allows only its DAs, an acceptance needs a
+    #: verification); None where no words were classified.
+    classifier_da: str | None = None
 
 
 class Perceiver(Protocol):

@@ -18,7 +18,13 @@ perception made of it, and the true situation at each HEL move). Definitions as 
   the target (HEL showed it and took ELD's affirmation) within ``max_turns`` inputs; where
   ELD changed its mind, the final target (the record's ``final_targets``) is the target.
 * **Wrong DA** — a taken-in input whose perceived DA differs from the gold DA (denominator:
-  the inputs taken in; an asked-again input has no DA).
+  the inputs taken in; an asked-again input has no DA). **Wrong DA (classifier)** — the same
+  with the DA classifier's own most probable DA
+  (:attr:`~findrl.interaction.session.Heard.classifier_da`) instead of the perceived one,
+  which perception fits to the perceived action: a negation with a correction ("no, the
+  shelf") is perceived as the give action it names, whose DAs include no negation, so its
+  perceived DA is never the gold ``reply_n``; the paper's classifier gave its DA alone. An
+  input without words (a gesture) keeps its perceived DA.
 * **SSRE** — an input with speech whose recognised words differ from the gold words, where the
   error changed what the move gives: the robot asked again for it (for anything but a gesture),
   or it took it in with another (action, O_T, L) than the gold one *and* the action extractor
@@ -196,6 +202,7 @@ class StudyCounts:
     moves: int = 0
     asked_again: int = 0
     wrong_da: int = 0
+    wrong_classifier_da: int = 0
     ssre: int = 0
     gestures: int = 0
     wrong_pointing: int = 0
@@ -271,6 +278,7 @@ class InputVerdict:
     """What went wrong with one input (see the module docstring)."""
 
     wrong_da: bool
+    wrong_classifier_da: bool
     ssre: bool
     wrong_pointing: int
     error_free: bool
@@ -279,7 +287,14 @@ class InputVerdict:
 def judge_input(g: GoldInput) -> InputVerdict:
     """The perception errors of one input of a participant's record."""
     wrong = sum(want != got for want, got in g.gestures if want is not None)
-    return InputVerdict(g.accepted and _heard_da(g) != g.da, _ssre(g), wrong, _error_free(g))
+    classifier = g.heard.get("classifier_da") if g.heard is not None else None
+    return InputVerdict(
+        g.accepted and _heard_da(g) != g.da,
+        g.accepted and (classifier or _heard_da(g)) != g.da,
+        _ssre(g),
+        wrong,
+        _error_free(g),
+    )
 
 
 def _heard_da(g: GoldInput) -> str:
@@ -434,6 +449,7 @@ def measure_session(
             c.asked_again += int(not g.accepted)
             v = judge_input(g)
             c.wrong_da += int(v.wrong_da)
+            c.wrong_classifier_da += int(v.wrong_classifier_da)
             c.ssre += int(v.ssre)
             c.gestures += sum(want is not None for want, _ in g.gestures)
             c.wrong_pointing += v.wrong_pointing
@@ -459,6 +475,7 @@ def study_measures(c: StudyCounts) -> dict[str, float | None]:
         "non_eligible": _rate(c.non_eligible, c.inputs),
         "ssre": _rate(c.ssre, c.inputs),
         "wrong_da": _rate(c.wrong_da, c.taken_in),
+        "wrong_da_classifier": _rate(c.wrong_classifier_da, c.taken_in),
         "wrong_pointing": _rate(c.wrong_pointing, c.gestures),
         "policy_accuracy": _rate(c.error_free - c.error_free_non_eligible, c.error_free),
         "by_policy": _rate(c.error_free_non_eligible, c.non_eligible),
@@ -540,6 +557,9 @@ class UserStudyReport:
             f"were non-eligible: {pct(m['by_policy'])} of the {c.non_eligible} non-eligible "
             "responses are the policy's (paper 15.22%).",
             "",
+            f"Wrong DAs of the DA classifier alone (its most probable DA, before perception fits "
+            f"it to the perceived action): {pct(m['wrong_da_classifier'])}.",
+            "",
             "Non-eligible responses by rule: "
             + (", ".join(f"{k} {v}" for k, v in sorted(c.rules.items())) or "none"),
         ]
@@ -558,8 +578,8 @@ class UserStudyReport:
             "By participant persona (corpus: the corpus' ELD; the others held out):",
             "",
             "| persona | participants | trials | Avg. #Turns | Success Rate | Gave up | "
-            "Non-eligible Actions | SSREs | Wrong DAs | Wrong Pointing |",
-            "|---|---|---|---|---|---|---|---|---|---|",
+            "Non-eligible Actions | SSREs | Wrong DAs | Wrong DAs (classifier) | Wrong Pointing |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         rows = [*self.by_persona.items(), ("pooled", self.counts)]
         for name, pc in rows:
@@ -573,6 +593,7 @@ class UserStudyReport:
                     "non_eligible",
                     "ssre",
                     "wrong_da",
+                    "wrong_da_classifier",
                     "wrong_pointing",
                 )
             ]
@@ -590,8 +611,8 @@ class UserStudyReport:
             f"said; {HELD_OUT.engine}:{HELD_OUT.name} is held out from all tuning):",
             "",
             "| voice | participants | trials | words | Word Acc. | Success Rate | SSREs | "
-            "Wrong DAs | Asked again |",
-            "|---|---|---|---|---|---|---|---|---|",
+            "Wrong DAs | Wrong DAs (classifier) | Asked again |",
+            "|---|---|---|---|---|---|---|---|---|---|",
         ]
         for name, vc in [*self.by_voice.items(), ("pooled", self.counts)]:
             v = study_measures(vc)
@@ -599,7 +620,8 @@ class UserStudyReport:
             if name != "pooled" and _same_voice(name, HELD_OUT):
                 label += " (held out)"
             acc = "-" if v["word_accuracy"] is None else f"{v['word_accuracy']:.3f}"
-            cells = [pct(v[k]) for k in ("success_rate", "ssre", "wrong_da", "asked_again")]
+            keys = ("success_rate", "ssre", "wrong_da", "wrong_da_classifier", "asked_again")
+            cells = [pct(v[k]) for k in keys]
             lines.append(
                 f"| {label} | {vc.participants} | {vc.trials} | {vc.words} | {acc} | "
                 + " | ".join(cells)

@@ -166,8 +166,8 @@ class GoldInput:
     move: int | None = None
     #: What the robot answered when it asked again (None: taken in).
     problem: str | None = None
-    #: What perception made of it: Heard's text, da, action, ot, l, pointing, problem and
-    #: problem_kind.
+    #: What perception made of it: Heard's text, da, action, ot, l, pointing, problem,
+    #: problem_kind and classifier_da.
     heard: dict[str, Any] | None = None
     #: Each gesture as the pointing recogniser saw it: [intended, recognised].
     gestures: list[list[str | None]] = field(default_factory=list)
@@ -622,6 +622,7 @@ class RecordingPerceiver:
             "pointing": heard.pointing,
             "problem": heard.problem,
             "problem_kind": None if heard.problem_kind is None else heard.problem_kind.value,
+            "classifier_da": heard.classifier_da,
         }
         if seen is not None:
             gold.gestures = [[w, g] for w, g in seen[before:]]
