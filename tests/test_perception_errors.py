@@ -3,6 +3,7 @@ the calibration command."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 
@@ -29,6 +30,7 @@ from findrl.envs.perception_errors import (
     eld_moves,
     load_profile,
 )
+from findrl.interaction.perceive import VERIFICATIONS
 from findrl.interaction.session import Heard
 from findrl.policies import RandomPolicy
 from findrl.task import EldAction, HelAction, load_task
@@ -424,6 +426,11 @@ def test_annotated_tsv_is_read_and_a_bad_line_is_named(study_task, tmp_path):
     )
     got = read_annotated(ok, study_task)
     assert [(g.action, g.ot) for g in got] == [("give_ot", "green_ball"), ("affirm", None)]
+    assert [g.after[0] for g in got] == ["request_ot", "verify_o"]  # HEL's move before it
+    bad = tmp_path / "after.tsv"
+    bad.write_text("text\tda\taction\tobject\tlocation\tafter\nyes\treply_y\taffirm\t\t\tdance\n")
+    with pytest.raises(ValueError, match=r"after.tsv:2: column 'after' = 'dance': allowed"):
+        read_annotated(bad, study_task)
     bad = tmp_path / "bad.tsv"
     bad.write_text("text\tda\taction\tobject\tlocation\nhi\tinstruct\tgive_ot\tpurple_cup\t\n")
     with pytest.raises(ValueError, match=r"bad.tsv:2: column 'object' = 'purple_cup': allowed"):
@@ -433,6 +440,31 @@ def test_annotated_tsv_is_read_and_a_bad_line_is_named(study_task, tmp_path):
         ValueError, match=r"bad.tsv:1: header .* missing column\(s\) object, location"
     ):
         read_annotated(bad, study_task)
+
+
+def test_held_out_inputs_are_perceived_after_hels_previous_move(study_task):
+    # perception takes an acceptance only right after HEL's verification: the scorer gives it
+    # the move before each input, as a session does (else every "yes" reads as "okay")
+    inputs = calibrate_errors.held_out_inputs(study_task, 8, 1000)
+    affirms = [g for g in inputs if g.action == "affirm"]
+    assert affirms and all(g.after[0] in VERIFICATIONS for g in affirms)
+    assert inputs[0].after is None  # a trial's first move follows nothing
+
+    class Seen:
+        classifier = None
+
+        def __init__(self):
+            self.last = []
+
+        def perceive(self, line, tracker):
+            self.last.append(None if tracker.last_hel is None else tracker.last_hel.action)
+            return Heard(line, "none", "none")
+
+    seen = Seen()
+    scorer = calibrate_errors.Scorer(seen, study_task, None)
+    for g in inputs[:20]:
+        scorer.heard(dataclasses.replace(g, text=""))
+    assert seen.last == [None if g.after is None else g.after[0] for g in inputs[:20]]
 
 
 def test_calibrate_errors_measures_a_loadable_profile(study_task, study_da_folder, tmp_path):

@@ -19,7 +19,8 @@ trained on:
   model as in a session.
 * ``annotated`` (with ``annotated=TSV``): utterances written apart from the generator, a TSV
   with a header and the columns ``text``, ``da``, ``action``, ``object``, ``location``
-  (``after``, the robot move the utterance answers, and other columns are read but not used);
+  (``after``, HEL's action the utterance answers, is given to perception as HEL's previous
+  move; other columns are read but not used);
   an empty cell is no value.
 * ``gestures``: ``gestures`` pointing gestures at each location through the noisy gesture model
   (``perception.gesture``) and the pointing recogniser.
@@ -64,7 +65,7 @@ from findrl.envs.perception_errors import (
 from findrl.interaction.assemble import build_perception
 from findrl.interaction.perceive import Perception
 from findrl.interaction.session import Heard
-from findrl.interaction.tracker import TrialTracker
+from findrl.interaction.tracker import HelMoveResult, TrialTracker
 from findrl.perception.pointing import synthetic_pointing
 from findrl.task import FindTask, Speaker, task_from_dict
 
@@ -101,6 +102,10 @@ class GoldInput:
     #: The target, where ELD has named it before this input (the robot's kind hint).
     known_ot: str | None = None
     where: str = ""
+    #: HEL's move just before this input (action, DA, O_T, L, O), None at a trial's start:
+    #: perception reads it (an acceptance needs a verification before it; a context
+    #: classifier reads its action).
+    after: tuple[str, str, str | None, str | None, str | None] | None = None
 
 
 class Tally:
@@ -191,9 +196,11 @@ def held_out_inputs(task: FindTask, n_trials: int, seed: int) -> list[GoldInput]
 
 def _trial_inputs(trial: Trial) -> Iterator[GoldInput]:
     known = None
+    after = None
     placement = tuple(sorted(trial.placement.items()))
     for i, m in enumerate(trial.moves):
         if m.speaker is not Speaker.ELD:
+            after = (m.action, m.da, m.ot, m.l, m.o)
             continue
         yield GoldInput(
             m.text,
@@ -205,6 +212,7 @@ def _trial_inputs(trial: Trial) -> Iterator[GoldInput]:
             placement,
             known,
             f"{trial.id} move {i}",
+            after,
         )
         if m.ot is not None and m.action in _GIVES_OT:
             known = m.ot
@@ -252,7 +260,17 @@ def read_annotated(path: str | Path, task: FindTask) -> list[GoldInput]:
                 raise bad("object", ot, f"action '{action}' gives O_T: name the object")
             if action in _GIVES_L and loc is None and da != "none":
                 raise bad("location", loc, f"action '{action}' gives L: name the location")
-            out.append(GoldInput(cell("text") or "", da, action, ot, loc, where=f"{path}:{line}"))
+            after = cell("after")
+            if after is not None and after not in task.hel_action_names:
+                raise bad("after", after, f"allowed: {', '.join(task.hel_action_names)} or empty")
+            hel = (
+                None if after is None else (after, task.hel_action(after).das[0], None, None, None)
+            )
+            out.append(
+                GoldInput(
+                    cell("text") or "", da, action, ot, loc, where=f"{path}:{line}", after=hel
+                )
+            )
     if not out:
         raise ValueError(f"{path}: no annotated line after the header")
     return out
@@ -268,6 +286,8 @@ class Scorer:
     def heard(self, g: GoldInput) -> tuple[Heard, str | None]:
         tracker = TrialTracker(self.task, dict(g.placement))
         tracker.hel_ot = g.known_ot
+        if g.after is not None:
+            tracker.last_hel = HelMoveResult(*g.after)
         words = g.text
         if self.wav_dir is not None and words.strip():
             self._i += 1
