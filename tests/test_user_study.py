@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -312,6 +313,7 @@ def test_the_measures_on_a_hand_made_log(study_task):
     assert (c.trials, c.successes, c.inputs, c.taken_in, c.asked_again) == (2, 1, 7, 5, 2)
     assert (c.wrong_da, c.ssre, c.gestures, c.wrong_pointing) == (1, 2, 2, 1)
     assert c.wrong_classifier_da == 1  # "that's it": the classifier said state_y, gold reply_y
+    assert (c.wrong_da_correction, c.wrong_da_misheard) == (0, 0)  # typed: none misheard
     assert c.non_eligible == 3 and dict(c.rules) == {"redundant_request_ot": 1, "asked_again": 2}
     assert (c.error_free, c.error_free_non_eligible) == (3, 0)
     m = UserStudyReport("hbatn", "text", c).measures()
@@ -328,6 +330,13 @@ def test_the_measures_on_a_hand_made_log(study_task):
     record.voice = "flite:slt@150"
     c = measure_session(study_task, [t0, t1], record)
     assert (c.words, c.word_errors) == (5 + 3 + 3 + 1 + 2 + 5 + 5, 5 + 1)
+    # a correction ("no, the drawer") perceived as give L never has its negation DA
+    said = record.inputs[2]
+    record.inputs[2] = dataclasses.replace(said, action="negate", da="reply_n")
+    c = measure_session(study_task, [t0, t1], record)
+    assert (c.wrong_da, c.wrong_da_correction, c.wrong_da_misheard) == (2, 1, 0)
+    record.inputs[2] = said
+    c = measure_session(study_task, [t0, t1], record)
     v = UserStudyReport("hbatn", "wav", c, by_voice={"flite:slt@150": c}).measures()
     assert v["word_accuracy"] == 1 - 6 / 24
     table = UserStudyReport("hbatn", "text", c).to_markdown()

@@ -203,6 +203,10 @@ class StudyCounts:
     asked_again: int = 0
     wrong_da: int = 0
     wrong_classifier_da: int = 0
+    #: Of the wrong DAs: a negation with a correction perceived as the give action it names
+    #: (whose DAs hold no negation), and the others on words recognised wrong (speech).
+    wrong_da_correction: int = 0
+    wrong_da_misheard: int = 0
     ssre: int = 0
     gestures: int = 0
     wrong_pointing: int = 0
@@ -249,6 +253,21 @@ def _recognised(g: GoldInput) -> bool:
         and g.heard is not None
         and g.heard.get("problem_kind") not in (InputProblem.unusable, InputProblem.too_long)
     )
+
+
+def _correction_as_give(g: GoldInput) -> bool:
+    """A negation that names a value (a correction), perceived as a give action."""
+    return (
+        g.action == "negate"
+        and (g.ot is not None or g.l is not None)
+        and g.heard is not None
+        and g.heard["action"] in _GIVES_OT | _GIVES_L
+    )
+
+
+def _misheard(g: GoldInput) -> bool:
+    assert g.heard is not None
+    return tokenize(g.heard["text"]) != tokenize(g.text)
 
 
 def _meaning_right(g: GoldInput) -> bool:
@@ -450,6 +469,11 @@ def measure_session(
             v = judge_input(g)
             c.wrong_da += int(v.wrong_da)
             c.wrong_classifier_da += int(v.wrong_classifier_da)
+            if v.wrong_da:
+                if _correction_as_give(g):
+                    c.wrong_da_correction += 1
+                elif record.voice and _recognised(g) and _misheard(g):
+                    c.wrong_da_misheard += 1
             c.ssre += int(v.ssre)
             c.gestures += sum(want is not None for want, _ in g.gestures)
             c.wrong_pointing += v.wrong_pointing
@@ -558,7 +582,11 @@ class UserStudyReport:
             "responses are the policy's (paper 15.22%).",
             "",
             f"Wrong DAs of the DA classifier alone (its most probable DA, before perception fits "
-            f"it to the perceived action): {pct(m['wrong_da_classifier'])}.",
+            f"it to the perceived action): {pct(m['wrong_da_classifier'])}. Of the "
+            f"{c.wrong_da} wrong DAs, {c.wrong_da_correction} are negations with a correction "
+            "perceived as the give action they name (whose DAs hold no negation), "
+            f"{c.wrong_da_misheard} are on words recognised wrong, "
+            f"{c.wrong_da - c.wrong_da_correction - c.wrong_da_misheard} on words heard right.",
             "",
             "Non-eligible responses by rule: "
             + (", ".join(f"{k} {v}" for k, v in sorted(c.rules.items())) or "none"),
