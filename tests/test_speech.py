@@ -712,8 +712,15 @@ def test_context_models_make_answers_to_hel_likelier(study_task, train_corpus, r
 
 
 @needs_espeak
-def test_dither_recovers_the_words_digital_silence_loses(recognizer, held_out, monkeypatch):
-    # Measured on these 14 sentences, espeak-ng en-us: 0.667 without dither, 0.95 with 16.
+def test_dither_recovers_the_words_digital_silence_loses(
+    study_task, train_corpus, held_out, monkeypatch
+):
+    # Measured on these 14 sentences, espeak-ng en-us, the LM of the corpus alone: 0.667
+    # without dither, 0.95 with 16. (With the DA phrases in the LM, the default, 0.77 and 0.86:
+    # the phrases help hand-written wordings and cost these grammar sentences a little.)
+    recognizer = SpeechRecognizer(
+        study_task, trials=train_corpus, config=SpeechConfig(lm_phrases=None)
+    )
     audio = [synthesize(Voice(Engine.espeak, "en-us"), s) for s in held_out]
 
     def accuracy() -> float:

@@ -146,8 +146,12 @@ class SpeechConfig:
     #: The DA classifier's hand-written ELD phrases (:mod:`findrl.perception.da_phrases`:
     #: ``builtin``, a YAML path, or null) added, each distinct text once, to the LM's training
     #: text: the recogniser can then say the wordings perception understands beyond the corpus
-    #: grammar ("hang on", "and", "it'll be"). Word accuracy on the hand-written dev set,
-    #: espeak-ng en-us: 0.597 without, 0.756 with.
+    #: grammar ("hang on", "and", "it'll be"). Measured (session 5): on the hand-written dev
+    #: set (whose lines the phrases' writer had read) word accuracy 0.60 -> 0.76 (espeak en-us),
+    #: 0.63 -> 0.80 (en-us+f2), 0.74 -> 0.89 (flite kal16); on the 645 utterances of two user
+    #: studies (personas mixed, paired: the same WAV files) 0.837 -> 0.874 pooled, the
+    #: held-out flite slt 0.805 -> 0.917, but espeak en-us 0.817 -> 0.807 (its grammar
+    #: sentences lose a little: 0.95 -> 0.86 on test_speech's 14).
     lm_phrases: str | None = "builtin"
     #: Fillings of each phrase with placeholders (seeded with 0, as the classifier's).
     lm_phrase_fills: int = 3
