@@ -26,6 +26,7 @@ from findrl.interaction.virtual import (
     ParticipantConfig,
     ParticipantRecord,
     VirtualParticipant,
+    acceptable_das,
 )
 from findrl.perception import ActionExtractor, PhoneticLexicon, PointingRecognizer
 from findrl.perception.da_classifier import DaClassifier
@@ -313,6 +314,10 @@ def test_the_measures_on_a_hand_made_log(study_task):
     assert (c.trials, c.successes, c.inputs, c.taken_in, c.asked_again) == (2, 1, 7, 5, 2)
     assert (c.wrong_da, c.ssre, c.gestures, c.wrong_pointing) == (1, 2, 2, 1)
     assert c.wrong_classifier_da == 1  # "that's it": the classifier said state_y, gold reply_y
+    # no correction among them: every input has one gold DA, the single label counts the same
+    # (the plain wrong DA, "I need the red cup" perceived query_yn, is wrong either way)
+    assert all(g.das == [g.da] for g in record.inputs)
+    assert (c.wrong_da_single_label, c.wrong_classifier_da_single_label) == (1, 1)
     assert (c.wrong_da_correction, c.wrong_da_misheard) == (0, 0)  # typed: none misheard
     assert c.non_eligible == 3 and dict(c.rules) == {"redundant_request_ot": 1, "asked_again": 2}
     assert (c.error_free, c.error_free_non_eligible) == (3, 0)
@@ -330,11 +335,25 @@ def test_the_measures_on_a_hand_made_log(study_task):
     record.voice = "flite:slt@150"
     c = measure_session(study_task, [t0, t1], record)
     assert (c.words, c.word_errors) == (5 + 3 + 3 + 1 + 2 + 5 + 5, 5 + 1)
-    # a correction ("no, the drawer") perceived as give L never has its negation DA
+    # a correction ("no, the drawer") perceived as give L never has its negation DA, but it
+    # carries its give action's instruction too: perceived instruct, it is right; the single
+    # label counts it wrong, as before
     said = record.inputs[2]
     record.inputs[2] = dataclasses.replace(said, action="negate", da="reply_n")
+    assert record.inputs[2].das == ["reply_n", "instruct"]
     c = measure_session(study_task, [t0, t1], record)
-    assert (c.wrong_da, c.wrong_da_correction, c.wrong_da_misheard) == (2, 1, 0)
+    assert (c.wrong_da, c.wrong_da_correction, c.wrong_da_misheard) == (1, 0, 0)
+    assert (c.wrong_da_single_label, c.wrong_classifier_da_single_label) == (2, 2)
+    assert c.error_free == 3  # the correction perceived as its give is still error-free
+    m = UserStudyReport("hbatn", "wav", c).measures()
+    assert (m["wrong_da"], m["wrong_da_single_label"]) == (1 / 5, 2 / 5)
+    # ... perceived with a DA that is neither (reply_w: an answer to a wh-question) it is wrong
+    wrong = dataclasses.replace(
+        record.inputs[2], heard={**record.inputs[2].heard, "da": "reply_w", "classifier_da": None}
+    )
+    record.inputs[2] = wrong
+    c = measure_session(study_task, [t0, t1], record)
+    assert (c.wrong_da, c.wrong_da_correction, c.wrong_da_single_label) == (2, 1, 2)
     record.inputs[2] = said
     c = measure_session(study_task, [t0, t1], record)
     v = UserStudyReport("hbatn", "wav", c, by_voice={"flite:slt@150": c}).measures()
@@ -428,3 +447,30 @@ def test_ssres_are_counted_from_real_recognition(study_task, study_corpus, parts
         rates.append(c.ssre / c.inputs)
     assert any(tokenize(g.heard["text"]) != tokenize(g.text) for g in spoken)
     assert rates[1] > rates[0]
+
+
+def test_acceptable_das_of_corrections_and_plain_moves(tmp_path):
+    # a negation with a correction carries its negation's DA and its give action's
+    both = ["reply_n", "instruct"]
+    assert acceptable_das("reply_n", "negate", None, "shelf", "No, shelf.") == both
+    said = "Hang on, I meant the red cup."
+    assert acceptable_das("clarify", "negate", "red_cup", None, said) == ["clarify", "instruct"]
+    assert acceptable_das("state_n", "negate", None, "shelf", "Not there, is it on the shelf?") == [
+        "state_n",
+        "query_yn",
+    ]
+    assert acceptable_das("instruct", "negate", None, "shelf", "Look elsewhere, the shelf.") == [
+        "instruct"
+    ]
+    # a bare negation, a give, a gesture alone: the gold DA alone
+    assert acceptable_das("reply_n", "negate", None, None, "No.") == ["reply_n"]
+    assert acceptable_das("instruct", "give_l", None, "shelf", "Try the shelf.") == ["instruct"]
+    assert acceptable_das("reply_n", "negate", None, "shelf", "") == ["reply_n"]
+    # the record keeps the primary DA in ``da`` and writes the set; loading derives it again
+    g = GoldInput(0, 0, "No, shelf.", "reply_n", "negate", None, "shelf", None, "No, shelf.")
+    rec = ParticipantRecord("p00", 0, {"red_cup": "shelf"}, ["red_cup"], [True], [g], [])
+    path = rec.save(tmp_path / "gold.json")
+    d = json.loads(path.read_text())
+    assert (d["inputs"][0]["da"], d["inputs"][0]["das"]) == ("reply_n", ["reply_n", "instruct"])
+    back = ParticipantRecord.load(path)
+    assert back.inputs[0].das == ["reply_n", "instruct"] and back.inputs[0].da == "reply_n"

@@ -145,7 +145,8 @@ def run(cfg: DictConfig, out: Path) -> UserStudyReport:
         elapsed = time.perf_counter() - start
         log.info(
             "participant %d/%d (%s%s): %d trials, %d inputs in %.1f s (%.2f inputs/s); so far "
-            "success %.0f%%, non-eligible %.1f%%, SSRE %.1f%%, wrong DA %.1f%%, policy acc. %.1f%%",
+            "success %.0f%%, non-eligible %.1f%%, SSRE %.1f%%, wrong DA %.1f%% (single label "
+            "%.1f%%), policy acc. %.1f%%",
             i + 1,
             study.participants,
             who,
@@ -158,6 +159,7 @@ def run(cfg: DictConfig, out: Path) -> UserStudyReport:
             100 * (m["non_eligible"] or 0),
             100 * (m["ssre"] or 0),
             100 * (m["wrong_da"] or 0),
+            100 * (m["wrong_da_single_label"] or 0),
             100 * (m["policy_accuracy"] or 0),
         )
     report = UserStudyReport(

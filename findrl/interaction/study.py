@@ -17,13 +17,20 @@ perception made of it, and the true situation at each HEL move). Definitions as 
   inputs count; **moves** — logged moves per trial. **Success** — the robot closed the trial on
   the target (HEL showed it and took ELD's affirmation) within ``max_turns`` inputs; where
   ELD changed its mind, the final target (the record's ``final_targets``) is the target.
-* **Wrong DA** — a taken-in input whose perceived DA differs from the gold DA (denominator:
-  the inputs taken in; an asked-again input has no DA). **Wrong DA (classifier)** — the same
-  with the DA classifier's own most probable DA
+* **Wrong DA** — a taken-in input whose perceived DA is none of its gold DAs (denominator:
+  the inputs taken in; an asked-again input has no DA). An input has one gold DA, except a
+  negation with a correction ("no, shelf", "no, try the cabinet", "hang on, I meant the red
+  cup"), which carries two (:func:`~findrl.interaction.virtual.acceptable_das`, the record's
+  ``das``): its negation's DA (``reply_n``, ``state_n``, ``clarify``) and the DA of the give
+  action it words (``instruct``, or ``query_yn`` for a question). Perception rightly takes
+  such a correction for the give action it names, whose DAs hold no negation, so with the
+  negation's DA alone it could never be right. **Wrong DA (single label)** —
+  ``wrong_da_single_label``, reported beside it: the perceived DA differs from the primary
+  gold DA (``da``, the one the session log's corpus format would hold), every correction
+  perceived as a give counting as wrong. **Wrong DA (classifier)** — the same two with the DA
+  classifier's own most probable DA
   (:attr:`~findrl.interaction.session.Heard.classifier_da`) instead of the perceived one,
-  which perception fits to the perceived action: a negation with a correction ("no, the
-  shelf") is perceived as the give action it names, whose DAs include no negation, so its
-  perceived DA is never the gold ``reply_n``; the paper's classifier gave its DA alone. An
+  which perception fits to the perceived action; the paper's classifier gave its DA alone. An
   input without words (a gesture) keeps its perceived DA.
 * **SSRE** — an input with speech whose recognised words differ from the gold words, where the
   error changed what the move gives: the robot asked again for it (for anything but a gesture),
@@ -42,7 +49,7 @@ perception made of it, and the true situation at each HEL move). Definitions as 
   holds the location ELD has in mind); ``unprompted_response`` (acknowledge / affirm / negate
   answering an empty ELD move, except HEL's "not here" after its own search); ``ignored_move``
   (HEL waits after a task move). Denominator: inputs (one response each).
-* **Error-free input** — taken in with the gold DA, the gold action (a negation with a
+* **Error-free input** — taken in with a gold DA, the gold action (a negation with a
   correction perceived as the give action of the same slots counts as right: perception words
   it so), the gold O_T and L, every gesture recognised, and no SSRE. **RL policy accuracy**
   (the paper's first approach): the share of eligible responses among the responses to
@@ -201,10 +208,14 @@ class StudyCounts:
     taken_in: int = 0
     moves: int = 0
     asked_again: int = 0
+    #: The perceived (classifier's) DA is none of the input's gold DAs.
     wrong_da: int = 0
     wrong_classifier_da: int = 0
+    #: ... differs from its primary gold DA (the single-label count).
+    wrong_da_single_label: int = 0
+    wrong_classifier_da_single_label: int = 0
     #: Of the wrong DAs: a negation with a correction perceived as the give action it names
-    #: (whose DAs hold no negation), and the others on words recognised wrong (speech).
+    #: but with neither of its DAs, and the others on words recognised wrong (speech).
     wrong_da_correction: int = 0
     wrong_da_misheard: int = 0
     ssre: int = 0
@@ -289,7 +300,7 @@ def _pointing_right(g: GoldInput) -> bool:
 def _error_free(g: GoldInput) -> bool:
     if not g.accepted or g.heard is None:
         return False
-    return _heard_da(g) == g.da and _meaning_right(g) and _pointing_right(g) and not _ssre(g)
+    return _heard_da(g) in g.das and _meaning_right(g) and _pointing_right(g) and not _ssre(g)
 
 
 @dataclass(frozen=True)
@@ -301,18 +312,24 @@ class InputVerdict:
     ssre: bool
     wrong_pointing: int
     error_free: bool
+    #: The same as ``wrong_da`` / ``wrong_classifier_da`` against the primary gold DA alone.
+    wrong_da_single_label: bool = False
+    wrong_classifier_da_single_label: bool = False
 
 
 def judge_input(g: GoldInput) -> InputVerdict:
     """The perception errors of one input of a participant's record."""
     wrong = sum(want != got for want, got in g.gestures if want is not None)
     classifier = g.heard.get("classifier_da") if g.heard is not None else None
+    heard, by_classifier = _heard_da(g), classifier or _heard_da(g)
     return InputVerdict(
-        g.accepted and _heard_da(g) != g.da,
-        g.accepted and (classifier or _heard_da(g)) != g.da,
+        g.accepted and heard not in g.das,
+        g.accepted and by_classifier not in g.das,
         _ssre(g),
         wrong,
         _error_free(g),
+        wrong_da_single_label=g.accepted and heard != g.da,
+        wrong_classifier_da_single_label=g.accepted and by_classifier != g.da,
     )
 
 
@@ -469,6 +486,8 @@ def measure_session(
             v = judge_input(g)
             c.wrong_da += int(v.wrong_da)
             c.wrong_classifier_da += int(v.wrong_classifier_da)
+            c.wrong_da_single_label += int(v.wrong_da_single_label)
+            c.wrong_classifier_da_single_label += int(v.wrong_classifier_da_single_label)
             if v.wrong_da:
                 if _correction_as_give(g):
                     c.wrong_da_correction += 1
@@ -500,6 +519,8 @@ def study_measures(c: StudyCounts) -> dict[str, float | None]:
         "ssre": _rate(c.ssre, c.inputs),
         "wrong_da": _rate(c.wrong_da, c.taken_in),
         "wrong_da_classifier": _rate(c.wrong_classifier_da, c.taken_in),
+        "wrong_da_single_label": _rate(c.wrong_da_single_label, c.taken_in),
+        "wrong_da_classifier_single_label": _rate(c.wrong_classifier_da_single_label, c.taken_in),
         "wrong_pointing": _rate(c.wrong_pointing, c.gestures),
         "policy_accuracy": _rate(c.error_free - c.error_free_non_eligible, c.error_free),
         "by_policy": _rate(c.error_free_non_eligible, c.non_eligible),
@@ -581,10 +602,14 @@ class UserStudyReport:
             f"were non-eligible: {pct(m['by_policy'])} of the {c.non_eligible} non-eligible "
             "responses are the policy's (paper 15.22%).",
             "",
-            f"Wrong DAs of the DA classifier alone (its most probable DA, before perception fits "
-            f"it to the perceived action): {pct(m['wrong_da_classifier'])}. Of the "
+            "Wrong DAs: a perceived DA that is none of the input's gold DAs (a correction "
+            "carries its negation's DA and its give action's); against the primary gold DA "
+            f"alone (single label) {pct(m['wrong_da_single_label'])}. Of the DA classifier "
+            "alone (its most probable DA, before perception fits it to the perceived action): "
+            f"{pct(m['wrong_da_classifier'])}, single label "
+            f"{pct(m['wrong_da_classifier_single_label'])}. Of the "
             f"{c.wrong_da} wrong DAs, {c.wrong_da_correction} are negations with a correction "
-            "perceived as the give action they name (whose DAs hold no negation), "
+            "perceived as the give action they name with neither of their DAs, "
             f"{c.wrong_da_misheard} are on words recognised wrong, "
             f"{c.wrong_da - c.wrong_da_correction - c.wrong_da_misheard} on words heard right.",
             "",
@@ -606,8 +631,9 @@ class UserStudyReport:
             "By participant persona (corpus: the corpus' ELD; the others held out):",
             "",
             "| persona | participants | trials | Avg. #Turns | Success Rate | Gave up | "
-            "Non-eligible Actions | SSREs | Wrong DAs | Wrong DAs (classifier) | Wrong Pointing |",
-            "|---|---|---|---|---|---|---|---|---|---|---|",
+            "Non-eligible Actions | SSREs | Wrong DAs | Wrong DAs (single label) | "
+            "Wrong DAs (classifier) | Wrong Pointing |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         rows = [*self.by_persona.items(), ("pooled", self.counts)]
         for name, pc in rows:
@@ -621,6 +647,7 @@ class UserStudyReport:
                     "non_eligible",
                     "ssre",
                     "wrong_da",
+                    "wrong_da_single_label",
                     "wrong_da_classifier",
                     "wrong_pointing",
                 )
@@ -639,8 +666,8 @@ class UserStudyReport:
             f"said; {HELD_OUT.engine}:{HELD_OUT.name} is held out from all tuning):",
             "",
             "| voice | participants | trials | words | Word Acc. | Success Rate | SSREs | "
-            "Wrong DAs | Wrong DAs (classifier) | Asked again |",
-            "|---|---|---|---|---|---|---|---|---|---|",
+            "Wrong DAs | Wrong DAs (single label) | Wrong DAs (classifier) | Asked again |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for name, vc in [*self.by_voice.items(), ("pooled", self.counts)]:
             v = study_measures(vc)
@@ -648,7 +675,14 @@ class UserStudyReport:
             if name != "pooled" and _same_voice(name, HELD_OUT):
                 label += " (held out)"
             acc = "-" if v["word_accuracy"] is None else f"{v['word_accuracy']:.3f}"
-            keys = ("success_rate", "ssre", "wrong_da", "wrong_da_classifier", "asked_again")
+            keys = (
+                "success_rate",
+                "ssre",
+                "wrong_da",
+                "wrong_da_single_label",
+                "wrong_da_classifier",
+                "asked_again",
+            )
             cells = [pct(v[k]) for k in keys]
             lines.append(
                 f"| {label} | {vc.participants} | {vc.trials} | {vc.words} | {acc} | "

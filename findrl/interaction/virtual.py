@@ -88,6 +88,7 @@ __all__ = [
     "ParticipantRecord",
     "RecordingPerceiver",
     "VirtualParticipant",
+    "acceptable_das",
 ]
 
 _CORPUS = SyntheticCorpusConfig()
@@ -143,6 +144,35 @@ class ParticipantConfig:
             raise ValueError(f"study.participant.voice = {self.voice!r}: {e}") from None
 
 
+#: A correction's give action worded as a question ("no, is it on the shelf?").
+_QUESTION_DA = "query_yn"
+#: ... and otherwise: the personas' and the grammar's give wordings of a bare or imperative
+#: place or object ("shelf.", "try the shelf", "the red cup", "the red cup should be on the
+#: shelf") are all ``instruct`` (findrl/data/persona_words.yaml, findrl/data/grammar/eld.yaml).
+_INSTRUCTION_DA = "instruct"
+
+
+def acceptable_das(da: str, action: str, ot: str | None, l: str | None, text: str) -> list[str]:
+    """Every DA that is right for a move said as ``text`` with gold ``da``, the gold first.
+
+    A move carries two DAs where it is a negation that names a value (a correction, ELD action
+    ``negate`` with an O_T or an L: "no, shelf", "no, try the cabinet", "hang on, I meant the
+    red cup"): the negation's own DA (``reply_n``, ``state_n``, ``clarify``, ...) and the DA
+    of the give action it words, which perception rightly perceives it as (whose DAs hold no
+    negation): ``query_yn`` where the words are a question, else ``instruct``. Any other move
+    (a gesture alone included) has its gold DA alone.
+
+    >>> acceptable_das("reply_n", "negate", None, "shelf", "No, shelf.")
+    ['reply_n', 'instruct']
+    >>> acceptable_das("reply_n", "negate", None, None, "No.")
+    ['reply_n']
+    """
+    if action != "negate" or (ot is None and l is None) or not text.strip():
+        return [da]
+    give = _QUESTION_DA if text.rstrip().endswith("?") else _INSTRUCTION_DA
+    return [da] if give == da else [da, give]
+
+
 @dataclass
 class GoldInput:
     """One input of the participant: what it said, meant and pointed at, and what the robot
@@ -175,6 +205,13 @@ class GoldInput:
     #: words alone (no gesture), where the channel recognised speech: SSRE attribution.
     words_gold: list[str | None] | None = None
     words_heard: list[str | None] | None = None
+    #: Every DA that is right for it, ``da`` (the primary one) first (:func:`acceptable_das`:
+    #: a correction carries its negation's DA and its give action's). Derived from the gold
+    #: (written in the record for its readers, derived again on load).
+    das: list[str] = field(init=False, default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.das = acceptable_das(self.da, self.action, self.ot, self.l, self.text)
 
 
 @dataclass
@@ -234,7 +271,9 @@ class ParticipantRecord:
             placement=dict(d["placement"]),
             targets=list(d.get("targets", [])),
             knows=list(d.get("knows", [])),
-            inputs=[GoldInput(**x) for x in d.get("inputs", [])],
+            inputs=[
+                GoldInput(**{k: v for k, v in x.items() if k != "das"}) for x in d.get("inputs", [])
+            ],
             hel=[HelContext(**x) for x in d.get("hel", [])],
             persona=str(d.get("persona", "corpus")),
             final_targets=list(d.get("final_targets", [])),
