@@ -17,8 +17,21 @@ perception made of it, and the true situation at each HEL move). Definitions as 
   inputs count; **moves** — logged moves per trial. **Success** — the robot closed the trial on
   the target (HEL showed it and took ELD's affirmation) within ``max_turns`` inputs; where
   ELD changed its mind, the final target (the record's ``final_targets``) is the target.
-* **Wrong DA** — a taken-in input whose perceived DA differs from the gold DA (denominator:
-  the inputs taken in; an asked-again input has no DA).
+* **Wrong DA** — a taken-in input whose perceived DA is none of its gold DAs (denominator:
+  the inputs taken in; an asked-again input has no DA). An input has one gold DA, except a
+  negation with a correction ("no, shelf", "no, try the cabinet", "hang on, I meant the red
+  cup"), which carries two (:func:`~findrl.interaction.virtual.acceptable_das`, the record's
+  ``das``): its negation's DA (``reply_n``, ``state_n``, ``clarify``) and the DA of the give
+  action it words (``instruct``, or ``query_yn`` for a question). Perception rightly takes
+  such a correction for the give action it names, whose DAs hold no negation, so with the
+  negation's DA alone it could never be right. **Wrong DA (single label)** —
+  ``wrong_da_single_label``, reported beside it: the perceived DA differs from the primary
+  gold DA (``da``, the one the session log's corpus format would hold), every correction
+  perceived as a give counting as wrong. **Wrong DA (classifier)** — the same two with the DA
+  classifier's own most probable DA
+  (:attr:`~findrl.interaction.session.Heard.classifier_da`) instead of the perceived one,
+  which perception fits to the perceived action; the paper's classifier gave its DA alone. An
+  input without words (a gesture) keeps its perceived DA.
 * **SSRE** — an input with speech whose recognised words differ from the gold words, where the
   error changed what the move gives: the robot asked again for it (for anything but a gesture),
   or it took it in with another (action, O_T, L) than the gold one *and* the action extractor
@@ -36,7 +49,7 @@ perception made of it, and the true situation at each HEL move). Definitions as 
   holds the location ELD has in mind); ``unprompted_response`` (acknowledge / affirm / negate
   answering an empty ELD move, except HEL's "not here" after its own search); ``ignored_move``
   (HEL waits after a task move). Denominator: inputs (one response each).
-* **Error-free input** — taken in with the gold DA, the gold action (a negation with a
+* **Error-free input** — taken in with a gold DA, the gold action (a negation with a
   correction perceived as the give action of the same slots counts as right: perception words
   it so), the gold O_T and L, every gesture recognised, and no SSRE. **RL policy accuracy**
   (the paper's first approach): the share of eligible responses among the responses to
@@ -60,6 +73,8 @@ from findrl.interaction.session import InputProblem
 from findrl.interaction.virtual import GoldInput, HelContext, ParticipantConfig, ParticipantRecord
 from findrl.participants.personas import PERSONAS
 from findrl.perception.phonetic import tokenize
+from findrl.perception.recognition import word_errors
+from findrl.perception.voices import HELD_OUT, VOICE_SET, Voice, VoiceError
 from findrl.task import FindTask, Speaker
 from findrl.utils.atomic import atomic_write_text
 
@@ -98,6 +113,12 @@ def _all_participants() -> list[str]:
     return [CORPUS_PARTICIPANT, *PERSONAS]
 
 
+def _all_voices() -> list[str]:
+    """The speech bench's voices (:data:`~findrl.perception.voices.VOICE_SET`, the held-out
+    ``flite:slt`` among them), at the participant's speed."""
+    return [f"{v.engine}:{v.name}" for v in VOICE_SET]
+
+
 @dataclass
 class StudyConfig:
     """The user study (the ``study`` group)."""
@@ -116,6 +137,12 @@ class StudyConfig:
     #: ELD) or a persona's name (its default parameters). Default: the corpus' ELD and every
     #: persona; ``[corpus]`` is the study of the corpus' ELD alone.
     personas: list[str] = field(default_factory=_all_participants)
+    #: Who speaks (channel ``wav``): participant i speaks with ``voices[i % len(voices)]``
+    #: (:meth:`~findrl.perception.voices.Voice.parse`: ``engine:name``, a bare espeak-ng
+    #: name, optionally ``@wpm``; without it, ``participant.speed``). Default: the speech
+    #: bench's five voices, two espeak-ng and three flite, the held-out ``flite:slt`` among
+    #: them; ``[en-us]`` is espeak-ng's plain voice alone. Ignored for typed text.
+    voices: list[str] = field(default_factory=_all_voices)
 
     def __post_init__(self) -> None:
         for name in ("participants", "trials"):
@@ -132,10 +159,24 @@ class StudyConfig:
                     f"study.personas[{i}] = {name!r}: unknown participant; allowed: "
                     f"{', '.join(_all_participants())}"
                 )
+        self.voices = [str(v) for v in self.voices]
+        if not self.voices:
+            raise ValueError(
+                f"study.voices = []: expected at least one voice, e.g. {', '.join(_all_voices())}"
+            )
+        for i, spec in enumerate(self.voices):
+            try:
+                Voice.parse(spec)
+            except VoiceError as e:
+                raise ValueError(f"study.voices[{i}] = {spec!r}: {e}") from None
 
     def persona_of(self, i: int) -> str:
         """The persona participant ``i`` plays."""
         return self.personas[i % len(self.personas)]
+
+    def voice_of(self, i: int) -> str:
+        """The voice participant ``i`` speaks with (channel ``wav``)."""
+        return self.voices[i % len(self.voices)]
 
 
 class ResponseRule(enum.StrEnum):
@@ -167,7 +208,16 @@ class StudyCounts:
     taken_in: int = 0
     moves: int = 0
     asked_again: int = 0
+    #: The perceived (classifier's) DA is none of the input's gold DAs.
     wrong_da: int = 0
+    wrong_classifier_da: int = 0
+    #: ... differs from its primary gold DA (the single-label count).
+    wrong_da_single_label: int = 0
+    wrong_classifier_da_single_label: int = 0
+    #: Of the wrong DAs: a negation with a correction perceived as the give action it names
+    #: but with neither of its DAs, and the others on words recognised wrong (speech).
+    wrong_da_correction: int = 0
+    wrong_da_misheard: int = 0
     ssre: int = 0
     gestures: int = 0
     wrong_pointing: int = 0
@@ -176,6 +226,10 @@ class StudyCounts:
     error_free_non_eligible: int = 0
     #: Trials the participant gave up (impatient; failures).
     gave_up: int = 0
+    #: Spoken inputs' gold words and the recognition's word errors (substitutions, deletions,
+    #: insertions against them): word accuracy = 1 - errors / words.
+    words: int = 0
+    word_errors: int = 0
     rules: Counter[str] = field(default_factory=Counter)
 
     def add(self, other: StudyCounts) -> None:
@@ -202,6 +256,31 @@ def _ssre(g: GoldInput) -> bool:
     return g.words_gold is not None and g.words_gold != g.words_heard
 
 
+def _recognised(g: GoldInput) -> bool:
+    """A spoken input whose words went through the recogniser (not a gesture alone, nor a
+    line refused before recognition)."""
+    return (
+        bool(g.text.strip())
+        and g.heard is not None
+        and g.heard.get("problem_kind") not in (InputProblem.unusable, InputProblem.too_long)
+    )
+
+
+def _correction_as_give(g: GoldInput) -> bool:
+    """A negation that names a value (a correction), perceived as a give action."""
+    return (
+        g.action == "negate"
+        and (g.ot is not None or g.l is not None)
+        and g.heard is not None
+        and g.heard["action"] in _GIVES_OT | _GIVES_L
+    )
+
+
+def _misheard(g: GoldInput) -> bool:
+    assert g.heard is not None
+    return tokenize(g.heard["text"]) != tokenize(g.text)
+
+
 def _meaning_right(g: GoldInput) -> bool:
     """Perceived action, O_T and L are the gold ones (a correction may read as a give)."""
     h = g.heard
@@ -221,7 +300,7 @@ def _pointing_right(g: GoldInput) -> bool:
 def _error_free(g: GoldInput) -> bool:
     if not g.accepted or g.heard is None:
         return False
-    return _heard_da(g) == g.da and _meaning_right(g) and _pointing_right(g) and not _ssre(g)
+    return _heard_da(g) in g.das and _meaning_right(g) and _pointing_right(g) and not _ssre(g)
 
 
 @dataclass(frozen=True)
@@ -229,15 +308,29 @@ class InputVerdict:
     """What went wrong with one input (see the module docstring)."""
 
     wrong_da: bool
+    wrong_classifier_da: bool
     ssre: bool
     wrong_pointing: int
     error_free: bool
+    #: The same as ``wrong_da`` / ``wrong_classifier_da`` against the primary gold DA alone.
+    wrong_da_single_label: bool = False
+    wrong_classifier_da_single_label: bool = False
 
 
 def judge_input(g: GoldInput) -> InputVerdict:
     """The perception errors of one input of a participant's record."""
     wrong = sum(want != got for want, got in g.gestures if want is not None)
-    return InputVerdict(g.accepted and _heard_da(g) != g.da, _ssre(g), wrong, _error_free(g))
+    classifier = g.heard.get("classifier_da") if g.heard is not None else None
+    heard, by_classifier = _heard_da(g), classifier or _heard_da(g)
+    return InputVerdict(
+        g.accepted and heard not in g.das,
+        g.accepted and by_classifier not in g.das,
+        _ssre(g),
+        wrong,
+        _error_free(g),
+        wrong_da_single_label=g.accepted and heard != g.da,
+        wrong_classifier_da_single_label=g.accepted and by_classifier != g.da,
+    )
 
 
 def _heard_da(g: GoldInput) -> str:
@@ -384,10 +477,22 @@ def measure_session(
         )
         c.successes += int(closed_on_target and len(inputs) <= max_turns)
         for g, rule in zip(inputs, rules, strict=True):
+            if record.voice and _recognised(g):
+                e = word_errors(tokenize(g.text), tokenize(g.heard["text"]))  # type: ignore[index]
+                c.words += e.reference_words
+                c.word_errors += e.errors
             c.taken_in += int(g.accepted)
             c.asked_again += int(not g.accepted)
             v = judge_input(g)
             c.wrong_da += int(v.wrong_da)
+            c.wrong_classifier_da += int(v.wrong_classifier_da)
+            c.wrong_da_single_label += int(v.wrong_da_single_label)
+            c.wrong_classifier_da_single_label += int(v.wrong_classifier_da_single_label)
+            if v.wrong_da:
+                if _correction_as_give(g):
+                    c.wrong_da_correction += 1
+                elif record.voice and _recognised(g) and _misheard(g):
+                    c.wrong_da_misheard += 1
             c.ssre += int(v.ssre)
             c.gestures += sum(want is not None for want, _ in g.gestures)
             c.wrong_pointing += v.wrong_pointing
@@ -413,11 +518,15 @@ def study_measures(c: StudyCounts) -> dict[str, float | None]:
         "non_eligible": _rate(c.non_eligible, c.inputs),
         "ssre": _rate(c.ssre, c.inputs),
         "wrong_da": _rate(c.wrong_da, c.taken_in),
+        "wrong_da_classifier": _rate(c.wrong_classifier_da, c.taken_in),
+        "wrong_da_single_label": _rate(c.wrong_da_single_label, c.taken_in),
+        "wrong_da_classifier_single_label": _rate(c.wrong_classifier_da_single_label, c.taken_in),
         "wrong_pointing": _rate(c.wrong_pointing, c.gestures),
         "policy_accuracy": _rate(c.error_free - c.error_free_non_eligible, c.error_free),
         "by_policy": _rate(c.error_free_non_eligible, c.non_eligible),
         "asked_again": _rate(c.asked_again, c.inputs),
         "gave_up": _rate(c.gave_up, c.trials),
+        "word_accuracy": None if not c.words else 1.0 - c.word_errors / c.words,
     }
 
 
@@ -431,6 +540,8 @@ class UserStudyReport:
     seconds: float = 0.0
     #: The counts of each persona's participants (``corpus``: the corpus' ELD).
     by_persona: dict[str, StudyCounts] = field(default_factory=dict)
+    #: The counts of each voice's participants (channel ``wav``; ``engine:name@wpm``).
+    by_voice: dict[str, StudyCounts] = field(default_factory=dict)
 
     def measures(self) -> dict[str, float | None]:
         return study_measures(self.counts)
@@ -450,6 +561,13 @@ class UserStudyReport:
                     "non_eligible_by_rule": dict(sorted(pc.rules.items())),
                 }
                 for name, pc in self.by_persona.items()
+            },
+            "by_voice": {
+                name: {
+                    "measures": study_measures(vc),
+                    "counts": {k: getattr(vc, k) for k in vc.__dataclass_fields__ if k != "rules"},
+                }
+                for name, vc in self.by_voice.items()
             },
             "seconds": self.seconds,
             "paper": dict(PAPER_USER_STUDY),
@@ -484,11 +602,24 @@ class UserStudyReport:
             f"were non-eligible: {pct(m['by_policy'])} of the {c.non_eligible} non-eligible "
             "responses are the policy's (paper 15.22%).",
             "",
+            "Wrong DAs: a perceived DA that is none of the input's gold DAs (a correction "
+            "carries its negation's DA and its give action's); against the primary gold DA "
+            f"alone (single label) {pct(m['wrong_da_single_label'])}. Of the DA classifier "
+            "alone (its most probable DA, before perception fits it to the perceived action): "
+            f"{pct(m['wrong_da_classifier'])}, single label "
+            f"{pct(m['wrong_da_classifier_single_label'])}. Of the "
+            f"{c.wrong_da} wrong DAs, {c.wrong_da_correction} are negations with a correction "
+            "perceived as the give action they name with neither of their DAs, "
+            f"{c.wrong_da_misheard} are on words recognised wrong, "
+            f"{c.wrong_da - c.wrong_da_correction - c.wrong_da_misheard} on words heard right.",
+            "",
             "Non-eligible responses by rule: "
             + (", ".join(f"{k} {v}" for k, v in sorted(c.rules.items())) or "none"),
         ]
         if self.by_persona:
             lines += ["", *self._persona_table(pct)]
+        if self.by_voice:
+            lines += ["", *self._voice_table(pct)]
         text = "\n".join(lines) + "\n"
         if path is not None:
             atomic_write_text(path, text)
@@ -500,8 +631,9 @@ class UserStudyReport:
             "By participant persona (corpus: the corpus' ELD; the others held out):",
             "",
             "| persona | participants | trials | Avg. #Turns | Success Rate | Gave up | "
-            "Non-eligible Actions | SSREs | Wrong DAs | Wrong Pointing |",
-            "|---|---|---|---|---|---|---|---|---|---|",
+            "Non-eligible Actions | SSREs | Wrong DAs | Wrong DAs (single label) | "
+            "Wrong DAs (classifier) | Wrong Pointing |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         rows = [*self.by_persona.items(), ("pooled", self.counts)]
         for name, pc in rows:
@@ -515,6 +647,8 @@ class UserStudyReport:
                     "non_eligible",
                     "ssre",
                     "wrong_da",
+                    "wrong_da_single_label",
+                    "wrong_da_classifier",
                     "wrong_pointing",
                 )
             ]
@@ -524,3 +658,43 @@ class UserStudyReport:
                 + " |"
             )
         return lines
+
+    def _voice_table(self, pct: Callable[[float | None], str]) -> list[str]:
+        """One row per voice (in the study's order; the held-out voice marked) and pooled."""
+        lines = [
+            "By voice (word accuracy of the spoken inputs' recognised words against what was "
+            f"said; {HELD_OUT.engine}:{HELD_OUT.name} is held out from all tuning):",
+            "",
+            "| voice | participants | trials | words | Word Acc. | Success Rate | SSREs | "
+            "Wrong DAs | Wrong DAs (single label) | Wrong DAs (classifier) | Asked again |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for name, vc in [*self.by_voice.items(), ("pooled", self.counts)]:
+            v = study_measures(vc)
+            label = name
+            if name != "pooled" and _same_voice(name, HELD_OUT):
+                label += " (held out)"
+            acc = "-" if v["word_accuracy"] is None else f"{v['word_accuracy']:.3f}"
+            keys = (
+                "success_rate",
+                "ssre",
+                "wrong_da",
+                "wrong_da_single_label",
+                "wrong_da_classifier",
+                "asked_again",
+            )
+            cells = [pct(v[k]) for k in keys]
+            lines.append(
+                f"| {label} | {vc.participants} | {vc.trials} | {vc.words} | {acc} | "
+                + " | ".join(cells)
+                + " |"
+            )
+        return lines
+
+
+def _same_voice(spec: str, voice: Voice) -> bool:
+    try:
+        v = Voice.parse(spec)
+    except VoiceError:
+        return False
+    return (v.engine, v.name) == (voice.engine, voice.name)

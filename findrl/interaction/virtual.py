@@ -88,6 +88,7 @@ __all__ = [
     "ParticipantRecord",
     "RecordingPerceiver",
     "VirtualParticipant",
+    "acceptable_das",
 ]
 
 _CORPUS = SyntheticCorpusConfig()
@@ -143,6 +144,35 @@ class ParticipantConfig:
             raise ValueError(f"study.participant.voice = {self.voice!r}: {e}") from None
 
 
+#: A correction's give action worded as a question ("no, is it on the shelf?").
+_QUESTION_DA = "query_yn"
+#: ... and otherwise: the personas' and the grammar's give wordings of a bare or imperative
+#: place or object ("shelf.", "try the shelf", "the red cup", "the red cup should be on the
+#: shelf") are all ``instruct`` (findrl/data/persona_words.yaml, findrl/data/grammar/eld.yaml).
+_INSTRUCTION_DA = "instruct"
+
+
+def acceptable_das(da: str, action: str, ot: str | None, l: str | None, text: str) -> list[str]:
+    """Every DA that is right for a move said as ``text`` with gold ``da``, the gold first.
+
+    A move carries two DAs where it is a negation that names a value (a correction, ELD action
+    ``negate`` with an O_T or an L: "no, shelf", "no, try the cabinet", "hang on, I meant the
+    red cup"): the negation's own DA (``reply_n``, ``state_n``, ``clarify``, ...) and the DA
+    of the give action it words, which perception rightly perceives it as (whose DAs hold no
+    negation): ``query_yn`` where the words are a question, else ``instruct``. Any other move
+    (a gesture alone included) has its gold DA alone.
+
+    >>> acceptable_das("reply_n", "negate", None, "shelf", "No, shelf.")
+    ['reply_n', 'instruct']
+    >>> acceptable_das("reply_n", "negate", None, None, "No.")
+    ['reply_n']
+    """
+    if action != "negate" or (ot is None and l is None) or not text.strip():
+        return [da]
+    give = _QUESTION_DA if text.rstrip().endswith("?") else _INSTRUCTION_DA
+    return [da] if give == da else [da, give]
+
+
 @dataclass
 class GoldInput:
     """One input of the participant: what it said, meant and pointed at, and what the robot
@@ -166,8 +196,8 @@ class GoldInput:
     move: int | None = None
     #: What the robot answered when it asked again (None: taken in).
     problem: str | None = None
-    #: What perception made of it: Heard's text, da, action, ot, l, pointing, problem and
-    #: problem_kind.
+    #: What perception made of it: Heard's text, da, action, ot, l, pointing, problem,
+    #: problem_kind and classifier_da.
     heard: dict[str, Any] | None = None
     #: Each gesture as the pointing recogniser saw it: [intended, recognised].
     gestures: list[list[str | None]] = field(default_factory=list)
@@ -175,6 +205,13 @@ class GoldInput:
     #: words alone (no gesture), where the channel recognised speech: SSRE attribution.
     words_gold: list[str | None] | None = None
     words_heard: list[str | None] | None = None
+    #: Every DA that is right for it, ``da`` (the primary one) first (:func:`acceptable_das`:
+    #: a correction carries its negation's DA and its give action's). Derived from the gold
+    #: (written in the record for its readers, derived again on load).
+    das: list[str] = field(init=False, default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.das = acceptable_das(self.da, self.action, self.ot, self.l, self.text)
 
 
 @dataclass
@@ -209,6 +246,8 @@ class ParticipantRecord:
     final_targets: list[str] = field(default_factory=list)
     #: The trials ELD gave up (impatient).
     gave_up: list[int] = field(default_factory=list)
+    #: The voice that spoke (``engine:name@wpm``; "" for typed text).
+    voice: str = ""
 
     def final_target(self, trial: int) -> str:
         """The target that counts for success in trial ``trial``."""
@@ -232,11 +271,14 @@ class ParticipantRecord:
             placement=dict(d["placement"]),
             targets=list(d.get("targets", [])),
             knows=list(d.get("knows", [])),
-            inputs=[GoldInput(**x) for x in d.get("inputs", [])],
+            inputs=[
+                GoldInput(**{k: v for k, v in x.items() if k != "das"}) for x in d.get("inputs", [])
+            ],
             hel=[HelContext(**x) for x in d.get("hel", [])],
             persona=str(d.get("persona", "corpus")),
             final_targets=list(d.get("final_targets", [])),
             gave_up=[int(x) for x in d.get("gave_up", [])],
+            voice=str(d.get("voice", "")),
         )
 
     def save(self, path: str | Path) -> Path:
@@ -295,6 +337,7 @@ class VirtualParticipant:
                     "study.participant.channel = 'wav' needs a wav_dir for the WAV files"
                 )
             voice = Voice.parse(self.cfg.voice, self.cfg.speed)
+            self.record.voice = voice.spec
             if not voice.available:
                 raise RuntimeError(
                     f"channel 'wav' speaks with {voice.engine}, which is not installed "
@@ -618,6 +661,7 @@ class RecordingPerceiver:
             "pointing": heard.pointing,
             "problem": heard.problem,
             "problem_kind": None if heard.problem_kind is None else heard.problem_kind.value,
+            "classifier_da": heard.classifier_da,
         }
         if seen is not None:
             gold.gestures = [[w, g] for w, g in seen[before:]]
