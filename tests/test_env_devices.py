@@ -150,3 +150,29 @@ def test_a_flag_that_is_not_a_bool_names_the_key():
     with pytest.raises(ValueError, match=r"env.draw_cache = 'yes': allowed: true, false"):
         FindEnvConfig(draw_cache="yes")
     assert dataclasses.asdict(FindEnvConfig()).keys() >= set(DEVICES)
+
+
+def test_the_draw_cache_finds_every_kept_move_across_merges():
+    """DrawCache against a dict: new moves in batches (sorted, unique, not kept yet), past
+    RECENT_MOVES (the recent keys merge into the others) and past slot rebuilds; find gives
+    each kept key its column and -1 to the others, whichever array holds it."""
+    from findrl.envs.draw_cache import RECENT_MOVES, DrawCache
+
+    g = torch.Generator().manual_seed(0)
+    cache, ref = DrawCache(torch.int32), {}
+    assert torch.equal(cache.find(torch.tensor([3, 5], dtype=torch.int32)), torch.tensor([-1, -1]))
+    sizes = [1, 7, 300, RECENT_MOVES, 900, 5, 1100, 760]
+    pool = torch.randperm(1 << 20, generator=g)[: sum(sizes)].to(torch.int32)
+    merged = False
+    for batch in pool.split(sizes):
+        new = batch.sort().values
+        tables = torch.rand(4, new.numel(), generator=g)
+        cols = cache.add(new, tables)
+        ref.update(zip(new.tolist(), cols.tolist(), strict=True))
+        merged |= cache.recent.numel() == 0
+        probe = torch.cat([pool, pool + (1 << 20)])[torch.randperm(2 * pool.numel(), generator=g)]
+        want = torch.tensor([ref.get(k, -1) for k in probe.tolist()])
+        assert torch.equal(cache.find(probe), want)
+        assert len(cache) == len(ref) and cache.keys.numel() + cache.recent.numel() == len(ref)
+        assert torch.equal(cache.table[:, cols], tables)
+    assert merged and cache.keys.numel() > RECENT_MOVES

@@ -57,7 +57,7 @@ from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from findrl.envs.dynamics import EldOpening, WorldDynamics
-from findrl.envs.merge import CopyMerge, merge_partial_reset
+from findrl.envs.merge import CopyMerge, ResetParts, copy_rows_, merge_partial_reset
 from findrl.envs.rewards import RewardConfig
 from findrl.envs.sampler import SimulatorSampler
 from findrl.envs.state import MISHEAR, N_COLS, PERCEIVE, STATE_DTYPE, Col, state_width
@@ -178,6 +178,7 @@ class FindEnv(CopyMerge, WorldDynamics, SimulatorSampler, EnvBase):
         #: L (0 as said, 1 substituted, 2 deleted); set by ``PerceptionErrors``.
         self.hearing: Callable[..., tuple[torch.Tensor, ...]] | None = None
         self._opening_heard: torch.Tensor | None = None  # the last _new_episodes' heard moves
+        self._reset_parts: ResetParts | None = None  # the last partial reset's rows
         state = Unbounded((B, self.state_dim), dtype=STATE_DTYPE)
         self.observation_spec = Composite(
             observation=Unbounded((B, self.obs_dim), dtype=torch.float32),
@@ -215,6 +216,7 @@ class FindEnv(CopyMerge, WorldDynamics, SimulatorSampler, EnvBase):
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         B = self.cfg.batch_size
         reset = None if tensordict is None else tensordict.get("_reset", None)
+        self._reset_parts = None
         if reset is None or bool(reset.all()):
             state = self._new_episodes(B, tensordict)
             return TensorDict(self._out(state, heard=self._opening_heard), batch_size=[B])
@@ -226,12 +228,20 @@ class FindEnv(CopyMerge, WorldDynamics, SimulatorSampler, EnvBase):
         part = self._out(state, heard=self._opening_heard)
         full = {}
         for k, v in part.items():
-            blank = v.new_zeros if k in self.done_keys else v.new_empty
-            full[k] = blank((B, *v.shape[1:])).index_copy_(0, rows, v)
+            if k in self.done_keys:  # False in every row, the reset ones too (see _out)
+                full[k] = v.new_zeros((B, *v.shape[1:]))
+            else:
+                full[k] = copy_rows_(v.new_empty((B, *v.shape[1:])), rows, v)
+        # the merge (merge.CopyMerge) copies the reset rows from these, not from ``full``
+        self._reset_parts = ResetParts(reset, rows, full, part)
         return TensorDict(full, batch_size=[B])
 
     def _copy_merge(self) -> bool:
         return self.cfg.copy_merge
+
+    def _take_reset_parts(self) -> ResetParts | None:
+        parts, self._reset_parts = self._reset_parts, None
+        return parts
 
     # -- step -----------------------------------------------------------------------------
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:

@@ -17,7 +17,7 @@ from torchrl.data import Categorical, Composite
 from torchrl.envs.transforms import Transform, TransformedEnv
 
 from findrl.envs.find_env import FindEnv
-from findrl.envs.merge import CopyMerge
+from findrl.envs.merge import CopyMerge, ResetParts
 from findrl.envs.state import MISHEAR
 
 
@@ -50,6 +50,7 @@ class ErrorInjection(Transform):
         super().__init__(in_keys=[], out_keys=[])
         self.p_ot = p if p_ot is None else p_ot
         self.p_l = p if p_l is None else p_l
+        self._p: tuple[tuple, torch.Tensor] | None = None
         for name, v in (("p_ot", self.p_ot), ("p_l", self.p_l)):
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"error.{name} = {v!r}: expected a probability in [0, 1]")
@@ -66,8 +67,10 @@ class ErrorInjection(Transform):
         B = _find_env(self).batch_size
         if tensordict is None:
             tensordict = TensorDict(batch_size=B)
-        p = torch.tensor([self.p_ot, self.p_l]).expand(*B, 2)
-        return tensordict.set(MISHEAR, p)
+        key = (self.p_ot, self.p_l, tuple(B))
+        if self._p is None or self._p[0] != key:  # one read-only (expanded) tensor for all
+            self._p = key, torch.tensor([self.p_ot, self.p_l]).expand(*B, 2)
+        return tensordict.set(MISHEAR, self._p[1])
 
 
 class PreconditionPenalty(Transform):
@@ -140,3 +143,6 @@ class FindTransformedEnv(CopyMerge, TransformedEnv):
 
     def _copy_merge(self) -> bool:
         return self.base_env.cfg.copy_merge
+
+    def _take_reset_parts(self) -> ResetParts | None:
+        return self.base_env._take_reset_parts()
