@@ -180,7 +180,7 @@ class WorldDynamics(PackedState):
         )
         s = (
             match(c[:, Col.HEL_OT], target),
-            bad_l.long().add_(1).masked_fill_(hl < 0, 0),  # 0 unknown, 1 right, 2 wrong
+            torch.where(bad_l, 2, 1).masked_fill_(hl < 0, 0),  # 0 unknown, 1 right, 2 wrong
             match(c[:, Col.HEL_SHOWN], target),
         )
         if self.cfg.observation == "realistic":
