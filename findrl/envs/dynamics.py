@@ -153,9 +153,12 @@ class WorldDynamics(PackedState):
             Ask.NEG: a == HelAction.negate, Ask.NO_OT_CODE: ~(vot | vo), Ask.NO_VO: ~vo,
             Ask.SKIPS_LOC: ~uses_loc,
         }  # fmt: skip
-        # as floats: only a float table has a fast gather along dim 1 (bool: 4x slower than
-        # the ops it saves)
-        self._asks = torch.stack([asks[k] for k in Ask]).float()
+        self._asks = torch.stack([asks[k] for k in Ask])
+        # and of ELD's action: gives O_T, gives L, gives either, negates
+        e = torch.arange(n_act)
+        self._eld_asks = torch.stack(
+            [self._gives_ot, self._gives_l, self._gives_ot | self._gives_l, e == EldAction.negate]
+        )
         # the observation of every (HEL state, ELD action, ELD DA): a lookup, not a scatter
         self.obs_dim = observation_dim(n_da)
         self._obs_table = observation_table(n_da)
@@ -261,7 +264,7 @@ class WorldDynamics(PackedState):
         """Apply HEL's move to the world; return the facts the simulator sees of it (see
         :meth:`_move_codes`)."""
         c = state[:, :N_COLS]
-        ask = self._asks.index_select(1, act).bool()
+        ask = self._asks.index_select(1, act)
         is_vl, is_vo, looks = ask[Ask.VL], ask[Ask.VO], ask[Ask.LOOKS]
         # Asking again means HEL's value is undetermined (and ELD will give it again).
         hel_ot = torch.where(ask[Ask.REQ_OT], -1, c[:, Col.HEL_OT])
@@ -416,9 +419,7 @@ class WorldDynamics(PackedState):
         (None: as it is). Returns ELD's move as HEL perceived it (n, 2), or None where HEL
         hears what ELD said."""
         c = state[:, :N_COLS]
-        gives_ot = self._gives_ot.index_select(0, action)
-        gives_l = self._gives_l.index_select(0, action)
-        gives = gives_ot | gives_l
+        gives_ot, gives_l, gives, neg = self._eld_asks.index_select(1, action)
         perceived = None
         if (
             self.hearing is not None
@@ -451,17 +452,17 @@ class WorldDynamics(PackedState):
         rev_l = c[:, Col.REV_L] & ~gives_l
         rev_o = c[:, Col.REV_O] & ~gives
         if hel_act is not None:
-            is_vl, is_vo = hel_act == HelAction.verify_l, hel_act == HelAction.verify_o
-            neg = action == EldAction.negate
+            ask = self._asks.index_select(1, hel_act)
+            is_vl, is_vo = ask[Ask.VL], ask[Ask.VO]
             last_loc = c[:, Col.LAST_LOC]
-            not_there = neg & (is_vl | is_vo) & (last_loc >= 0) & (last_loc != c[:, Col.TARGET_LOC])
+            not_there = neg & ask[Ask.LOOKS] & (last_loc >= 0) & (last_loc != c[:, Col.TARGET_LOC])
             self._mark(state, self._elim_at, last_loc.clamp_min(0), not_there)
             intended = torch.where(not_there & (intended == last_loc), -1, intended)
             if perceived is not None:  # HEL knows of a mismatch from a "No" it heard as one
                 neg = perceived[0] == EldAction.negate
             rev_l = rev_l | (neg & is_vl)
             wrong_ot = hel_ot != c[:, Col.TARGET]
-            rev_ot = rev_ot | (neg & ((hel_act == HelAction.verify_ot) | (is_vo & wrong_ot)))
+            rev_ot = rev_ot | (neg & (ask[Ask.VOT] | (is_vo & wrong_ot)))
             rev_o = rev_o | (neg & is_vo)
         heard = [gives_ot & (given_ot == 0), gives_l & (given_l == 0)]
         p = None if request is None else request.get(MISHEAR, None)
