@@ -201,14 +201,14 @@ class WorldDynamics(PackedState):
         c = state[:, :N_COLS]
         ot, l, o = self._hel_state(state)
         n_act, n_da = len(EldAction), self.n_da
-        eld = (c[:, Col.ELD_ACTION : Col.ELD_DA + 1] if heard is None else heard).long()
+        eld = c[:, Col.ELD_ACTION : Col.ELD_DA + 1] if heard is None else heard
         key = torch.add(o, l, alpha=3).add_(ot, alpha=9).mul_(n_act * n_da)
         key.add_(eld[:, 0], alpha=n_da).add_(eld[:, 1])
         given = torch.add(c[:, Col.L_GIVEN], c[:, Col.OT_GIVEN], alpha=2).int()
         return {
             "observation": self._obs_table.index_select(0, key),
             "hel_state": torch.stack([ot, l, o], -1),
-            "eld_move": eld,
+            "eld_move": eld.long(),
             "action_mask": self._mask_table.index_select(0, given),
         }
 
