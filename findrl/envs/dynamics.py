@@ -21,11 +21,12 @@ from tensordict import TensorDictBase
 from findrl.corpus.schema import Trial
 from findrl.envs.observation import observation_dim, observation_table
 from findrl.envs.state import (
-    ELD_NEWS_COLS,
+    ELD_COLS,
     HEL_COLS,
     LAST_COLS,
     MISHEAR,
     N_COLS,
+    NEWS_COLS,
     PERCEIVE,
     REVEALED,
     STATE_BLOCKS,
@@ -409,15 +410,13 @@ class WorldDynamics(PackedState):
         hel_act: torch.Tensor | None = None,
         request: TensorDictBase | None = None,
         named: EldAnswer | None = None,
-        turn: torch.Tensor | None = None,
     ) -> torch.Tensor | None:
         """Apply ELD's move to the world: what ELD names, rejects and accepts, and what HEL
         hears (a mishearing where the step's or reset's input ``request`` asks for it, see
         :data:`MISHEAR`; the robot's perception, see :data:`PERCEIVE`). ``named``: a user
         model's answer, which says what ELD names (the object and location HEL takes, maybe
-        wrong) and the location ELD has in mind. ``turn``: the turn count to write with it
-        (None: as it is). Returns ELD's move as HEL perceived it (n, 2), or None where HEL
-        hears what ELD said."""
+        wrong) and the location ELD has in mind. Returns ELD's move as HEL perceived it
+        (n, 2), or None where HEL hears what ELD said."""
         c = state[:, :N_COLS]
         gives_ot, gives_l, gives, neg = self._eld_asks.index_select(1, action)
         perceived = None
@@ -474,9 +473,8 @@ class WorldDynamics(PackedState):
             )
         hel_shown = torch.where(gives, -1, c[:, Col.HEL_SHOWN])
         given = [given_ot | gives_ot, given_l | gives_l]
-        turn = c[:, Col.TURN] if turn is None else turn
-        eld = (intended, hel_ot, hel_loc, hel_shown, *given, *beliefs, action, da)
-        put(state, ELD_NEWS_COLS, *eld, turn, rev_ot, rev_l, rev_o, *heard)
+        put(state, ELD_COLS, intended, hel_ot, hel_loc, hel_shown, *given, *beliefs, action, da)
+        put(state, NEWS_COLS, rev_ot, rev_l, rev_o, *heard)
         if perceived is None:
             return None
         return torch.stack(perceived[:2], -1).to(c.dtype)

@@ -260,10 +260,9 @@ class FindEnv(CopyMerge, WorldDynamics, SimulatorSampler, EnvBase):
             self._change_target(state, answer.target)
         shown_target = (act == HelAction.verify_o) & (c[:, Col.HEL_SHOWN] == c[:, Col.TARGET])
         success = shown_target & (eld_action == EldAction.affirm)
-        turn = c[:, Col.TURN] + 1  # written with ELD's move
-        heard = self._ground_eld(
-            state, eld_action, eld_da, beliefs, act, tensordict, answer, turn=turn
-        )
+        heard = self._ground_eld(state, eld_action, eld_da, beliefs, act, tensordict, answer)
+        turn = c[:, Col.TURN] + 1
+        c[:, Col.TURN] = turn
         trunc = (turn >= self.cfg.max_turns) & ~success
         if answer is not None:  # a user who gives up ends the episode as a failure
             trunc |= answer.quit & ~success

@@ -106,11 +106,9 @@ class SimulatorSampler:
                 facts, inv = torch.unique(torch.stack(facts, -1), dim=0, return_inverse=True)
                 facts = facts.unbind(-1)
             return self._draw_all(self._move_tables(facts), inv)
-        # in int64 (the pair's dtype: most facts add without a conversion), then the cache's
-        key = facts[0].long() * self._radix[0]
-        for fact, r in zip(facts[1:-1], self._radix[1:-1], strict=True):
+        key = facts[-1].to(self._key_dtype)
+        for fact, r in zip(facts[:-1], self._radix[:-1], strict=True):
             key.add_(fact, alpha=r)
-        key = key.add_(facts[-1]).to(self._key_dtype)  # the last radix is 1
         cache = self._draw_cache
         if not (self.cfg.draw_cache and cache.valid(self.simulator, self.cfg.simulator_mode)):
             if n < DEDUP_FROM:

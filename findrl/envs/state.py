@@ -64,8 +64,7 @@ LAST_COLS = (Col.LAST_HEL, Col.LAST_LOC)
 ELD_COLS = (Col.INTENDED, Col.HEL_OT, Col.HEL_LOC, Col.HEL_SHOWN, Col.OT_GIVEN, Col.L_GIVEN)
 ELD_COLS += (Col.B_OT, Col.B_L, Col.B_O, Col.ELD_ACTION, Col.ELD_DA)
 NEWS_COLS = (Col.REV_OT, Col.REV_L, Col.REV_O, Col.OT_HEARD, Col.L_HEARD)
-ELD_NEWS_COLS = (*ELD_COLS, Col.TURN, *NEWS_COLS)  # ELD's move and the turn, at once
-for _run in (WORLD_COLS, HEL_COLS, LAST_COLS, ELD_COLS, NEWS_COLS, ELD_NEWS_COLS):
+for _run in (WORLD_COLS, HEL_COLS, LAST_COLS, ELD_COLS, NEWS_COLS):
     assert list(_run) == list(range(_run[0], _run[-1] + 1)), _run
 
 
