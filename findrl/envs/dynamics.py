@@ -9,7 +9,6 @@ seeded env repeats exactly.
 
 from __future__ import annotations
 
-import enum
 from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -70,21 +69,6 @@ class EldOpening:
         )
 
 
-class Ask(enum.IntEnum):
-    """Rows of :attr:`WorldDynamics._asks`: what a step asks of HEL's action."""
-
-    VOT = 0  # verify_ot
-    VL = 1  # verify_l
-    VO = 2  # verify_o
-    LOOKS = 3  # verify_l or verify_o: HEL looks at a location
-    REQ_OT = 4  # request_ot
-    REQ_L = 5  # request_l
-    NEG = 6  # negate
-    NO_OT_CODE = 7  # neither verify_ot nor verify_o: the simulator sees no O_T match
-    NO_VO = 8  # not verify_o: no shown object's match
-    SKIPS_LOC = 9  # the move's codes do not say how HEL's location stands to ELD's
-
-
 class WorldDynamics(PackedState):
     """HEL's moves, ELD's grounding, the observation and new episodes (a mixin of FindEnv:
     it needs ``cfg``, ``task``, ``user``, ``hearing``, ``_rand`` and ``_rands``)."""
@@ -143,30 +127,12 @@ class WorldDynamics(PackedState):
         act = self._pair_action
         points_at = self._pointing_of[act] == PointingKind.location
         self._pair_uses_loc = points_at | (act == HelAction.verify_l)
-        # What a step asks of HEL's action, one row a question (see Ask), one column an
-        # action: one gather answers them all for a batch (rows of the result contiguous).
-        a = torch.arange(n_hel)
-        vot, vl, vo = a == HelAction.verify_ot, a == HelAction.verify_l, a == HelAction.verify_o
-        uses_loc = (self._pointing_of == PointingKind.location) | vl
-        asks = {
-            Ask.VOT: vot, Ask.VL: vl, Ask.VO: vo, Ask.LOOKS: vl | vo,
-            Ask.REQ_OT: a == HelAction.request_ot, Ask.REQ_L: a == HelAction.request_l,
-            Ask.NEG: a == HelAction.negate, Ask.NO_OT_CODE: ~(vot | vo), Ask.NO_VO: ~vo,
-            Ask.SKIPS_LOC: ~uses_loc,
-        }  # fmt: skip
-        self._asks = torch.stack([asks[k] for k in Ask])
-        # and of ELD's action: gives O_T, gives L, gives either, negates
-        e = torch.arange(n_act)
-        self._eld_asks = torch.stack(
-            [self._gives_ot, self._gives_l, self._gives_ot | self._gives_l, e == EldAction.negate]
-        )
         # the observation of every (HEL state, ELD action, ELD DA): a lookup, not a scatter
         self.obs_dim = observation_dim(n_da)
         self._obs_table = observation_table(n_da)
         # _mishear's wrong values: (slot O_T, L), the number of values and of wrong ones
-        self._mishear_n = torch.tensor([[n_obj], [self.n_loc]], dtype=STATE_DTYPE)
+        self._mishear_n = torch.tensor([[n_obj], [self.n_loc]])
         self._mishear_span = (self._mishear_n - 1).float()
-        self._mishear_p: tuple[tuple[float, ...], torch.Tensor] | None = None  # (p_ot, p_l)
         # the preconditions' mask for (O_T given, L given)
         given = torch.tensor([[0, 0], [0, 1], [1, 0], [1, 1]], dtype=torch.bool)
         self._mask_table = (~self._need_ot | given[:, :1]) & (~self._need_l | given[:, 1:])
@@ -179,12 +145,13 @@ class WorldDynamics(PackedState):
     def _hel_state(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         c = state[:, :N_COLS]
         target, hl = c[:, Col.TARGET], c[:, Col.HEL_LOC]
+        known = hl >= 0
         bad_l = (hl != c[:, Col.INTENDED]) | (
             self._cells(state, self._elim_at, hl.clamp_min(0)) != 0
         )
         s = (
             match(c[:, Col.HEL_OT], target),
-            torch.where(bad_l, 2, 1).masked_fill_(hl < 0, 0),  # 0 unknown, 1 right, 2 wrong
+            known.long() + (known & bad_l),
             match(c[:, Col.HEL_SHOWN], target),
         )
         if self.cfg.observation == "realistic":
@@ -265,11 +232,15 @@ class WorldDynamics(PackedState):
         """Apply HEL's move to the world; return the facts the simulator sees of it (see
         :meth:`_move_codes`)."""
         c = state[:, :N_COLS]
-        ask = self._asks.index_select(1, act)
-        is_vl, is_vo, looks = ask[Ask.VL], ask[Ask.VO], ask[Ask.LOOKS]
+        is_vot, is_vl, is_vo = (
+            act == HelAction.verify_ot,
+            act == HelAction.verify_l,
+            act == HelAction.verify_o,
+        )
+        looks = is_vl | is_vo
         # Asking again means HEL's value is undetermined (and ELD will give it again).
-        hel_ot = torch.where(ask[Ask.REQ_OT], -1, c[:, Col.HEL_OT])
-        hel_loc = torch.where(ask[Ask.REQ_L], -1, c[:, Col.HEL_LOC])
+        hel_ot = torch.where(act == HelAction.request_ot, -1, c[:, Col.HEL_OT])
+        hel_loc = torch.where(act == HelAction.request_l, -1, c[:, Col.HEL_LOC])
         hel_shown = c[:, Col.HEL_SHOWN]
         rows = looks.nonzero().squeeze(1)
         if rows.numel():
@@ -284,17 +255,17 @@ class WorldDynamics(PackedState):
             & (hel_ot >= 0)
             & (self._cells(state, self._placement_at, hel_ot.clamp_min(0)) != hel_loc)
         )
-        neg_absent = ask[Ask.NEG] & absent
+        neg_absent = (act == HelAction.negate) & absent
         about_loc = looks | neg_absent
         # -- what the simulator sees of this move, each fact 0 where no code depends on it --
         target, intended = c[:, Col.TARGET], c[:, Col.INTENDED]
-        # Match same (1) / other (2) / no_ref (3)
-        loc_match = torch.where(hel_loc != intended, 2, 1).masked_fill_(intended < 0, 3)
+        no_ref = intended < 0
+        loc_match = (1 + no_ref) + ((hel_loc != intended) | no_ref)  # Match same/other/no_ref
         facts = [
             pair,
-            loc_match.masked_fill_(ask[Ask.SKIPS_LOC], 0),
-            match(hel_ot, target).masked_fill_(ask[Ask.NO_OT_CODE], 0),
-            match(hel_shown, target).masked_fill_(ask[Ask.NO_VO], 0),
+            loc_match * self._pair_uses_loc.index_select(0, pair),
+            match(hel_ot, target) * (is_vot | is_vo),
+            match(hel_shown, target) * is_vo,
             neg_absent,
             about_loc & (hel_loc == c[:, Col.TARGET_LOC]),
             is_vl & ~self._closed.index_select(0, loc.long()),  # touches an open location
@@ -418,7 +389,9 @@ class WorldDynamics(PackedState):
         wrong) and the location ELD has in mind. Returns ELD's move as HEL perceived it
         (n, 2), or None where HEL hears what ELD said."""
         c = state[:, :N_COLS]
-        gives_ot, gives_l, gives, neg = self._eld_asks.index_select(1, action)
+        gives_ot = self._gives_ot.index_select(0, action)
+        gives_l = self._gives_l.index_select(0, action)
+        gives = gives_ot | gives_l
         perceived = None
         if (
             self.hearing is not None
@@ -451,17 +424,17 @@ class WorldDynamics(PackedState):
         rev_l = c[:, Col.REV_L] & ~gives_l
         rev_o = c[:, Col.REV_O] & ~gives
         if hel_act is not None:
-            ask = self._asks.index_select(1, hel_act)
-            is_vl, is_vo = ask[Ask.VL], ask[Ask.VO]
+            is_vl, is_vo = hel_act == HelAction.verify_l, hel_act == HelAction.verify_o
+            neg = action == EldAction.negate
             last_loc = c[:, Col.LAST_LOC]
-            not_there = neg & ask[Ask.LOOKS] & (last_loc >= 0) & (last_loc != c[:, Col.TARGET_LOC])
+            not_there = neg & (is_vl | is_vo) & (last_loc >= 0) & (last_loc != c[:, Col.TARGET_LOC])
             self._mark(state, self._elim_at, last_loc.clamp_min(0), not_there)
             intended = torch.where(not_there & (intended == last_loc), -1, intended)
             if perceived is not None:  # HEL knows of a mismatch from a "No" it heard as one
                 neg = perceived[0] == EldAction.negate
             rev_l = rev_l | (neg & is_vl)
             wrong_ot = hel_ot != c[:, Col.TARGET]
-            rev_ot = rev_ot | (neg & (ask[Ask.VOT] | (is_vo & wrong_ot)))
+            rev_ot = rev_ot | (neg & ((hel_act == HelAction.verify_ot) | (is_vo & wrong_ot)))
             rev_o = rev_o | (neg & is_vo)
         heard = [gives_ot & (given_ot == 0), gives_l & (given_l == 0)]
         p = None if request is None else request.get(MISHEAR, None)
@@ -495,22 +468,18 @@ class WorldDynamics(PackedState):
         rows = (heard_ot | heard_l).nonzero().squeeze(1)
         if not rows.numel():
             return hel_ot, hel_loc
-        key = tuple(p[0].tolist())
-        if self._mishear_p is None or self._mishear_p[0] != key:
-            self._mishear_p = key, torch.tensor([[key[0]], [key[1]]])  # (slot, 1)
+        p_ot, p_l = p[0].tolist()
         u = self._rand(rows.numel(), 4).T  # (slot O_T, L) x rows: the flip's, the value's
-        # both slots at once, (slot, row): HEL's value, and the true one (all int16: the
-        # values are small, no op converts)
-        both = hel_ot.new_empty(4, len(hel_ot))
-        torch.stack([hel_ot, hel_loc, target, intended], out=both)
+        # both slots at once, (slot, row): HEL's value, and the true one
+        both = torch.stack([hel_ot, hel_loc, target, intended.to(target.dtype)])
         sub = both.index_select(1, rows)
         heard = torch.stack([heard_ot, heard_l]).index_select(1, rows)
-        flip = heard & (u[:2] < self._mishear_p[1])
+        flip = heard & (u[:2] < torch.tensor([[p_ot], [p_l]], dtype=u.dtype))
         if self.n_obj == 1 or self.n_loc == 1:  # a slot with one value cannot be wrong
             flip &= torch.tensor([[self.n_obj > 1], [self.n_loc > 1]])
-        wrong = (u[2:] * self._mishear_span).to(both.dtype).add_(sub[2:]).add_(1)
-        value = torch.where(flip, wrong.remainder_(self._mishear_n), sub[:2])
-        out = both[:2].index_copy_(1, rows, value)
+        wrong = (sub[2:] + 1 + (u[2:] * self._mishear_span).long()) % self._mishear_n
+        value = torch.where(flip, wrong, sub[:2])
+        out = both[:2].index_copy_(1, rows, value.to(both.dtype))
         return out[0], out[1]
 
     def _misperceive(

@@ -80,8 +80,9 @@ def put(state: torch.Tensor, cols: tuple[Col, ...], *values: torch.Tensor) -> No
 
 
 def match(x: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """0 where ``x`` is undetermined (-1), 1 where it is ``target``, 2 elsewhere (int64)."""
-    return torch.where(x == target, 1, 2).masked_fill_(x < 0, 0)
+    """0 where ``x`` is undetermined (-1), 1 where it is ``target``, 2 elsewhere."""
+    known = x >= 0
+    return known.long() + (known & (x != target))
 
 
 class PackedState:
