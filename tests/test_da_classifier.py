@@ -244,6 +244,7 @@ def test_missing_wordnet_and_bad_choices_fail_clearly(tmp_path, task):
         ({"context": "history"}, r"context = 'history': allowed: none, previous_hel"),
         ({"min_confidence": 1.0}, r"min_confidence = 1\.0: expected a probability in \[0, 1\)"),
         ({"calibrate": "yes"}, r"calibrate = 'yes': expected true or false"),
+        ({"speech_form": 1}, r"speech_form = 1: expected true or false"),
         ({"class_balance": -0.5}, r"class_balance = -0\.5: expected a rate in \[0, 1\]"),
         ({"context_dropout": 1.5}, r"context_dropout = 1\.5: expected a rate in \[0, 1\]"),
         ({"ngram_weight": 1.5}, r"ngram_weight = 1\.5: expected a rate in \[0, 1\]"),
@@ -655,7 +656,7 @@ def test_phrases_are_training_sentences_of_the_classifier_only(task, corpus, ens
     # perception does not take the phrases' words for unknown words
     assert {"gotcha", "alright", "different"} <= clf.known_words
     assert "gotcha" not in {w for t in corpus for m in t.moves for w in m.text.lower().split()}
-    assert len(data.texts) == len(data.train) + len(data.phrases)
+    assert len(data.texts) == len(data.train) + len(data.phrases) + len(data.speech)
     plain = training_data(task, corpus, DaClassifierConfig(**FAST))
     assert plain.phrases == [] and plain.train == data.train  # the split is the same
 
@@ -679,3 +680,28 @@ def test_a_format_2_folder_loads_as_albert_alone(saved, task, tmp_path):
     (old / META_FILE).write_text(json.dumps(meta))
     clf = DaClassifier.load(old, task)
     assert clf.ngram is None and clf.config.ngram_weight == 0 and clf.config.phrases is None
+
+
+def test_speech_forms_join_the_training_sentences(task, corpus):
+    """Each training sentence also as the recogniser writes it (lower case, no punctuation),
+    with its DA and context; off, the training data is the written sentences alone."""
+    from findrl.perception.da_trainer import training_data
+    from findrl.perception.language_model import speech_form
+
+    assert speech_form("Cabinet?") == "cabinet"
+    assert speech_form("Is it the RED cup, then?") == "is it the red cup then"
+    assert speech_form("?!") == ""
+    on = training_data(task, corpus, DaClassifierConfig(**dict(FAST, n_aug=1)))
+    off = training_data(task, corpus, DaClassifierConfig(**dict(FAST, n_aug=1, speech_form=False)))
+    assert off.speech == [] and len(off.texts) == len(off.train) + len(off.extra)
+    assert on.train == off.train and on.extra == off.extra  # same split and EDA stream
+    n = len(off.texts)
+    assert on.texts[:n] == off.texts and torch.equal(on.targets[:n], off.targets)
+    assert len(on.texts) == n + len(on.speech) and on.speech
+    written = [(s.text, s.da, s.previous_hel) for s in on.train] + on.extra
+    expected = [(speech_form(t), d, p) for t, d, p in written if speech_form(t) not in ("", t)]
+    assert on.speech == expected
+    assert all(t == t.lower() and "?" not in t and "," not in t for t, _, _ in on.speech)
+    # a question keeps its DA without its "?"
+    assert any(t.endswith("?") and (speech_form(t), d, p) in on.speech for t, d, p in written)
+    assert [task.da_index(d) for _, d, _ in on.speech] == on.targets[n:].tolist()

@@ -10,6 +10,7 @@ import pytest
 from findrl.cli.evaluate_perception import (
     DATA_DIR,
     AnnotationError,
+    as_speech,
     evaluate_lines,
     main,
     read_annotations,
@@ -199,3 +200,41 @@ def test_shipped_sets_read_and_cover_every_eld_da(study_task, name):
     if name == "eld_utterances_fresh.tsv":  # every DA of the scheme, query_w too
         assert len(items) >= 120
         assert main_tags == set(study_task.dialogue_acts)
+
+
+def test_speech_form_scores_the_lines_as_recognition_writes_them(tmp_path, study_task):
+    body = (
+        HEADER + "You're getting the RED cup, right?\tcheck\tgive_ot\tred cup\t\t\n"
+        "Okay.\tacknowledge\tacknowledge\t\t\tacknowledge\n"
+    )
+    items = read_annotations(_write(tmp_path, body), study_task)
+    heard = as_speech(items)
+    assert [u.text for u in heard] == ["you're getting the red cup right", "okay"]
+    assert [(u.line, u.das, u.action, u.object_values, u.after) for u in heard] == [
+        (u.line, u.das, u.action, u.object_values, u.after) for u in items
+    ]
+    perception = ScriptedPerception(
+        {
+            "you're getting the red cup right": Heard("", "check", "give_ot", ot="red_cup"),
+            "okay": Heard("", "acknowledge", "acknowledge"),
+        }
+    )
+    r = evaluate_lines(study_task, perception, heard)
+    assert r.da_accuracy == 1.0 and r.intent_accuracy == 1.0
+    assert [line["text"] for line in r.lines] == ["you're getting the red cup right", "okay"]
+
+
+def test_command_passes_speech_form(tmp_path, monkeypatch, capsys):
+    import findrl.cli.evaluate_perception as ep
+
+    seen = {}
+
+    def fake_run(file, overrides, out, speech_form=False):
+        seen.update(file=file, overrides=list(overrides), speech_form=speech_form)
+        raise ValueError("stop here")
+
+    monkeypatch.setattr(ep, "run", fake_run)
+    assert main(["x.tsv", "--speech-form", "task=find_study"]) == 2
+    assert seen == {"file": "x.tsv", "overrides": ["task=find_study"], "speech_form": True}
+    assert main(["x.tsv"]) == 2 and seen["speech_form"] is False
+    assert "stop here" in capsys.readouterr().err

@@ -1,5 +1,5 @@
-"""``python -m findrl.evaluate_perception FILE.tsv [--out PATH] [overrides]``: the robot's text
-perception scored on anyone's annotated ELD utterances.
+"""``python -m findrl.evaluate_perception FILE.tsv [--out PATH] [--speech-form] [overrides]``: the
+robot's text perception scored on anyone's annotated ELD utterances.
 
 Each line of the file is one utterance the robot hears as typed text; the session's perception
 (:class:`~findrl.interaction.perceive.Perception`: the DA classifier, trained or taken from the
@@ -38,6 +38,11 @@ else any object of that colour); ``intent_accuracy``: DA, action, O_T and L all 
 ``reprompt_rate``. The JSON (``--out``, default ``FILE-STEM.perception.json`` in the current
 folder) has them all and every line's perception; the last line printed is
 ``da_accuracy=0.xxx intent_accuracy=0.xxx``.
+
+**``--speech-form``** scores the lines as speech recognition writes them (lower case, no
+punctuation, as :func:`findrl.perception.language_model.words` hears them: "Cabinet?" is read
+as ``cabinet``), the annotations unchanged; the default output is then
+``FILE-STEM.speech.perception.json``.
 """
 
 from __future__ import annotations
@@ -49,7 +54,7 @@ import logging
 import sys
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -451,9 +456,25 @@ def evaluate_lines(
 # ------------------------------------------------------------------------------------------
 # The command
 # ------------------------------------------------------------------------------------------
-def run(file: str | Path, overrides: Sequence[str], out: str | Path | None) -> PerceptionReport:
+def as_speech(items: Sequence[AnnotatedUtterance]) -> list[AnnotatedUtterance]:
+    """The lines as speech recognition writes them: each text in its speech form (lower
+    case, punctuation gone; :func:`~findrl.perception.language_model.speech_form`), the
+    annotations kept."""
+    from findrl.perception.language_model import speech_form
+
+    return [replace(u, text=speech_form(u.text)) for u in items]
+
+
+def run(
+    file: str | Path,
+    overrides: Sequence[str],
+    out: str | Path | None,
+    speech_form: bool = False,
+) -> PerceptionReport:
     """Build the session's perception from the composed config, read ``file``, score it, and
-    write the JSON report to ``out`` (default ``FILE-STEM.perception.json``)."""
+    write the JSON report to ``out`` (default ``FILE-STEM.perception.json``, or
+    ``FILE-STEM.speech.perception.json`` with ``speech_form``). ``speech_form``: score the
+    lines as a recogniser would write them (:func:`as_speech`) instead of as typed."""
     from findrl.config import compose, group
     from findrl.corpus.source import build_corpus
     from findrl.interaction.assemble import build_perception
@@ -462,6 +483,8 @@ def run(file: str | Path, overrides: Sequence[str], out: str | Path | None) -> P
     cfg = compose(list(overrides))
     task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), source="task")
     items = read_annotations(file, task)  # before the classifier: a bad file fails at once
+    if speech_form:
+        items = as_speech(items)
     perception_cfg = group(cfg, "perception")
     if str(perception_cfg.speech.channel) != "text":
         raise ValueError(
@@ -475,10 +498,12 @@ def run(file: str | Path, overrides: Sequence[str], out: str | Path | None) -> P
     report.settings = {
         "task": task.name,
         "overrides": list(overrides),
+        "speech_form": speech_form,
         "perception": OmegaConf.to_container(cfg.perception, resolve=True),
         "corpus": OmegaConf.to_container(cfg.corpus, resolve=True),
     }
-    report.to_json(out or f"{Path(file).stem}.perception.json")
+    form = ".speech" if speech_form else ""
+    report.to_json(out or f"{Path(file).stem}{form}.perception.json")
     return report
 
 
@@ -490,10 +515,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("file", help="the TSV (text, da, action, object, location[, after])")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides (task=..., perception...)")
     parser.add_argument("--out", help="the JSON report (default: FILE-STEM.perception.json)")
+    parser.add_argument(
+        "--speech-form",
+        action="store_true",
+        help="score each text as speech recognition writes it: lower case, punctuation gone",
+    )
     args = parser.parse_intermixed_args(argv)  # --out before, between or after the overrides
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     try:
-        report = run(args.file, args.overrides, args.out)
+        report = run(args.file, args.overrides, args.out, speech_form=args.speech_form)
     except UnicodeDecodeError as e:  # a ValueError without the file's name
         sys.stderr.write(f"error: {args.file}: not UTF-8 text ({e.reason} at byte {e.start})\n")
         return 2

@@ -206,6 +206,12 @@ class DaClassifierConfig:
     phrases: str | None = "builtin"
     #: Fillings of each phrase with placeholders ({ot}, {l}, ...).
     phrase_fills: int = 3
+    # -- the speech form of the training sentences --
+    #: Also train on each training sentence's speech form (as the recogniser writes it: lower
+    #: case, punctuation gone; :func:`findrl.perception.language_model.speech_form`) where it
+    #: differs from the sentence, so that a question without its "?" or a capital-less reply
+    #: reads as it does typed. False: the written sentences alone (the paper's).
+    speech_form: bool = True
     # -- augmentation (EDA) of the training sentences --
     #: New sentences per distinct training sentence (0: no augmentation; the paper's EDA: 4).
     #: Off by default: with the phrases, EDA lowered the dev set's DA accuracy (n-gram model:
@@ -236,8 +242,9 @@ class DaClassifierConfig:
         except ValueError:
             allowed = ", ".join(c.value for c in DaContext)
             raise ValueError(f"{p}.context = {self.context!r}: allowed: {allowed}") from None
-        if not isinstance(self.calibrate, bool):
-            raise ValueError(f"{p}.calibrate = {self.calibrate!r}: expected true or false")
+        for name in ("calibrate", "speech_form"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{p}.{name} = {getattr(self, name)!r}: expected true or false")
         if (
             isinstance(self.min_confidence, bool)
             or not isinstance(self.min_confidence, int | float)
@@ -792,6 +799,8 @@ class DaClassifier:
         if meta["format"] < 3:  # before the ensemble and the phrases: ALBERT on the corpus
             raw_config.setdefault("ngram_weight", 0.0)
             raw_config.setdefault("phrases", None)
+        # saved before the option: trained on the written sentences alone
+        raw_config.setdefault("speech_form", False)
         try:
             config = DaClassifierConfig.from_dict(raw_config, source=str(meta_path))
         except (TypeError, ValueError) as e:

@@ -51,6 +51,7 @@ import torch.nn.functional as F
 from findrl.corpus.schema import Trial
 from findrl.perception.augment import augment
 from findrl.perception.da_classifier import DaClassifier, DaClassifierConfig, DaContext
+from findrl.perception.language_model import speech_form
 from findrl.perception.ngram import NgramDaModel
 from findrl.perception.synonyms import make_synonym_source
 from findrl.task import FindTask, Speaker
@@ -418,6 +419,9 @@ class TrainingData:
     test: list[Sentence]
     phrases: list[Sentence]
     extra: list[tuple[str, str, str | None]]
+    #: The speech forms (text, DA, previous HEL action) of the training and augmented
+    #: sentences that differ from their written form (``speech_form``; else none).
+    speech: list[tuple[str, str, str | None]]
     texts: list[str]
     contexts: list[str]
     targets: torch.Tensor
@@ -443,18 +447,35 @@ def training_data(task: FindTask, trials: Sequence[Trial], cfg: DaClassifierConf
     phrases = phrase_sentences(task, cfg)
     learned = [*train_s, *phrases]
     extra = _augmented(learned, task, cfg)
-    texts = [s.text for s in learned] + [t for t, _, _ in extra]
-    contexts = [s.previous_hel for s in learned] + [p or "none" for _, _, p in extra]
+    written = [(s.text, s.da, s.previous_hel) for s in learned] + extra
+    speech = _speech_forms(written) if cfg.speech_form else []
+    texts = [s.text for s in learned] + [t for t, _, _ in extra] + [t for t, _, _ in speech]
+    contexts = [s.previous_hel for s in learned] + [p or "none" for _, _, p in extra + speech]
     if cfg.context is DaContext.previous_hel and cfg.context_dropout > 0:
         # its own stream: the split, augmentation and weights stay those of context = none
         drop = random.Random(f"context-dropout-{cfg.seed}")
         contexts = ["none" if drop.random() < cfg.context_dropout else c for c in contexts]
     targets = torch.tensor(
-        [task.da_index(s.da) for s in learned] + [task.da_index(d) for _, d, _ in extra]
+        [task.da_index(s.da) for s in learned] + [task.da_index(d) for _, d, _ in extra + speech]
     )
     return TrainingData(
-        (train_i, val_i, test_i), train_s, val_s, test_s, phrases, extra, texts, contexts, targets
-    )
+        (train_i, val_i, test_i), train_s, val_s, test_s, phrases, extra, speech, texts,
+        contexts, targets,
+    )  # fmt: skip
+
+
+def _speech_forms(
+    written: Sequence[tuple[str, str, str | None]],
+) -> list[tuple[str, str, str | None]]:
+    """The speech form (:func:`~findrl.perception.language_model.speech_form`) of each
+    (text, DA, previous HEL action), in order, where it differs from the text and is not
+    empty (a sentence of punctuation alone has none)."""
+    out = []
+    for text, da, previous_hel in written:
+        said = speech_form(text)
+        if said and said != text:
+            out.append((said, da, previous_hel))
+    return out
 
 
 def phrase_sentences(task: FindTask, cfg: DaClassifierConfig) -> list[Sentence]:
@@ -490,10 +511,10 @@ def train_da_classifier(
     texts, contexts, targets, extra = data.texts, data.contexts, data.targets, data.extra
     speakers = "/".join(s.value for s in cfg.speakers)
     log.info(
-        "DA classifier: %d train sentences + %d phrases + %d augmented, %d val, %d test "
-        "(%s; %d/%d/%d trials)",
-        len(train_s), len(data.phrases), len(extra), len(val_s), len(test_s), speakers,
-        len(train_i), len(val_i), len(test_i),
+        "DA classifier: %d train sentences + %d phrases + %d augmented + %d speech forms, "
+        "%d val, %d test (%s; %d/%d/%d trials)",
+        len(train_s), len(data.phrases), len(extra), len(data.speech), len(val_s), len(test_s),
+        speakers, len(train_i), len(val_i), len(test_i),
     )  # fmt: skip
 
     with torch.random.fork_rng(devices=[]):
@@ -533,6 +554,7 @@ def train_da_classifier(
             "trials_test": len(test_i),
             "sentences_train": len(train_s),
             "sentences_augmented": len(extra),
+            "sentences_speech_form": len(data.speech),
             "sentences_val": len(val_s),
             "sentences_test": len(test_s),
             "vocab_size": len(clf.tokenizer),

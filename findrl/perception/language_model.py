@@ -89,6 +89,16 @@ def words(text: str) -> list[str]:
     return out
 
 
+def speech_form(text: str) -> str:
+    """``text`` as the recogniser would give it: its :func:`words` joined by single spaces
+    (lower case, no punctuation, no capitals, break-off fragments dropped).
+
+    >>> speech_form("Cabinet?  Is it the RED cup, then?")
+    'cabinet is it the red cup then'
+    """
+    return " ".join(words(text))
+
+
 def task_phrases(task: FindTask) -> list[str]:
     """One short phrase per task word, so the LM knows every name the task can use.
 
