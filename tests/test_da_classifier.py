@@ -83,6 +83,9 @@ FAST = dict(
     test_fraction=0.2,
     phrases=None,
     ngram_weight=0.0,
+    # the written sentences alone (the fixtures' streams as before the option); the speech
+    # forms: test_speech_forms_join_the_training_sentences
+    speech_form=False,
 )
 
 
@@ -656,7 +659,7 @@ def test_phrases_are_training_sentences_of_the_classifier_only(task, corpus, ens
     # perception does not take the phrases' words for unknown words
     assert {"gotcha", "alright", "different"} <= clf.known_words
     assert "gotcha" not in {w for t in corpus for m in t.moves for w in m.text.lower().split()}
-    assert len(data.texts) == len(data.train) + len(data.phrases) + len(data.speech)
+    assert len(data.texts) == len(data.train) + len(data.phrases)
     plain = training_data(task, corpus, DaClassifierConfig(**FAST))
     assert plain.phrases == [] and plain.train == data.train  # the split is the same
 
@@ -691,7 +694,7 @@ def test_speech_forms_join_the_training_sentences(task, corpus):
     assert speech_form("Cabinet?") == "cabinet"
     assert speech_form("Is it the RED cup, then?") == "is it the red cup then"
     assert speech_form("?!") == ""
-    on = training_data(task, corpus, DaClassifierConfig(**dict(FAST, n_aug=1)))
+    on = training_data(task, corpus, DaClassifierConfig(**dict(FAST, n_aug=1, speech_form=True)))
     off = training_data(task, corpus, DaClassifierConfig(**dict(FAST, n_aug=1, speech_form=False)))
     assert off.speech == [] and len(off.texts) == len(off.train) + len(off.extra)
     assert on.train == off.train and on.extra == off.extra  # same split and EDA stream
