@@ -14,11 +14,10 @@
 #                          # (findrl/data/da_phrases.yaml; never the corpus, so the simulator and
 #                          # the RL figures do not change); a YAML path; null: the corpus alone
 #   n_aug: 0               # EDA sentences per training sentence (the paper's: 4)
-#   speech_form: true      # also train on each sentence as recognition writes it (lower case,
-#                          # no punctuation); false: the written sentences alone (the paper's)
+#   speech_form: false     # true: also train on each sentence as recognition writes it (lower
+#                          # case, no punctuation), as perception=wav and microphone do
 # The paper's classifier (ALBERT from scratch on the corpus, with EDA):
 #   perception.da.ngram_weight=0 perception.da.phrases=null perception.da.n_aug=4
-#   perception.da.speech_form=false
 defaults:
   - schema_perception
   - _self_

@@ -6,3 +6,8 @@ defaults:
 
 speech:
   channel: wav
+
+# Recognised words carry no case or punctuation: the DA classifier also trains on each
+# sentence in that form (perception.da.speech_form; false for the written sentences alone).
+da:
+  speech_form: true

@@ -210,8 +210,10 @@ class DaClassifierConfig:
     #: Also train on each training sentence's speech form (as the recogniser writes it: lower
     #: case, punctuation gone; :func:`findrl.perception.language_model.speech_form`) where it
     #: differs from the sentence, so that a question without its "?" or a capital-less reply
-    #: reads as it does typed. False: the written sentences alone (the paper's).
-    speech_form: bool = True
+    #: reads as it does typed. False: the written sentences alone (the paper's); the speech
+    #: perceptions (``perception=wav``, ``microphone``) set it true: it costs typed input
+    #: 2-3 points of DA accuracy and gains speech-form input 4-8 (independent and fresh sets).
+    speech_form: bool = False
     # -- augmentation (EDA) of the training sentences --
     #: New sentences per distinct training sentence (0: no augmentation; the paper's EDA: 4).
     #: Off by default: with the phrases, EDA lowered the dev set's DA accuracy (n-gram model:
