@@ -420,7 +420,7 @@ class Perception:
     ) -> tuple[str, str, float]:
         """The slot-less action, its DA and the DA's probability among the candidates."""
         names = [a for a in _SLOTLESS if a in self.task.eld_action_names]
-        forms = {f for t in tokens for f in _plain_forms(t)}  # "nooo" says "no"
+        forms = _word_forms(tokens)  # "nooo" says "no"
         negative = bool(forms & _REJECTING)
         says_no = bool(forms & _NEGATIVE or any(t.endswith("n't") for t in tokens)) and not (
             forms & _YES
@@ -473,6 +473,11 @@ def _plain_forms(token: str) -> tuple[str, ...]:
     return (token, _DRAWN_OUT.sub(r"\1", token), _DRAWN_OUT.sub(r"\1\1", token))
 
 
+def _word_forms(tokens: Sequence[str]) -> set[str]:
+    """Every plain form (:func:`_plain_forms`) of the tokens: what the words say."""
+    return {f for t in tokens for f in _plain_forms(t)}
+
+
 def _resolved_ot(task: FindTask, ex: Extraction, kind_hint: str | None) -> str | None:
     """The O_T a give action gives: the extractor's, made as specific as the words allow.
 
@@ -489,7 +494,7 @@ def _resolved_ot(task: FindTask, ex: Extraction, kind_hint: str | None) -> str |
         return ot
     colour = colours[-1]
     if ot is not None and task.has("kind", ot):
-        if any(f in _NEGATIVE for t in ex.tokens for f in _plain_forms(t)):
+        if _word_forms(ex.tokens) & _NEGATIVE:
             return ot
         named = [o.name for o in task.objects if o.colour == colour and o.kind == ot]
         return named[0] if named else ot

@@ -140,7 +140,6 @@ class DaggerTrainer:
         plot: bool = True,
     ) -> None:
         self.env, self.net, self.expert, self.cfg = env, net, expert, cfg
-        self.plot = plot  # write dagger.png at the end (false: the CSV only)
         self.out_dir = Path(out_dir)
         self.task, self.pairs, self.evaluate = task, pairs, evaluate
         self.gen = torch.Generator().manual_seed(seed)
@@ -152,7 +151,7 @@ class DaggerTrainer:
             self.data_obs.append(initial[0])
             self.data_act.append(initial[1])
         self.opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
-        self.metrics = MetricsRecorder(self.out_dir, "dagger", logger=logger)
+        self.metrics = MetricsRecorder(self.out_dir, "dagger", logger=logger, plot=plot)
         self.checkpoints: list[Path] = []
         self._rollouts: Collector | None = None  # the DAgger collector (see _collector)
         self.mixture: MixturePolicy | None = None
@@ -303,16 +302,15 @@ class DaggerTrainer:
                 time.perf_counter() - t0,
             )
         self.metrics.write_csv()
-        if self.plot:
-            self.metrics.plot(
-                [
-                    ["warmup/loss"],
-                    ["warmup/success_rate", "warmup/eval_success_rate"],
-                    ["warmup/avg_turns", "warmup/eval_avg_turns"],
-                ],
-                xlabel="DAgger iteration",
-                title="DAgger warm-up (paper Fig. 3)",
-            )
+        self.metrics.plot(
+            [
+                ["warmup/loss"],
+                ["warmup/success_rate", "warmup/eval_success_rate"],
+                ["warmup/avg_turns", "warmup/eval_avg_turns"],
+            ],
+            xlabel="DAgger iteration",
+            title="DAgger warm-up (paper Fig. 3)",
+        )
         self.metrics.close()
         return self.out_dir / "warmup.pt"
 

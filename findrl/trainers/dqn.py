@@ -28,6 +28,7 @@ run ends with exactly the policy an uninterrupted one does (every RNG state is s
 from __future__ import annotations
 
 import enum
+import functools
 import logging
 import time
 from collections.abc import Callable
@@ -53,7 +54,7 @@ from findrl.trainers.dqn_analytic import AnalyticDqnUpdate, DropoutDraws
 from findrl.trainers.dqn_update import FusedDqnUpdate
 from findrl.trainers.selection import selection_score
 from findrl.utils.atomic import atomic_write
-from findrl.utils.metrics import LoggerConfig, MetricsRecorder, fmt, window_mean
+from findrl.utils.metrics import LoggerConfig, MetricsRecorder, episode_window_means, fmt
 from findrl.utils.progress import progress_bar
 
 log = logging.getLogger(__name__)
@@ -244,7 +245,6 @@ class DqnTrainer:
         self.env, self.net, self.cfg, self.buffer_cfg = env, net, cfg, buffer
         self.out_dir, self.task, self.pairs = Path(out_dir), task, pairs
         self.evaluate = evaluate
-        self.plot = plot  # write dqn.png at the end (false: the CSV only)
         self.masked = masked
         n = len(pairs)
         self.actor = make_actor(net, n, masked)
@@ -289,7 +289,11 @@ class DqnTrainer:
         # the update on plain tensors (fused or analytic); None: TorchRL's tensordict path
         self.fused: FusedDqnUpdate | None = None
         if cfg.update is not UpdateImpl.torchrl:
-            impl = AnalyticDqnUpdate if cfg.update is UpdateImpl.analytic else FusedDqnUpdate
+            impl = (
+                functools.partial(AnalyticDqnUpdate, dropout_draws=cfg.dropout_draws)
+                if cfg.update is UpdateImpl.analytic
+                else FusedDqnUpdate
+            )
             self.fused = impl(
                 self.loss,
                 net.net,
@@ -298,13 +302,10 @@ class DqnTrainer:
                 batch_size=buffer.batch_size,
                 max_grad_norm=cfg.max_grad_norm,
                 masked=masked,
-                **(
-                    {"dropout_draws": cfg.dropout_draws}
-                    if cfg.update is UpdateImpl.analytic
-                    else {}
-                ),
             )
-        self.metrics = MetricsRecorder(self.out_dir, "dqn", tensorboard=tensorboard, logger=logger)
+        self.metrics = MetricsRecorder(
+            self.out_dir, "dqn", tensorboard=tensorboard, logger=logger, plot=plot
+        )
         B = env.batch_size[0]
         # the loop's state (all of it goes into the resume checkpoint)
         self.td: TensorDictBase | None = None
@@ -431,17 +432,16 @@ class DqnTrainer:
             episodes=self.episodes,
         )
         self.metrics.write_csv()
-        if self.plot:
-            self.metrics.plot(
-                [
-                    ["train/loss"],
-                    ["train/avg_reward"],
-                    ["train/success_rate", "eval/success_rate"],
-                    ["train/avg_turns", "eval/avg_turns"],
-                ],
-                xlabel="episode",
-                title="DQN training (paper Fig. 4)",
-            )
+        self.metrics.plot(
+            [
+                ["train/loss"],
+                ["train/avg_reward"],
+                ["train/success_rate", "eval/success_rate"],
+                ["train/avg_turns", "eval/avg_turns"],
+            ],
+            xlabel="episode",
+            title="DQN training (paper Fig. 4)",
+        )
         self.metrics.close()
         return self.out_dir / "best.pt"
 
@@ -460,15 +460,8 @@ class DqnTrainer:
 
     def _log_window(self, t0: float, steps0: int) -> None:
         w = self.window
-
-        def mean(k: str) -> float:
-            return window_mean(w[k])
-
         row = {
-            "train/avg_reward": mean("return"),
-            "train/success_rate": mean("success"),
-            "train/avg_turns": mean("turns"),
-            "train/loss": mean("loss"),
+            **episode_window_means(w),
             "train/eps": self._eps(),
             "train/updates": float(self.updates),
         }

@@ -72,7 +72,7 @@ from findrl.modules.qnet import HelQNetwork, HelQNetworkConfig, save_qnet
 from findrl.task import FindTask
 from findrl.trainers.dqn import BufferConfig, BufferSampler, DqnConfig, Schedule, keep_best
 from findrl.utils.atomic import atomic_write
-from findrl.utils.metrics import LoggerConfig, MetricsRecorder, fmt, window_mean
+from findrl.utils.metrics import LoggerConfig, MetricsRecorder, episode_window_means, fmt
 from findrl.utils.progress import progress_bar
 
 log = logging.getLogger(__name__)
@@ -479,15 +479,8 @@ class MultiSeedDqnTrainer:
 
     def _log_window(self, i: int, t0: float, steps0: int) -> None:
         w, slot = self.windows[i], self.slots[i]
-
-        def mean(k: str) -> float:
-            return window_mean(w[k])
-
         row = {
-            "train/avg_reward": mean("return"),
-            "train/success_rate": mean("success"),
-            "train/avg_turns": mean("turns"),
-            "train/loss": mean("loss"),
+            **episode_window_means(w),
             "train/eps": float(self._eps()[i]),
             "train/updates": float(self.updates),
         }

@@ -86,7 +86,7 @@ from findrl.modules.qnet import HelQNetwork, save_qnet
 from findrl.task import FindTask
 from findrl.trainers.dqn import keep_best
 from findrl.utils.atomic import atomic_write
-from findrl.utils.metrics import MetricsRecorder, fmt, window_mean
+from findrl.utils.metrics import MetricsRecorder, episode_window_means, fmt, window_mean
 
 log = logging.getLogger(__name__)
 
@@ -226,7 +226,6 @@ class PpoTrainer:
     ) -> None:
         self.env, self.net, self.cfg = env, net.eval(), cfg
         self.out_dir, self.task, self.pairs = Path(out_dir), task, pairs
-        self.plot = plot  # write ppo.png at the end (false: the CSV only)
         self.masked, self.warm_start, self.evaluate = masked, warm_start, evaluate
         max_turns = env.base_env.cfg.max_turns
         if cfg.rollout_steps < max_turns:  # a batch starts fresh episodes (see the docstring)
@@ -265,7 +264,7 @@ class PpoTrainer:
             exploration_type=ExplorationType.RANDOM,
         )
         self._batches: Iterator[TensorDictBase] | None = None
-        self.metrics = MetricsRecorder(self.out_dir, "ppo", tensorboard=tensorboard)
+        self.metrics = MetricsRecorder(self.out_dir, "ppo", tensorboard=tensorboard, plot=plot)
         # the loop's state (all of it goes into the resume checkpoint)
         self.episodes = self.batches = self.updates = 0
         self.window: dict[str, list[float]] = {
@@ -378,17 +377,16 @@ class PpoTrainer:
             episodes=self.episodes,
         )
         self.metrics.write_csv()
-        if self.plot:
-            self.metrics.plot(
-                [
-                    ["train/loss"],
-                    ["train/avg_reward", "eval/avg_return"],
-                    ["train/success_rate", "eval/success_rate"],
-                    ["train/kl_warm", "train/entropy"],
-                ],
-                xlabel="episode",
-                title="PPO training",
-            )
+        self.metrics.plot(
+            [
+                ["train/loss"],
+                ["train/avg_reward", "eval/avg_return"],
+                ["train/success_rate", "eval/success_rate"],
+                ["train/kl_warm", "train/entropy"],
+            ],
+            xlabel="episode",
+            title="PPO training",
+        )
         self.metrics.close()
         return self.out_dir / "best.pt"
 
@@ -423,10 +421,7 @@ class PpoTrainer:
             return window_mean(w[k])
 
         row = {
-            "train/avg_reward": mean("return"),
-            "train/success_rate": mean("success"),
-            "train/avg_turns": mean("turns"),
-            "train/loss": mean("loss"),
+            **episode_window_means(w),
             "train/kl_warm": mean("kl_warm"),
             "train/entropy": mean("entropy"),
             "train/kl_weight": self.kl_weight(),

@@ -37,6 +37,18 @@ def window_mean(values: Sequence[float]) -> float:
     return sum(values) / len(values) if values else math.nan
 
 
+def episode_window_means(window: Mapping[str, Sequence[float]]) -> dict[str, float]:
+    """What every trainer logs of its window of finished episodes and updates (``return``,
+    ``success``, ``turns``, ``loss``): ``train/avg_reward``, ``train/success_rate``,
+    ``train/avg_turns`` and ``train/loss``, each the window's mean (NaN when empty)."""
+    return {
+        "train/avg_reward": window_mean(window["return"]),
+        "train/success_rate": window_mean(window["success"]),
+        "train/avg_turns": window_mean(window["turns"]),
+        "train/loss": window_mean(window["loss"]),
+    }
+
+
 class LoggerBackend(enum.StrEnum):
     csv = "csv"
     tensorboard = "tensorboard"
@@ -126,8 +138,9 @@ def _close_logger(logger: Any) -> None:
 class MetricsRecorder:
     """Rows of namespaced metrics (``warmup/loss``, ``train/success_rate`` ...) by step.
 
-    The rows become ``NAME.csv`` and ``NAME.png`` (:meth:`write_csv`, :meth:`plot`); each row
-    also goes to the TorchRL loggers: ``logger``'s backend (none: no TorchRL logger) and, with
+    The rows become ``NAME.csv`` and ``NAME.png`` (:meth:`write_csv`, :meth:`plot`; with
+    ``plot`` false no figure is drawn, so no time goes to matplotlib); each row also goes to
+    the TorchRL loggers: ``logger``'s backend (none: no TorchRL logger) and, with
     ``tensorboard``, TensorBoard.
     """
 
@@ -138,8 +151,9 @@ class MetricsRecorder:
         *,
         tensorboard: bool = False,
         logger: LoggerConfig | None = None,
+        plot: bool = True,
     ) -> None:
-        self.out_dir, self.name = Path(out_dir), name
+        self.out_dir, self.name, self.draws = Path(out_dir), name, plot
         self.rows: list[dict[str, float]] = []
         backends = [] if logger is None else [logger.backend]
         if tensorboard and LoggerBackend.tensorboard not in backends:
@@ -182,8 +196,11 @@ class MetricsRecorder:
             w.writerow({k: r.get(k, "") for k in keys})
         return atomic_write_text(self.out_dir / f"{self.name}.csv", buf.getvalue())
 
-    def plot(self, panels: Sequence[Sequence[str]], xlabel: str, title: str) -> Path:
-        """One subplot per panel, each with its metrics as lines; saved as ``NAME.png``."""
+    def plot(self, panels: Sequence[Sequence[str]], xlabel: str, title: str) -> Path | None:
+        """One subplot per panel, each with its metrics as lines; saved as ``NAME.png`` (None,
+        and nothing drawn, when the recorder was made with ``plot`` false)."""
+        if not self.draws:
+            return None
         import matplotlib
 
         matplotlib.use("Agg")
