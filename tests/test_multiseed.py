@@ -230,7 +230,10 @@ def test_seeds_is_checked_at_compose_time():
         validate_config(compose(["trainer.seeds=2", "agent.dqn.schedule=paper"]))
     with pytest.raises(ConfigError, match=r"buffer\.sampler = without_replacement"):
         validate_config(compose(["trainer.seeds=2", "buffer.sampler=without_replacement"]))
+    with pytest.raises(ConfigError, match=r"agent\.dqn\.update = analytic: expected one of fused"):
+        validate_config(compose(["trainer.seeds=2", "agent.dqn.update=analytic"]))
     validate_config(compose(["trainer.seeds=16"]))
+    validate_config(compose(["trainer.seeds=2", "agent.dqn.update=torchrl"]))
 
 
 @pytest.mark.slow  # about 25 s: corpus, simulator, 2 seeds, the cross-evaluation

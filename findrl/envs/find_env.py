@@ -34,14 +34,14 @@ e.g. ``print(env.specs)``)::
 
 Example::
 
-    >>> env = FindEnv(FindEnvConfig(batch_size=4), simulator, task, opening)
-    >>> td = env.reset()                     # ELD has opened: observation, state, done
-    >>> td = env.rand_step(td)               # a random HEL move; ELD answers
-    >>> td["next", "reward"].shape, td["next", "state"].dtype
-    (torch.Size([4, 1]), torch.int16)
-    >>> td = env.rollout(30, break_when_any_done=False)   # finished episodes restart
-    >>> td["next", "done"].shape
-    torch.Size([4, 30, 1])
+    env = FindEnv(FindEnvConfig(batch_size=4), simulator, task, opening)
+    td = env.reset()                     # ELD has opened: observation, state, done
+    td = env.rand_step(td)               # a random HEL move; ELD answers
+    td["next", "reward"].shape, td["next", "state"].dtype
+    # -> (torch.Size([4, 1]), torch.int16)
+    td = env.rollout(30, break_when_any_done=False)   # finished episodes restart
+    td["next", "done"].shape
+    # -> torch.Size([4, 30, 1])
 """
 
 from __future__ import annotations

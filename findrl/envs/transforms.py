@@ -5,8 +5,8 @@ Masking preconditions needs no transform of ours: the env writes the paper's pre
 
 Example::
 
-    >>> from torchrl.envs import TransformedEnv, Compose
-    >>> env = TransformedEnv(base, Compose(ErrorInjection(p=0.25), PreconditionPenalty(z=50)))
+    from torchrl.envs import TransformedEnv, Compose
+    env = TransformedEnv(base, Compose(ErrorInjection(p=0.25), PreconditionPenalty(z=50)))
 """
 
 from __future__ import annotations

@@ -59,8 +59,8 @@ V* = -0.49 [-0.66, -0.32] (1,400 s) and E[Z] = -0.48 [-0.75, -0.21], a paired ga
 
 Example::
 
-    >>> sol = solve(env, start_states(env, 256, seed=0))
-    >>> sol.mean_value(), sol.ci95()
+    sol = solve(env, start_states(env, 256, seed=0))
+    sol.mean_value(), sol.ci95()
 """
 
 from __future__ import annotations

@@ -13,8 +13,8 @@ tractable only with ``env.simulator_mode=argmax`` and takes minutes (``bench/opt
 A run whose errors come from the perception profile has no reference (``n/a``, with the
 reason: the relaxation needs the env's own draws).
 
-    >>> refs = references(setup, seed=3, cross=cross)
-    >>> regret_markdown(refs, cross)
+    refs = references(setup, seed=3, cross=cross)
+    regret_markdown(refs, cross)
 """
 
 from __future__ import annotations

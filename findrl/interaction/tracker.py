@@ -17,12 +17,12 @@ negation rejects is read from the move it answers (the env reads it from the hid
 
 Example::
 
-    >>> t = TrialTracker(task, placement={"red_cup": "drawer", ...}, seed=0)
-    >>> t.eld_move("give_ot", "instruct", ot="red_cup")
-    >>> t.state
-    (1, 0, 0)
-    >>> t.hel_move("verify_o")   # no location yet: HEL looks somewhere not searched
-    HelMoveResult(action='verify_o', l='shelf', o='green_ball', ...)
+    t = TrialTracker(task, placement={"red_cup": "drawer", ...}, seed=0)
+    t.eld_move("give_ot", "instruct", ot="red_cup")
+    t.state
+    # -> (1, 0, 0)
+    t.hel_move("verify_o")   # no location yet: HEL looks somewhere not searched
+    # -> HelMoveResult(action='verify_o', l='shelf', o='green_ball', ...)
 """
 
 from __future__ import annotations

@@ -46,11 +46,11 @@ Seeded: the same seed, task, room and persona give the same moves, words and WAV
 
 Example::
 
-    >>> vp = VirtualParticipant(task, seed=3)
-    >>> session = InteractiveSession(task, policy, vp.wrap(perception), executor, vp, log,
-    ...     InteractionConfig(trials=6, survey=False, placement=vp.placement), seed=3,
-    ...     on_move=vp.on_move)
-    >>> session.run(); vp.record.save(out / "gold.json")
+    vp = VirtualParticipant(task, seed=3)
+    session = InteractiveSession(task, policy, vp.wrap(perception), executor, vp, log,
+        InteractionConfig(trials=6, survey=False, placement=vp.placement), seed=3,
+        on_move=vp.on_move)
+    session.run(); vp.record.save(out / "gold.json")
 """
 
 from __future__ import annotations

@@ -41,9 +41,9 @@ sub-networks below the three subtasks.
 
 Example::
 
-    >>> policy = HbatnPolicy(task, env.base_env.pairs)
-    >>> policy.explain((1, 0, 0), "give_ot")
-    Explanation(subtask=<Subtask.identify_l: 'identify_l'>, rule='ask_l', action='request_l')
+    policy = HbatnPolicy(task, env.base_env.pairs)
+    policy.explain((1, 0, 0), "give_ot")
+    # -> Explanation(subtask=<Subtask.identify_l: 'identify_l'>, rule='ask_l', action='request_l')
 """
 
 from __future__ import annotations

@@ -3,8 +3,8 @@
 Used by ``python -m findrl.evaluate +policy=...`` and ``python -m findrl.interact
 +policy=...``::
 
-    >>> policy = load_policy("hbatn", task, list(task.hel_pairs))
-    >>> policy = load_policy("outputs/2026-12-14/10-00-00/best.pt", task, pairs, masked=True)
+    policy = load_policy("hbatn", task, list(task.hel_pairs))
+    policy = load_policy("outputs/2026-12-14/10-00-00/best.pt", task, pairs, masked=True)
 """
 
 from __future__ import annotations

@@ -86,6 +86,10 @@ SEED_FOLDER = "seed_{seed}"
 
 
 # -- config relations ---------------------------------------------------------------------------
+#: ``agent.dqn.update`` values the stacked update stands for (the same loss through autograd)
+_STACKED_UPDATES = ("fused", "torchrl")
+
+
 def check_config(groups: dict[str, Any]) -> None:
     """The relations ``trainer.seeds > 1`` needs (called by :func:`findrl.entry.validate_config`).
 
@@ -104,6 +108,12 @@ def check_config(groups: dict[str, Any]) -> None:
         raise ValueError(
             need + f"agent.dqn.schedule = {agent.dqn.schedule}: expected online (the paper "
             "schedule optimises at each seed's own episode counts, which do not line up)"
+        )
+    if agent is not None and str(agent.dqn.update) not in _STACKED_UPDATES:
+        raise ValueError(
+            need + f"agent.dqn.update = {agent.dqn.update}: expected one of "
+            f"{', '.join(_STACKED_UPDATES)} (the seeds' stacked update is autograd's, as "
+            "fused and torchrl are; the analytic backward pass is for one network)"
         )
     if buffer is not None and buffer.sampler is not BufferSampler.uniform:
         raise ValueError(need + f"buffer.sampler = {buffer.sampler}: expected uniform")
