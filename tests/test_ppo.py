@@ -27,7 +27,16 @@ from .test_agent import learning_failures
 from .test_pipeline import SMALL
 
 #: PPO's small budget in the tests: 32 envs x 20 moves a batch, 4 epochs of 5 minibatches.
-TINY = {"rollout_steps": 20, "epochs": 4, "minibatch_size": 128, "log_every": 100}
+#: small and fixed: these tests' thresholds were set with these values
+TINY = {
+    "rollout_steps": 20,
+    "epochs": 4,
+    "minibatch_size": 128,
+    "log_every": 100,
+    "lr": 3e-4,
+    "warm_kl_decay_episodes": 1500,
+    "warm_temperature": 1.0,
+}
 
 
 @pytest.fixture

@@ -102,9 +102,9 @@ class PpoConfig:
     episodes: int = 3000
     #: Moves per env per collected batch (a batch is env.batch_size × rollout_steps moves).
     rollout_steps: int = 32
-    epochs: int = 4
+    epochs: int = 10
     minibatch_size: int = 256
-    lr: float = 3e-4
+    lr: float = 1e-3
     gamma: float = 0.9
     gae_lambda: float = 0.95
     clip_epsilon: float = 0.2
@@ -116,11 +116,13 @@ class PpoConfig:
     value_hidden_sizes: tuple[int, ...] = (64, 64)
     #: Warm start: the weight of KL(π_θ ‖ π_warm) at the start, decaying linearly to 0.
     warm_kl_coeff: float = 1.0
-    warm_kl_decay_episodes: int = 1500
+    #: (seed 0, error 0.25, best.pt's return: 1500 and T 1: -2.63; 400 and T 1: -1.97; 400 and
+    #: T 3: -1.88; 400 and T 5: -1.64; ppo_cold -1.55)
+    warm_kl_decay_episodes: int = 400
     #: Warm start: DAgger's logits are divided by this before PPO starts (1: as trained). A
     #: temperature keeps DAgger's ranking of the moves (its greedy policy) but gives PPO's
     #: sampling the exploration cross-entropy training took away (see the module docstring).
-    warm_temperature: float = 1.0
+    warm_temperature: float = 5.0
     #: Eligibility-aware training: a move that a non-eligible rule other than the
     #: precondition flags (:mod:`findrl.envs.eligibility`) is rewarded this much less in
     #: PPO's advantages (0: off). Reward shaping for the simulator's blind spots; see the
