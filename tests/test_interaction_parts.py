@@ -287,6 +287,77 @@ def test_drawn_out_and_english_words_are_not_unknown_words(study_task):
     assert p.perceive("s d", t).problem_kind is InputProblem.unknown_words  # letters: no words
 
 
+# -- a give action's DA: a reply to a wh-question, a correction --------------------------------
+#: The classifier's confusion on a correction: a reply to a wh-question, then explain.
+CORRECTION_PROBA = {
+    "reply_w": 0.4,
+    "explain": 0.25,
+    "reply_n": 0.2,
+    "instruct": 0.1,
+    "query_yn": 0.05,
+}
+
+
+@pytest.mark.parametrize("after", ["verify_o", "verify_l", "verify_ot"])
+@pytest.mark.parametrize(
+    "text",
+    ["no, try the drawer", "no, drawer", "not there, it's in the drawer", "nooo, the drawer"],
+)
+def test_a_correction_is_perceived_as_an_instruction(study_task, after, text):
+    from findrl.interaction.virtual import acceptable_das
+
+    p = _perception(study_task, FixedProba(CORRECTION_PROBA))
+    heard = p.perceive(text, _after(study_task, after))
+    assert (heard.action, heard.l, heard.da) == ("give_l", "drawer", "instruct"), heard
+    # the user study's gold for it (a negation naming L) holds that DA
+    assert heard.da in acceptable_das("reply_n", "negate", None, "drawer", text)
+    assert heard.classifier_da == "reply_w"  # the classifier's own DA is kept beside it
+    # a question among the correction's DAs, where the classifier finds one likelier
+    p = _perception(study_task, FixedProba({"reply_w": 0.5, "query_yn": 0.3, "instruct": 0.2}))
+    assert p.perceive(text, _after(study_task, after)).da == "query_yn"
+
+
+@pytest.mark.parametrize("after", ["verify_o", "verify_l", "acknowledge", "negate", None])
+def test_a_reply_to_a_wh_question_only_answers_a_request(study_task, after):
+    # "drawer" after a verification, an acknowledgement or at the start answers no wh-question
+    p = _perception(study_task, FixedProba({"reply_w": 0.6, "instruct": 0.3, "explain": 0.1}))
+    heard = p.perceive("drawer", _after(study_task, after))
+    assert (heard.action, heard.l, heard.da) == ("give_l", "drawer", "instruct"), heard
+
+
+@pytest.mark.parametrize("after", ["request_l", "request_ot"])
+def test_after_a_request_a_give_keeps_the_classifiers_da(study_task, after):
+    # right after HEL asked for a value: "drawer" is a reply to its wh-question, and words that
+    # say no after a request correct nothing HEL showed ("not the drawer, the shelf")
+    p = _perception(study_task, FixedProba({"reply_w": 0.6, "instruct": 0.3, "explain": 0.1}))
+    assert p.perceive("drawer", _after(study_task, after)).da == "reply_w"
+    assert p.perceive("not sure, maybe the drawer", _after(study_task, after)).da == "reply_w"
+    # a give action without reply_w (give_ot_l) keeps its own likeliest DA, after a
+    # verification too
+    p = _perception(study_task, FixedProba({"explain": 0.6, "instruct": 0.4}))
+    for hel in (after, "verify_o"):
+        heard = p.perceive("the red cup is in the drawer", _after(study_task, hel))
+        assert (heard.action, heard.da) == ("give_ot_l", "explain"), (hel, heard)
+
+
+def test_the_give_rules_leave_a_task_without_those_das_alone(study_task):
+    # a rule that would leave a give action none of its DAs is not applied
+    import dataclasses
+
+    def with_give_l(das):
+        give_l = dataclasses.replace(study_task.eld_action("give_l"), das=das)
+        return dataclasses.replace(
+            study_task,
+            eld_actions=tuple(give_l if a.name == "give_l" else a for a in study_task.eld_actions),
+        )
+
+    fixed = FixedProba({"reply_w": 0.6, "explain": 0.3, "instruct": 0.1})
+    task = with_give_l(("reply_w",))  # no other DA: reply_w even after a verification
+    assert _perception(task, fixed).perceive("no, drawer", _after(task, "verify_o")).da == "reply_w"
+    task = with_give_l(("reply_w", "explain"))  # no DA of a correction: the others decide
+    assert _perception(task, fixed).perceive("no, drawer", _after(task, "verify_o")).da == "explain"
+
+
 def test_the_trained_classifier_keeps_the_rule(study_task, study_da_folder):
     from findrl.perception.da_classifier import DaClassifier
 

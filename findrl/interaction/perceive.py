@@ -16,7 +16,12 @@ give O_T and L; the ALBERT DA classifier gives the dialogue act. How the two com
 (the paper leaves it open):
 
 * an extracted give action keeps its action, with the classifier's most probable DA among the
-  DAs the task allows for it;
+  DAs the task allows for it, less two the dialogue rules out (:meth:`Perception._give_das`):
+  a reply to a wh-question (``reply_w``) only right after HEL asked one (request_ot,
+  request_l: "drawer" after "is it here?" answers no wh-question), and a correction (words
+  that say no right after HEL's verification: "no, try the drawer") is an instruction or a
+  yes/no question (``instruct``, ``query_yn``), the DA of the give action the correction
+  words;
 * otherwise the move is one of ELD's slot-less actions (acknowledge, affirm, negate, none): the
   most probable DA among theirs decides, and a DA shared by several (``instruct`` is both an
   affirmation and a negation in the corpus) goes to negate when the words say no ("no",
@@ -89,7 +94,9 @@ from findrl.task import FindTask
 log = logging.getLogger(__name__)
 
 __all__ = [
+    "CORRECTION_DAS",
     "MAX_UTTERANCE_CHARS",
+    "REPLY_W",
     "VERIFICATIONS",
     "Perception",
     "PerceptionConfig",
@@ -125,6 +132,13 @@ _SHORT_ANSWERS = frozenset(
 )
 #: HEL's moves that ask ELD to accept or reject something: only after them can ELD affirm.
 VERIFICATIONS = frozenset({"verify_ot", "verify_l", "verify_o"})
+#: A reply to a wh-question, and HEL's wh-question it answers (Map Task's reply-w, query-w).
+REPLY_W = "reply_w"
+_QUERY_W = "query_w"
+#: The DAs of a correction's give action ("no, try the drawer" after a verification): an
+#: instruction, or a yes/no question where the words ask one (as the user study's gold has it,
+#: :func:`findrl.interaction.virtual.acceptable_das`).
+CORRECTION_DAS = ("instruct", "query_yn")
 
 
 @dataclass
@@ -231,6 +245,8 @@ class Perception:
             )
         )
         self._rng = np.random.default_rng(cfg.seed)
+        #: HEL's actions that can ask a wh-question (their DAs hold ``query_w``).
+        self._asks_value = frozenset(a.name for a in task.hel_actions if _QUERY_W in a.das)
         #: Gestures seen and recognised (to report the pointing error rate of a session).
         self.gestures: list[tuple[str | None, str | None]] = []
 
@@ -324,7 +340,7 @@ class Perception:
         confidence = None
         classifier_da = max(proba, key=lambda d: proba[d]) if proba else None
         if action in _GIVES:
-            da = _best(proba, [d for d in self.task.eld_action(action).das if d != "none"])
+            da = _best(proba, self._give_das(action, tokens, previous_hel))
         else:
             action, da, confidence = self._slotless(proba, tokens, previous_hel)
             if confidence < self.cfg.da.min_confidence:
@@ -415,6 +431,30 @@ class Perception:
             found = seen if seen is not None else found
         return found
 
+    def _give_das(self, action: str, tokens: Sequence[str], previous_hel: str | None) -> list[str]:
+        """The DAs a perceived give action can have here (the classifier's likeliest of them
+        is its DA): the action's DAs (``none`` aside), less those the dialogue rules out.
+
+        * A reply to a wh-question (:data:`REPLY_W`) answers HEL's question for a value: only
+          right after a HEL action that can ask one (a HEL action with the DA ``query_w``,
+          find_study's request_ot and request_l). After a verification "shelf" is no reply to
+          a wh-question but a correction.
+        * A correction (the words say no right after HEL's verification: "no, try the
+          drawer", "not there, it's on the shelf") negates what HEL showed and names another
+          value. Its give action's DA is an instruction, or a yes/no question where it asks
+          one (:data:`CORRECTION_DAS`, the give DA that the user study's gold gives a
+          correction, :func:`~findrl.interaction.virtual.acceptable_das`); the classifier
+          chooses between them.
+
+        Where a rule would leave none of the action's DAs, it is not applied.
+        """
+        das = [d for d in self.task.eld_action(action).das if d != "none"]
+        if previous_hel not in self._asks_value:
+            das = [d for d in das if d != REPLY_W] or das
+        if previous_hel in VERIFICATIONS and _says_no(tokens):
+            das = [d for d in das if d in CORRECTION_DAS] or das
+        return das
+
     def _slotless(
         self, proba: dict[str, float], tokens: Sequence[str], previous_hel: str | None
     ) -> tuple[str, str, float]:
@@ -422,9 +462,7 @@ class Perception:
         names = [a for a in _SLOTLESS if a in self.task.eld_action_names]
         forms = _word_forms(tokens)  # "nooo" says "no"
         negative = bool(forms & _REJECTING)
-        says_no = bool(forms & _NEGATIVE or any(t.endswith("n't") for t in tokens)) and not (
-            forms & _YES
-        )
+        says_no = _says_no(tokens)
         affirm_das = set(self.task.eld_action("affirm").das) if "affirm" in names else set()
         owners = {
             d: [a for a in names if d in self.task.eld_action(a).das]
@@ -463,6 +501,14 @@ class Perception:
         mass = sum(proba.get(d, 0.0) for d in das)
         confidence = proba.get(da, 0.0) / mass if mass > 0 else 0.0
         return owners[da][0], da, confidence
+
+
+def _says_no(tokens: Sequence[str]) -> bool:
+    """The words say no and not yes ("no", "nooo", "not there", "i don't think so"; not "yes,
+    nothing else")."""
+    forms = _word_forms(tokens)  # "nooo" says "no"
+    says = forms & _NEGATIVE or any(t.endswith("n't") for t in tokens)
+    return bool(says) and not forms & _YES
 
 
 def _plain_forms(token: str) -> tuple[str, ...]:
