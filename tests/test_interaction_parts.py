@@ -317,18 +317,6 @@ def test_a_correction_is_perceived_as_an_instruction(study_task, after, text):
     assert p.perceive(text, _after(study_task, after)).da == "query_yn"
 
 
-@pytest.mark.parametrize("after", ["verify_o", "verify_l", "verify_ot"])
-@pytest.mark.parametrize("text", ["that's the drawer, isn't it?", "the drawer, don't you"])
-def test_a_question_tag_after_a_verification_is_no_correction(study_task, after, text):
-    # "isn't it" asks; it does not say no: the classifier's check stands
-    p = _perception(study_task, FixedProba({"check": 0.5, "query_yn": 0.3, "instruct": 0.2}))
-    heard = p.perceive(text, _after(study_task, after))
-    assert (heard.action, heard.da) == ("give_l", "check"), heard
-    # a no before the tag still corrects
-    heard = p.perceive(f"no, {text}", _after(study_task, after))
-    assert (heard.action, heard.da) == ("give_l", "query_yn"), heard
-
-
 @pytest.mark.parametrize("after", ["verify_o", "verify_l", "acknowledge", "negate", None])
 def test_a_reply_to_a_wh_question_only_answers_a_request(study_task, after):
     # "drawer" after a verification, an acknowledgement or at the start answers no wh-question

@@ -126,8 +126,6 @@ _REJECTING = _NEGATIVE | frozenset(
     {"back", "else", "elsewhere", "another", "other", "different", "again", "away", "down", "leave"}
 )
 _SLOTLESS = ("acknowledge", "affirm", "negate", "none")
-#: The pronoun of a question tag ("isn't it", "don't you", "aren't they").
-_TAG_PRONOUNS = frozenset({"it", "you", "they", "i", "we", "he", "she", "there", "that"})
 #: Yes/no/okay words a person says whether or not the corpus has them: never "unknown words".
 _SHORT_ANSWERS = frozenset(
     {"yes", "yeah", "yep", "yup", "ya", "ok", "okay", "no", "nope", "nah", "mhm", "mm-hmm"}
@@ -442,8 +440,7 @@ class Perception:
           find_study's request_ot and request_l). After a verification "shelf" is no reply to
           a wh-question but a correction.
         * A correction (the words say no right after HEL's verification: "no, try the
-          drawer", "not there, it's on the shelf"; a question tag such as "that's the shelf,
-          isn't it?" says no no) negates what HEL showed and names another
+          drawer", "not there, it's on the shelf") negates what HEL showed and names another
           value. Its give action's DA is an instruction, or a yes/no question where it asks
           one (:data:`CORRECTION_DAS`, the give DA that the user study's gold gives a
           correction, :func:`~findrl.interaction.virtual.acceptable_das`); the classifier
@@ -454,7 +451,7 @@ class Perception:
         das = [d for d in self.task.eld_action(action).das if d != "none"]
         if previous_hel not in self._asks_value:
             das = [d for d in das if d != REPLY_W] or das
-        if previous_hel in VERIFICATIONS and _says_no(_untagged(tokens)):
+        if previous_hel in VERIFICATIONS and _says_no(tokens):
             das = [d for d in das if d in CORRECTION_DAS] or das
         return das
 
@@ -512,14 +509,6 @@ def _says_no(tokens: Sequence[str]) -> bool:
     forms = _word_forms(tokens)  # "nooo" says "no"
     says = forms & _NEGATIVE or any(t.endswith("n't") for t in tokens)
     return bool(says) and not forms & _YES
-
-
-def _untagged(tokens: Sequence[str]) -> Sequence[str]:
-    """The words without a negative question tag at their end ("that's the shelf, isn't it":
-    a check, not a no; "it isn't" keeps its "isn't")."""
-    if len(tokens) > 2 and tokens[-2].endswith("n't") and tokens[-1] in _TAG_PRONOUNS:
-        return tokens[:-2]
-    return tokens
 
 
 def _plain_forms(token: str) -> tuple[str, ...]:
