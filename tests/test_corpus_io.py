@@ -182,3 +182,28 @@ def test_bad_bytes_long_lines_deep_nesting_and_folders_name_the_line(tmp_path, t
     with pytest.raises(CorpusError, match="is a folder; expected a file"):
         load_trials(tmp_path, study_task)
     assert corpus_cli(["validate", str(tmp_path)]) == 2
+
+
+def test_a_session_log_holds_elds_wh_question_as_action_none(trials, study_task):
+    # perception perceives a wh-question to the robot ("where did you look?": query_w, a DA no
+    # ELD action allows) as ELD's action none: a session log holds it and loads again
+    from findrl.perception.da_phrases import unused_eld_das
+
+    assert unused_eld_das(study_task) == ("query_w",)
+    t = trials[0].to_dict()
+    moves = t["moves"]
+    hel = next(i for i, m in enumerate(moves) if m["speaker"] == "HEL")
+    asked = {**moves[hel - 1], "text": "where did you look", "da": "query_w", "action": "none"}
+    asked.update(ot=None, l=None, o=None, pointing=None, ho_action=None, ho_target=None)
+    asked.pop("gold", None)
+    t["moves"] = [*moves[:hel], asked, *moves[hel:]]
+    assert check_trial({**t, "source": "session"}, study_task) == []
+    # anywhere else (a corpus) the move is not one of ELD none's, nor in a session another
+    # action's
+    for raw in ({**t, "source": "synthetic"}, {**t, "source": "human"}):
+        (problem,) = check_trial(raw, study_task)
+        assert problem.field == f"moves[{hel}].da" and "of ELD none" in problem.message
+    other = {**asked, "action": "acknowledge"}
+    raw = {**t, "source": "session", "moves": [*moves[:hel], other, *moves[hel:]]}
+    (problem,) = check_trial(raw, study_task)
+    assert "of ELD acknowledge" in problem.message

@@ -229,12 +229,31 @@ def check_trial(raw: Any, task: FindTask) -> list[Problem]:
     if not isinstance(moves, list) or not moves:
         out.append(Problem("moves", moves, "expected a non-empty list of moves"))
         return out
+    session = source == TrialSource.session.value
     for i, m in enumerate(moves):
-        out.extend(_check_move(f"moves[{i}]", m, task))
+        out.extend(_check_move(f"moves[{i}]", m, task, session=session))
     return out
 
 
-def _check_move(p: str, m: Any, task: FindTask) -> list[Problem]:
+def _allowed_das(task: FindTask, speaker: str, action: str, session: bool) -> tuple[str, ...]:
+    """The DAs a move of ``speaker``'s ``action`` may have: the task's; in a session log, ELD's
+    ``none`` also those perception alone gives (:func:`_perceived_only_das`)."""
+    das = tuple(task.action(speaker, action).das)
+    if session and speaker == "ELD" and action == "none":
+        das += _perceived_only_das(task)
+    return das
+
+
+def _perceived_only_das(task: FindTask) -> tuple[str, ...]:
+    """The DAs of the task's scheme that no ELD action allows (find_study: ``query_w``, a
+    wh-question to the robot), ``none`` aside: the robot's perception still perceives them,
+    as ELD's action ``none`` (:mod:`findrl.interaction.perceive`), so a session log holds
+    them."""
+    used = {d for a in task.eld_actions for d in a.das}
+    return tuple(d for d in task.dialogue_acts if d not in used and d != "none")
+
+
+def _check_move(p: str, m: Any, task: FindTask, *, session: bool = False) -> list[Problem]:
     out: list[Problem] = []
     if not isinstance(m, Mapping):
         return [Problem(p, m, "expected a JSON object")]
@@ -263,7 +282,7 @@ def _check_move(p: str, m: Any, task: FindTask) -> list[Problem]:
         out.append(bad)
     elif isinstance(m["text"], str) and m["text"].strip() and da == "none":
         out.append(Problem(f"{p}.da", da, "a move with speech needs a dialogue act"))
-    elif action_ok and da not in (das := task.action(speaker, action).das):
+    elif action_ok and da not in (das := _allowed_das(task, speaker, action, session)):
         out.append(
             Problem(f"{p}.da", da, f"not a dialogue act of {speaker} {action}; {_allowed(das)}")
         )
