@@ -5,14 +5,17 @@ Runs the real DqnTrainer.update on a replay buffer filled from FindEnv, for batc
 buffer's sample() and DQNLoss.forward; ``fused``: the same ops without tensordicts, see
 findrl.trainers.dqn_update; ``analytic``: fused's update with a hand-written backward pass and
 fused Adam, see findrl.trainers.dqn_analytic; ``analytic+packed``: the same with
-``agent.dqn.dropout_draws: packed``, 16 random bits per dropout mask entry), in one process with
-the implementations' repeats interleaved (so a loaded machine slows them alike). Prints, per
-batch and implementation, the median and the best repeat (wall clock, and process CPU time,
-which a busy machine inflates less), and the ratios of the medians for every pair of
-implementations.
+``agent.dqn.dropout_draws: packed``, 16 random bits per dropout mask entry; ``compiled`` and
+``compiled+packed``: analytic's update as one inductor graph, see
+findrl.trainers.dqn_compiled), in one process with the implementations' repeats interleaved
+(so a loaded machine slows them alike). Prints, per batch and implementation, the median and
+the best repeat (wall clock, and process CPU time, which a busy machine inflates less), the
+ratios of the medians for every pair of implementations, and the compiled variants' compile
+time (their first update, before the timed repeats: not in the rates).
 
     python bench/dqn_updates.py [--repeats 7] [--updates 200] [--threads 1]
-        [--update torchrl fused analytic analytic+packed] [--batches 64 128 256]
+        [--update torchrl fused analytic analytic+packed compiled compiled+packed]
+        [--batches 64 128 256]
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ from findrl.trainers.dqn import BufferConfig, DqnConfig, DqnTrainer, DropoutDraw
 VARIANTS: dict[str, tuple[UpdateImpl, DropoutDraws]] = {
     **{u.value: (u, DropoutDraws.exact) for u in UpdateImpl},
     "analytic+packed": (UpdateImpl.analytic, DropoutDraws.packed),
+    "compiled+packed": (UpdateImpl.compiled, DropoutDraws.packed),
 }
 
 
@@ -96,6 +100,13 @@ def main() -> None:
                 )
                 for o in steps:
                     trainer.rb.extend(o.select(*trainer.keys).clone())
+                t0 = time.perf_counter()
+                trainer.update()  # a compiled update compiles here
+                if update is UpdateImpl.compiled:
+                    print(
+                        f"batch {batch:4d} {impl:15s}: first update (tracing and compiling) "
+                        f"{time.perf_counter() - t0:.1f} s"
+                    )
                 for _ in range(20):  # the first samples of a new buffer are slow
                     trainer.update()
                 trainers[impl] = trainer
@@ -117,7 +128,7 @@ def main() -> None:
                 f"{cpu_medians[batch, impl]:7.0f} ({max(cpu[impl]):.0f}) updates/s"
             )
     # every pair of implementations, the later one over the earlier (the order of VARIANTS:
-    # torchrl, fused, analytic, analytic+packed)
+    # torchrl, fused, analytic, compiled, analytic+packed, compiled+packed)
     for batch in args.batches:
         for i, base in enumerate(impls):
             for impl in impls[i + 1 :]:

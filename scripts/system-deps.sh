@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # System packages of the robot side: espeak-ng (speech synthesis, for pyttsx3 and the speech
 # tests), flite (a second synthesis engine: the speech bench's other voices, one held out) and
-# wordnet-base (the offline synonyms of the DA classifier's augmentation).
+# wordnet-base (the offline synonyms of the DA classifier's augmentation); g++ (torch.compile's
+# CPU backend, for agent.dqn.update=compiled and its tests).
 # Installs them with apt-get where the machine allows (root, Debian); elsewhere it says what is
 # missing and the tests that need them skip with the reason. `make install` runs it.
 set -uo pipefail
@@ -10,6 +11,7 @@ missing=()
 command -v espeak-ng >/dev/null 2>&1 || missing+=(espeak-ng)
 command -v flite >/dev/null 2>&1 || missing+=(flite)
 [ -f /usr/share/wordnet/index.noun ] || missing+=(wordnet-base)
+command -v g++ >/dev/null 2>&1 || missing+=(g++)
 [ ${#missing[@]} -eq 0 ] && exit 0
 
 if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
@@ -18,5 +20,5 @@ if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
     fi
 fi
 echo "warning: could not install ${missing[*]} (needs root and apt-get);" \
-    "the speech and synonym tests will skip with the reason" >&2
+    "the speech, synonym and compiled-update tests will skip with the reason" >&2
 exit 0

@@ -51,6 +51,7 @@ from findrl.modules.qnet import HelQNetwork, save_qnet
 from findrl.policies.actor import make_actor
 from findrl.task import FindTask
 from findrl.trainers.dqn_analytic import AnalyticDqnUpdate, DropoutDraws
+from findrl.trainers.dqn_compiled import CompiledDqnUpdate
 from findrl.trainers.dqn_update import FusedDqnUpdate
 from findrl.trainers.selection import selection_score
 from findrl.utils.atomic import atomic_write
@@ -80,6 +81,10 @@ class UpdateImpl(enum.StrEnum):
     #: Linear/ReLU/Dropout network, one flat gradient, fused Adam (findrl.trainers.dqn_analytic;
     #: the same random draws as ``fused``, equal to it up to float rounding)
     analytic = "analytic"
+    #: ``analytic``'s update with everything but its random draws one ``torch.compile``'d
+    #: graph (inductor, CPU; needs a C++ compiler; findrl.trainers.dqn_compiled): the same
+    #: draws as ``analytic``, equal to it up to float rounding; compiles at the first update
+    compiled = "compiled"
 
 
 class BufferSampler(enum.StrEnum):
@@ -139,12 +144,14 @@ class DqnConfig:
     #: how an update runs TorchRL's DQNLoss: fused (plain tensors, ~2x faster; the default)
     #: or torchrl (its tensordict path); both give the same parameters bit for bit
     #: (findrl.trainers.dqn_update); analytic: fused's update with a hand-written backward
-    #: pass and fused Adam, the same up to float rounding (findrl.trainers.dqn_analytic)
+    #: pass and fused Adam, the same up to float rounding (findrl.trainers.dqn_analytic);
+    #: compiled: analytic's update as one inductor graph (needs a C++ compiler; compiles at
+    #: the first update, ~10-35 s; the same draws as analytic; findrl.trainers.dqn_compiled)
     update: UpdateImpl = UpdateImpl.fused
     #: how the analytic update draws its dropout masks: exact (bernoulli_, the numbers fused
     #: draws; the default) or packed (16 random bits per mask entry, one random_ per update:
     #: Bernoulli(p) up to p's 2^-16 quantisation, ~4x cheaper; a different seeded stream).
-    #: packed needs update = analytic (findrl.trainers.dqn_analytic)
+    #: packed needs update = analytic or compiled (findrl.trainers.dqn_analytic)
     dropout_draws: DropoutDraws = DropoutDraws.exact
 
     def __post_init__(self) -> None:
@@ -157,10 +164,14 @@ class DqnConfig:
                     f"agent.dqn.{name} = {getattr(self, name)!r}: expected one of "
                     f"{[u.value for u in kind]}"
                 ) from None
-        if self.dropout_draws is DropoutDraws.packed and self.update is not UpdateImpl.analytic:
+        if self.dropout_draws is DropoutDraws.packed and self.update not in (
+            UpdateImpl.analytic,
+            UpdateImpl.compiled,
+        ):
             raise ValueError(
-                f"agent.dqn.dropout_draws = packed: needs agent.dqn.update = analytic (given "
-                f"{self.update.value}, which draws its dropout masks with nn.Dropout)"
+                f"agent.dqn.dropout_draws = packed: needs agent.dqn.update = analytic or "
+                f"compiled (given {self.update.value}, which draws its dropout masks with "
+                "nn.Dropout)"
             )
         for name in (
             "episodes",
@@ -266,7 +277,7 @@ class DqnTrainer:
             self.loss.parameters(),
             lr=cfg.lr,
             foreach=cfg.update is UpdateImpl.fused,
-            fused=True if cfg.update is UpdateImpl.analytic else None,
+            fused=True if cfg.update in (UpdateImpl.analytic, UpdateImpl.compiled) else None,
         )
         sampler = (
             RandomSampler()
@@ -289,11 +300,11 @@ class DqnTrainer:
         # the update on plain tensors (fused or analytic); None: TorchRL's tensordict path
         self.fused: FusedDqnUpdate | None = None
         if cfg.update is not UpdateImpl.torchrl:
-            impl = (
-                functools.partial(AnalyticDqnUpdate, dropout_draws=cfg.dropout_draws)
-                if cfg.update is UpdateImpl.analytic
-                else FusedDqnUpdate
-            )
+            impl: Callable[..., FusedDqnUpdate] = FusedDqnUpdate
+            if cfg.update is UpdateImpl.analytic:
+                impl = functools.partial(AnalyticDqnUpdate, dropout_draws=cfg.dropout_draws)
+            elif cfg.update is UpdateImpl.compiled:
+                impl = functools.partial(CompiledDqnUpdate, dropout_draws=cfg.dropout_draws)
             self.fused = impl(
                 self.loss,
                 net.net,

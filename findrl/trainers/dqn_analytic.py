@@ -224,22 +224,24 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
         ]
         if bad:
             raise ValueError(
-                f"agent.dqn.update = analytic: the Q-network has layers without a hand-written "
+                f"agent.dqn.update = {self.name}: the Q-network has layers without a hand-written "
                 f"backward pass ({', '.join(bad)}; only Linear, ReLU, Dropout, Identity); use "
                 "agent.dqn.update = fused"
             )
         linears = [layer for layer, _ in self.layers if isinstance(layer, nn.Linear)]
         if not linears:
-            raise ValueError("agent.dqn.update = analytic: the Q-network has no nn.Linear layer")
+            raise ValueError(
+                f"agent.dqn.update = {self.name}: the Q-network has no nn.Linear layer"
+            )
         for p in self.online:
             if p.dtype != torch.float32 or p.device.type != "cpu":
                 raise ValueError(
-                    f"agent.dqn.update = analytic: parameters of {p.dtype} on {p.device} "
+                    f"agent.dqn.update = {self.name}: parameters of {p.dtype} on {p.device} "
                     "(only float32 on CPU); use agent.dqn.update = fused"
                 )
         why = self._unsupported_optimizer(opt)
         if why:
-            raise ValueError(f"agent.dqn.update = analytic: {why}; use agent.dqn.update = fused")
+            raise ValueError(f"agent.dqn.update = {self.name}: {why}; use agent.dqn.update = fused")
         self.dropout_draws = DropoutDraws(dropout_draws)
         if self.dropout_draws is DropoutDraws.packed:
             for layer, _ in self.layers:
@@ -425,14 +427,21 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
         """The update up to its gradients: sample, forward, loss and the hand-written backward
         pass into :attr:`grad` (``grads``: its views, one per parameter, unclipped); returns
         the loss (0-d)."""
+        return self._backward(self._sample())
+
+    def _sample(self) -> torch.Tensor:
+        """The minibatch's indices, drawn as the buffer's sampler draws them."""
         storage = self.rb.storage
         n = len(storage)
         if n == 0:
             raise RuntimeError("DQN update on an empty replay buffer")
         if self._randint:  # RandomSampler's torch.randint, into a buffer
-            idx = torch.randint(0, n, (self.batch_size,), generator=storage._rng, out=self._idx)
-        else:
-            idx, _ = self.rb.sampler.sample(storage, self.batch_size)
+            return torch.randint(0, n, (self.batch_size,), generator=storage._rng, out=self._idx)
+        idx, _ = self.rb.sampler.sample(storage, self.batch_size)
+        return idx
+
+    def _backward(self, idx: torch.Tensor) -> torch.Tensor:
+        """:meth:`backward` on the minibatch ``idx`` (the dropout masks drawn here)."""
         plan = self._plan(idx.shape[0])
         bf = plan.batch
         leaves = self._storage_leaves()
@@ -497,6 +506,11 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
     def __call__(self) -> torch.Tensor:
         """One update; returns the loss (a 0-d tensor)."""
         loss = self.backward()
+        self._clip_and_step()
+        return loss
+
+    def _clip_and_step(self) -> None:
+        """Clip :attr:`grad` by its norm and take the fused Adam step on the optimiser's state."""
         # clip_grad_norm_'s factor min(1, max_norm / (norm + 1e-6)), as Adam's divisor
         # (as a division: n/M + 1e-6/M in one call rounds differently and parts a seeded
         # run from fused's sooner, a near-tie flipping after ~200 updates in the tests)
@@ -523,4 +537,3 @@ class AnalyticDqnUpdate(FusedDqnUpdate):
             grad_scale=scale,
             found_inf=None,
         )
-        return loss
