@@ -17,6 +17,7 @@ from findrl.modules.qnet import (
 from findrl.policies import CorpusExpertPolicy, HbatnPolicy, RandomPolicy
 from findrl.trainers.dagger import DaggerConfig, DaggerTrainer, corpus_examples
 from findrl.trainers.dqn import BufferConfig, DqnConfig, DqnTrainer, make_actor
+from findrl.trainers.dqn_compiled import cxx_compiler
 
 from .conftest import make_env
 
@@ -185,14 +186,27 @@ def _dqn(
 
 
 @pytest.mark.parametrize(
-    ("update", "dropout_draws"), [("fused", "exact"), ("analytic", "exact"), ("analytic", "packed")]
+    ("update", "dropout_draws"),
+    [
+        ("fused", "exact"),
+        ("analytic", "exact"),
+        ("analytic", "packed"),
+        pytest.param(
+            "compiled",
+            "packed",
+            marks=pytest.mark.skipif(
+                cxx_compiler() is None, reason="agent.dqn.update = compiled needs a C++ compiler"
+            ),
+        ),
+    ],
 )
 def test_dqn_learns_past_a_threshold(
     tmp_path, env_factory, pairs, study_task, update, dropout_draws
 ):
-    """Both fast updates learn (agent.dqn.update = analytic draws the same random numbers as
+    """The fast updates learn (agent.dqn.update = analytic draws the same random numbers as
     fused and differs from it by float rounding, so its run is a different one; with
-    dropout_draws = packed its dropout masks are other draws of Bernoulli(p))."""
+    dropout_draws = packed its dropout masks are other draws of Bernoulli(p); compiled is
+    analytic's update as one inductor graph, the same draws)."""
     eval_env = env_factory(500, seed=11)
 
     def evaluate(net):

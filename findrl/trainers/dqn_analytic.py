@@ -72,11 +72,12 @@ calls are the per-call overhead that is left. ``bench/dqn_updates.py --batches 1
 298/s, analytic 867/s, analytic+packed 1,195/s (4.0x fused); batch 64 326, 1,102, 1,671;
 batch 256 236, 507, 612.
 
-``torch.compile`` was tried on the forward/backward/norm part (inductor, the masks drawn
-outside it so that the stream stays torch's): 428 µs per call against ~590 µs eager for the
-same part, after 45 s of compiling with ``cpp_wrapper`` (557 µs after 62 s without); measured
-on the loaded machine, so it is not offered here (it would be a second code path to test for
-~1.3× on that part).
+``agent.dqn.update: compiled`` (:mod:`~findrl.trainers.dqn_compiled`) is this update with
+everything but its random draws one inductor graph called from C++ (the same draws, equal up
+to float rounding): ~1.35x this one with packed draws at batch 128 (CPU time, loaded machine).
+``torch.compile`` of the forward/backward/norm part alone, tried first, gave ~1.3x on that part
+after 45-62 s of compiling; of the whole update it was slower than this eager one (its guards
+and Python wrappers cost as much as the arithmetic).
 """
 
 from __future__ import annotations

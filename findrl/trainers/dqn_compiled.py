@@ -20,12 +20,12 @@ inductor (CPU, fixed batch), called from C++ (``cpp_wrapper``):
   gives the fused kernel its ``grad_scale``) and Adam as tensor ops with the fused kernel's
   arithmetic (``exp_avg`` lerped to the gradient, ``exp_avg_sq``, ``p -= lr/bc1 · m /
   (√v/√bc2 + eps)``), on the optimiser's own state tensors, written in place:
-  ``opt.state_dict()``, resume and checkpoints work as with ``opt.step()``. The step count is analytic's flat
-  tensor (the optimiser's per-parameter steps are its views), incremented before the call,
-  and ``beta^step`` is one eager ``pow`` into a float64 buffer (inside the graph inductor
-  would recompute the ``pow`` for every element). A changed learning rate (or betas, eps,
-  weight decay, or the dropout layers' mode) is a new constant of the graph: it compiles a
-  second one.
+  ``opt.state_dict()``, resume and checkpoints work as with ``opt.step()``. The step count is
+  analytic's flat tensor (the optimiser's per-parameter steps are its views), incremented
+  before the call, and ``beta^step`` is one eager ``pow`` into a float64 buffer (inside the
+  graph inductor would recompute the ``pow`` for every element). A changed learning rate
+  (or betas, eps, weight decay, or the dropout layers' mode) is a new constant of the graph:
+  it compiles a second one.
 
 What stays eager is what draws random numbers, so that the stream is torch's and analytic's:
 the minibatch indices (the sampler's ``torch.randint`` into a buffer, as analytic) and the
@@ -44,17 +44,21 @@ with the C++ wrapper, and the compiled module's entry point is called with the l
 inputs. This skips ``torch.compile``'s frame evaluation, guards and AOTAutograd runtime
 wrappers, which cost as much as the arithmetic here: ``torch.compile(fullgraph=True)`` of the
 same function was *slower* than analytic (~790 µs against ~700 µs per update of CPU time on
-the loaded 2-core machine; Python wrappers ~1/3 of its time in ``perf``); called this way, the
-graph runs in ~430 µs against analytic's ~530–600 µs. (``max_autotune`` with inductor's C++
-GEMM template gave nothing: the matrix products stay MKL's.) These are torch-internal entry
-points (``torch._inductor.compile_fx.compile_fx_inner``), checked against the installed torch
-by the tests.
+the loaded 2-core machine; Python wrappers ~1/3 of its time in ``perf``). Called this way,
+``bench/dqn_updates.py --batches 128`` (one thread, load average ~3-5 on the 2 cores, CPU-time
+medians): compiled+packed 2,467 updates/s against analytic+packed 1,823 (1.35x), compiled
+1,783 against analytic 1,434; batch 64: 3,177 against 2,219; batch 256: 1,380 against 1,127.
+What is left (``perf``): the matrix products (MKL, ~1/3), the generated kernels (~1/6, the
+minibatch gather's cache misses the largest), the packed draw's ``random_`` and ~1/6 of
+Python around the call. (``max_autotune`` with inductor's C++ GEMM template gave nothing.)
+These are torch-internal entry points (``torch._inductor.compile_fx.compile_fx_inner``),
+checked against the installed torch by the tests.
 
-The graph is compiled at the first update (10–15 s, up to ~35 s on a loaded machine; the log
-says how long, :attr:`CompiledDqnUpdate.compile_seconds` keeps it). Inductor keeps compiled
+The graph is compiled at the first update (~18 s with an empty cache on the loaded machine;
+the log says how long, :attr:`CompiledDqnUpdate.compile_seconds` keeps it). Inductor keeps compiled
 code in its on-disk FX graph cache (torch's ``TORCHINDUCTOR_CACHE_DIR``, by default a
 ``torchinductor_<user>`` folder in the temp directory), so another process with the same
-network, batch and hyperparameters loads it (~5 s, the tracing included). Inductor's CPU
+network, batch and hyperparameters loads it (~6 s, the tracing included). Inductor's CPU
 backend writes C++ and needs a C++ compiler (``g++``, or what ``CXX`` names): without one the
 update fails at construction with an error naming ``agent.dqn.update = compiled``.
 """
@@ -320,10 +324,6 @@ class CompiledDqnUpdate(AnalyticDqnUpdate):
         """Trace the update (``make_fx`` on fake tensors, functionalised: the in-place
         updates of the parameters and Adam's state become copies into those inputs at the
         end) and compile it with inductor (C++ wrapper: no Python between the kernels)."""
-        from torch._inductor.compile_fx import compile_fx_inner
-        from torch._inductor.decomposition import select_decomp_table
-        from torch.fx.experimental.proxy_tensor import make_fx
-
         fn = _update_fn(self._spec(active), self.batch_size, self.double, self.masked)
         n_masks, n_leaves, n_params = (
             sum(active),
@@ -341,7 +341,11 @@ class CompiledDqnUpdate(AnalyticDqnUpdate):
             return (fn(t[0], masks, leaves, on, tg, ea, es, powers, gamma, hyper),)
 
         t0 = time.perf_counter()
-        try:
+        try:  # torch-internal entry points: a torch without them fails here, named
+            from torch._inductor.compile_fx import compile_fx_inner
+            from torch._inductor.decomposition import select_decomp_table
+            from torch.fx.experimental.proxy_tensor import make_fx
+
             with torch.no_grad():
                 gm = make_fx(
                     torch.func.functionalize(flat, remove="mutations"),

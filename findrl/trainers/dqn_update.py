@@ -35,7 +35,9 @@ observation too, for double DQN, with dropout on as DQNLoss runs it), three drop
 works on this CPU: a C compiler is there) was measured on both paths and gave no gain over this
 one (fused: 357 against 349 updates/s of CPU time, after 25 s of compiling; DQNLoss itself:
 ~1.7× its eager speed after 75–95 s), and it draws dropout from its own generator, which
-would change the seeded stream; so there is no compile flag.
+would change the seeded stream; so this path has no compile flag. ``agent.dqn.update:
+compiled`` (findrl.trainers.dqn_compiled) compiles the analytic update instead, with its random
+draws kept eager.
 """
 
 from __future__ import annotations
