@@ -7,14 +7,17 @@ findrl.trainers.dqn_update; ``analytic``: fused's update with a hand-written bac
 fused Adam, see findrl.trainers.dqn_analytic; ``analytic+packed``: the same with
 ``agent.dqn.dropout_draws: packed``, 16 random bits per dropout mask entry; ``compiled`` and
 ``compiled+packed``: analytic's update as one inductor graph, see
-findrl.trainers.dqn_compiled), in one process with the implementations' repeats interleaved
-(so a loaded machine slows them alike). Prints, per batch and implementation, the median and
-the best repeat (wall clock, and process CPU time, which a busy machine inflates less), the
-ratios of the medians for every pair of implementations, and the compiled variants' compile
-time (their first update, before the timed repeats: not in the rates).
+findrl.trainers.dqn_compiled; ``compiled+packed/4``: the same with
+``agent.dqn.updates_per_call: 4``, four updates per graph call), in one process with the
+implementations' repeats interleaved (so a loaded machine slows them alike). Prints, per
+batch and implementation, the median and the best repeat (wall clock, and process CPU time,
+which a busy machine inflates less), the ratios of the medians for every pair of
+implementations, and the compiled variants' compile time (their first update, before the
+timed repeats: not in the rates).
 
     python bench/dqn_updates.py [--repeats 7] [--updates 200] [--threads 1]
-        [--update torchrl fused analytic analytic+packed compiled compiled+packed]
+        [--update torchrl fused analytic compiled analytic+packed compiled+packed
+         compiled+packed/4]
         [--batches 64 128 256]
 """
 
@@ -37,11 +40,12 @@ from findrl.task import load_task
 from findrl.trainers import SimulatorTrainer
 from findrl.trainers.dqn import BufferConfig, DqnConfig, DqnTrainer, DropoutDraws, UpdateImpl
 
-#: the rows: name -> (agent.dqn.update, agent.dqn.dropout_draws)
-VARIANTS: dict[str, tuple[UpdateImpl, DropoutDraws]] = {
-    **{u.value: (u, DropoutDraws.exact) for u in UpdateImpl},
-    "analytic+packed": (UpdateImpl.analytic, DropoutDraws.packed),
-    "compiled+packed": (UpdateImpl.compiled, DropoutDraws.packed),
+#: the rows: name -> (agent.dqn.update, agent.dqn.dropout_draws, agent.dqn.updates_per_call)
+VARIANTS: dict[str, tuple[UpdateImpl, DropoutDraws, int]] = {
+    **{u.value: (u, DropoutDraws.exact, 1) for u in UpdateImpl},
+    "analytic+packed": (UpdateImpl.analytic, DropoutDraws.packed, 1),
+    "compiled+packed": (UpdateImpl.compiled, DropoutDraws.packed, 1),
+    "compiled+packed/4": (UpdateImpl.compiled, DropoutDraws.packed, 4),
 }
 
 
@@ -86,11 +90,18 @@ def main() -> None:
                 out_td, td = env.step_and_maybe_reset(policy(td))
                 steps.append(out_td)
             for impl in impls:
-                update, draws = VARIANTS[impl]
+                update, draws, k = VARIANTS[impl]
+                # (a block of k updates must divide the target copy interval; the bench makes
+                # no target copies)
                 trainer = DqnTrainer(
                     env,
                     HelQNetwork(env.base_env.obs_dim, len(pairs)),
-                    DqnConfig(update=update, dropout_draws=draws),
+                    DqnConfig(
+                        update=update,
+                        dropout_draws=draws,
+                        updates_per_call=k,
+                        target_update_interval=200,
+                    ),
                     BufferConfig(batch_size=batch),
                     f"{out}/{impl.replace('+', '_')}",
                     task=task,
@@ -100,35 +111,37 @@ def main() -> None:
                 )
                 for o in steps:
                     trainer.rb.extend(o.select(*trainer.keys).clone())
+                step = trainer.update if k == 1 else trainer.learn
                 t0 = time.perf_counter()
-                trainer.update()  # a compiled update compiles here
+                step()  # a compiled update compiles here
                 if update is UpdateImpl.compiled:
                     print(
-                        f"batch {batch:4d} {impl:15s}: first update (tracing and compiling) "
+                        f"batch {batch:4d} {impl:17s}: first update (tracing and compiling) "
                         f"{time.perf_counter() - t0:.1f} s"
                     )
-                for _ in range(20):  # the first samples of a new buffer are slow
-                    trainer.update()
-                trainers[impl] = trainer
+                for _ in range(20 // k):  # the first samples of a new buffer are slow
+                    step()
+                trainers[impl] = (step, k)
             wall: dict[str, list[float]] = {i: [] for i in impls}
             cpu: dict[str, list[float]] = {i: [] for i in impls}
             for _ in range(args.repeats):
-                for impl, trainer in trainers.items():
+                for impl, (step, k) in trainers.items():
                     t0, c0 = time.perf_counter(), time.process_time()
-                    for _ in range(args.updates):
-                        trainer.update()
-                    wall[impl].append(args.updates / (time.perf_counter() - t0))
-                    cpu[impl].append(args.updates / max(time.process_time() - c0, 1e-9))
+                    for _ in range(args.updates // k):
+                        step()
+                    n = args.updates // k * k
+                    wall[impl].append(n / (time.perf_counter() - t0))
+                    cpu[impl].append(n / max(time.process_time() - c0, 1e-9))
         for impl in impls:
             medians[batch, impl] = statistics.median(wall[impl])
             cpu_medians[batch, impl] = statistics.median(cpu[impl])
             print(
-                f"batch {batch:4d} {impl:15s}: {medians[batch, impl]:7.0f} ({max(wall[impl]):.0f})"
+                f"batch {batch:4d} {impl:17s}: {medians[batch, impl]:7.0f} ({max(wall[impl]):.0f})"
                 f" updates/s wall, {1e3 / medians[batch, impl]:.2f} ms/update; CPU time "
                 f"{cpu_medians[batch, impl]:7.0f} ({max(cpu[impl]):.0f}) updates/s"
             )
     # every pair of implementations, the later one over the earlier (the order of VARIANTS:
-    # torchrl, fused, analytic, compiled, analytic+packed, compiled+packed)
+    # torchrl, fused, analytic, compiled, analytic+packed, compiled+packed, compiled+packed/4)
     for batch in args.batches:
         for i, base in enumerate(impls):
             for impl in impls[i + 1 :]:

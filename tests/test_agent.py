@@ -159,6 +159,7 @@ def _dqn(
     seed=0,
     update="fused",
     dropout_draws="exact",
+    updates_per_call=1,
 ):
     torch.manual_seed(seed)
     net = HelQNetwork(30, len(pairs))
@@ -170,6 +171,7 @@ def _dqn(
         learning_starts=500,
         update=update,
         dropout_draws=dropout_draws,
+        updates_per_call=updates_per_call,
     )
     return DqnTrainer(
         env_factory(64, seed=seed),
@@ -186,14 +188,15 @@ def _dqn(
 
 
 @pytest.mark.parametrize(
-    ("update", "dropout_draws"),
+    ("update", "dropout_draws", "updates_per_call"),
     [
-        ("fused", "exact"),
-        ("analytic", "exact"),
-        ("analytic", "packed"),
+        ("fused", "exact", 1),
+        ("analytic", "exact", 1),
+        ("analytic", "packed", 1),
         pytest.param(
             "compiled",
             "packed",
+            2,
             marks=pytest.mark.skipif(
                 cxx_compiler() is None, reason="agent.dqn.update = compiled needs a C++ compiler"
             ),
@@ -201,12 +204,12 @@ def _dqn(
     ],
 )
 def test_dqn_learns_past_a_threshold(
-    tmp_path, env_factory, pairs, study_task, update, dropout_draws
+    tmp_path, env_factory, pairs, study_task, update, dropout_draws, updates_per_call
 ):
     """The fast updates learn (agent.dqn.update = analytic draws the same random numbers as
     fused and differs from it by float rounding, so its run is a different one; with
     dropout_draws = packed its dropout masks are other draws of Bernoulli(p); compiled is
-    analytic's update as one inductor graph, the same draws)."""
+    analytic's update as one inductor graph, the same draws, here two updates a call)."""
     eval_env = env_factory(500, seed=11)
 
     def evaluate(net):
@@ -222,6 +225,7 @@ def test_dqn_learns_past_a_threshold(
         evaluate,
         update=update,
         dropout_draws=dropout_draws,
+        updates_per_call=updates_per_call,
     )
     best = trainer.run()
     net, _ = load_qnet(best, pairs, study_task.name, 30)

@@ -178,3 +178,79 @@ def test_compiled_update_is_a_choice_with_clear_errors(
             masked=False,
             tensorboard=False,
         )
+
+
+# -- agent.dqn.updates_per_call ----------------------------------------------------------------
+
+
+def _blocks(tmp_path, transitions, study_task, k, sampler="uniform"):
+    env, pairs, steps = transitions[False]
+    torch.manual_seed(0)
+    trainer = DqnTrainer(
+        env,
+        HelQNetwork(30, len(pairs)),
+        DqnConfig(
+            update="compiled",
+            dropout_draws="packed",
+            updates_per_call=k,
+            target_update_interval=200,
+        ),
+        BufferConfig(size=20_000, batch_size=128, sampler=sampler),
+        tmp_path / f"k{k}",
+        task=study_task,
+        pairs=pairs,
+        masked=False,
+        tensorboard=False,
+    )
+    for o in steps:
+        trainer.rb.extend(o.select(*trainer.keys).clone())
+    trainer.net.train()
+    return trainer
+
+
+@needs_cxx
+@pytest.mark.slow  # ~26 s: the block's graph is four updates long
+def test_a_block_of_updates_is_those_updates(tmp_path, transitions, study_task):
+    """updates_per_call = 4: each call draws four minibatches and dropout draws in the order
+    four single updates draw them and runs the four updates in one graph: the same stream,
+    and the same losses, parameters and Adam state up to float rounding (bit for bit here,
+    as measured; asserted to 1e-5), a target copy between blocks included."""
+    runs, states = {}, {}
+    for k in (1, 4):
+        t = runs[k] = _blocks(tmp_path, transitions, study_task, k)
+        torch.manual_seed(4)
+        losses = [x for _ in range(160 // k) for x in t.learn()]
+        states[k] = torch.get_rng_state()
+        t.target_copy.step()
+        losses += [x for _ in range(40 // k) for x in t.learn()]
+        runs[k] = (t, losses)
+    (one, l1), (four, l4) = runs[1], runs[4]
+    assert torch.equal(states[1], states[4])  # the same draws
+    assert one.updates == four.updates == len(l4) == 200
+    assert l4 == pytest.approx(l1, rel=1e-5, abs=1e-6)
+    sa, sb = one.loss.state_dict(), four.loss.state_dict()
+    for key in sa:
+        torch.testing.assert_close(sb[key], sa[key], rtol=1e-5, atol=1e-6, msg=key)
+    assert four.opt.state_dict()["state"][0]["step"].item() == 200
+    assert {key[-1] for key in four.fused._graphs} == {4}  # only the block's graph
+
+
+def test_updates_per_call_is_checked_at_construction(tmp_path, transitions, study_task):
+    assert DqnConfig().updates_per_call == 1
+    with pytest.raises(ValueError, match=r"agent\.dqn\.updates_per_call = 0: expected"):
+        DqnConfig(updates_per_call=0)
+    with pytest.raises(ValueError, match=r"updates_per_call = 2: needs agent\.dqn\.update = "):
+        DqnConfig(update="analytic", updates_per_call=2)
+    # the defaults (4 updates a step, a target copy every 250 updates) take 2, not 4
+    assert DqnConfig(update="compiled", updates_per_call=2).updates_per_call == 2
+    with pytest.raises(ValueError, match=r"must divide agent\.dqn\.target_update_interval = 250"):
+        DqnConfig(update="compiled", updates_per_call=4)
+    with pytest.raises(ValueError, match=r"must divide agent\.dqn\.updates_per_step = 4"):
+        DqnConfig(update="compiled", updates_per_call=3, target_update_interval=300)
+    with pytest.raises(ValueError, match=r"must divide agent\.dqn\.updates_per_optimisation"):
+        DqnConfig(update="compiled", updates_per_call=3, schedule="paper")
+    cfg = compose(["agent.dqn.update=compiled", "agent.dqn.updates_per_call=2"])
+    assert group(cfg, "agent").dqn.updates_per_call == 2
+    if cxx_compiler() is not None:
+        with pytest.raises(ValueError, match=r"needs buffer\.sampler = uniform"):
+            _blocks(tmp_path, transitions, study_task, 2, sampler="without_replacement")

@@ -146,13 +146,19 @@ class DqnConfig:
     #: (findrl.trainers.dqn_update); analytic: fused's update with a hand-written backward
     #: pass and fused Adam, the same up to float rounding (findrl.trainers.dqn_analytic);
     #: compiled: analytic's update as one inductor graph (needs a C++ compiler; compiles at
-    #: the first update, ~10-35 s; the same draws as analytic; findrl.trainers.dqn_compiled)
+    #: the first update, ~10-20 s; the same draws as analytic; findrl.trainers.dqn_compiled)
     update: UpdateImpl = UpdateImpl.fused
     #: how the analytic update draws its dropout masks: exact (bernoulli_, the numbers fused
     #: draws; the default) or packed (16 random bits per mask entry, one random_ per update:
     #: Bernoulli(p) up to p's 2^-16 quantisation, ~4x cheaper; a different seeded stream).
     #: packed needs update = analytic or compiled (findrl.trainers.dqn_analytic)
     dropout_draws: DropoutDraws = DropoutDraws.exact
+    #: updates per call of the compiled update (update = compiled, uniform sampler): K
+    #: minibatches and dropout draws drawn first, in the order K single updates draw them,
+    #: then K updates in one graph (the same stream as 1; compiles a K-times larger graph).
+    #: K must divide updates_per_step and target_update_interval (online schedule) or
+    #: updates_per_optimisation (paper schedule)
+    updates_per_call: int = 1
 
     def __post_init__(self) -> None:
         self.schedule = Schedule(self.schedule)
@@ -186,6 +192,26 @@ class DqnConfig:
         ):
             if getattr(self, name) < 1:
                 raise ValueError(f"agent.dqn.{name} = {getattr(self, name)!r}: expected >= 1")
+        k = self.updates_per_call
+        if not isinstance(k, int) or k < 1:
+            raise ValueError(f"agent.dqn.updates_per_call = {k!r}: expected an integer >= 1")
+        if k > 1:
+            if self.update is not UpdateImpl.compiled:
+                raise ValueError(
+                    f"agent.dqn.updates_per_call = {k}: needs agent.dqn.update = compiled "
+                    f"(given {self.update.value})"
+                )
+            names = (
+                ("updates_per_step", "target_update_interval")
+                if self.schedule is Schedule.online
+                else ("updates_per_optimisation",)
+            )
+            for name in names:
+                if getattr(self, name) % k:
+                    raise ValueError(
+                        f"agent.dqn.updates_per_call = {k}: must divide agent.dqn.{name} "
+                        f"= {getattr(self, name)} (a block of updates runs whole)"
+                    )
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"agent.dqn.gamma = {self.gamma!r}: expected [0, 1]")
         for name in ("lr", "max_grad_norm"):
@@ -304,7 +330,11 @@ class DqnTrainer:
             if cfg.update is UpdateImpl.analytic:
                 impl = functools.partial(AnalyticDqnUpdate, dropout_draws=cfg.dropout_draws)
             elif cfg.update is UpdateImpl.compiled:
-                impl = functools.partial(CompiledDqnUpdate, dropout_draws=cfg.dropout_draws)
+                impl = functools.partial(
+                    CompiledDqnUpdate,
+                    dropout_draws=cfg.dropout_draws,
+                    updates_per_call=cfg.updates_per_call,
+                )
             self.fused = impl(
                 self.loss,
                 net.net,
@@ -342,6 +372,17 @@ class DqnTrainer:
             self.opt.step()
         self.updates += 1
         return loss.item()
+
+    def learn(self) -> list[float]:
+        """``agent.dqn.updates_per_call`` updates (one :meth:`update` where that is 1);
+        returns their losses."""
+        k = self.cfg.updates_per_call
+        if k == 1:
+            return [self.update()]
+        assert isinstance(self.fused, CompiledDqnUpdate)
+        losses = self.fused.block().tolist()
+        self.updates += k
+        return losses
 
     def _eps(self) -> float:
         frac = min(1.0, self.episodes / self.cfg.eps_decay_episodes)
@@ -412,14 +453,17 @@ class DqnTrainer:
             self.net.train()
             if cfg.schedule is Schedule.paper:
                 if self.episodes // cfg.optimise_every > before // cfg.optimise_every:
-                    losses = [self.update() for _ in range(cfg.updates_per_optimisation)]
+                    k = cfg.updates_per_call
+                    losses = [
+                        x for _ in range(cfg.updates_per_optimisation // k) for x in self.learn()
+                    ]
                     self.window["loss"].append(sum(losses) / len(losses))
                 period = cfg.optimise_every * cfg.target_every
                 if self.episodes // period > before // period:
                     self.target_copy.step()
             elif len(self.rb) >= cfg.learning_starts:
-                for _ in range(cfg.updates_per_step):
-                    self.window["loss"].append(self.update())
+                for _ in range(cfg.updates_per_step // cfg.updates_per_call):
+                    self.window["loss"] += self.learn()
                     if self.updates % cfg.target_update_interval == 0:
                         self.target_copy.step()
             self.net.eval()

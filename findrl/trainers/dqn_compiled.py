@@ -37,6 +37,18 @@ losses and parameters after 300 updates within 1e-4, the masks and the RNG state
 seeded run repeats itself bit for bit. A batch of another size (the last one of a pass of a
 sampler without replacement) runs analytic's eager update rather than compiling a graph for it.
 
+Several updates per call (``agent.dqn.updates_per_call: K``, :meth:`CompiledDqnUpdate.block`,
+which :meth:`DqnTrainer.learn <findrl.trainers.dqn.DqnTrainer.learn>` calls): the K minibatches
+and dropout draws are drawn first, in the order K single updates draw them (minibatch 1, draws
+1, minibatch 2, ...; each update's draws copied into its row of stacked inputs), then one graph
+runs the K updates one after the other. The stream is therefore that of K single updates, and
+so are the results up to float rounding (bit for bit in the test, asserted to 1e-5). It needs
+the uniform sampler (a pass without replacement ends with a smaller batch) and a K that
+divides ``updates_per_step`` and ``target_update_interval`` (online schedule: the target copy
+falls between blocks) or ``updates_per_optimisation`` (paper schedule); with the defaults
+(4, 250) that is K = 2; K = 4 needs e.g. ``target_update_interval: 200``. The K-update graph
+compiles in about K times as long.
+
 How it is compiled: the update is traced by ``make_fx`` on fake tensors (functionalised, with
 inductor's decompositions: the in-place updates of the parameters and Adam's state become
 copies into those inputs at the graph's end) and compiled by inductor's ``compile_fx_inner``
@@ -47,7 +59,9 @@ same function was *slower* than analytic (~790 µs against ~700 µs per update o
 the loaded 2-core machine; Python wrappers ~1/3 of its time in ``perf``). Called this way,
 ``bench/dqn_updates.py --batches 128`` (one thread, load average ~3-5 on the 2 cores, CPU-time
 medians): compiled+packed 2,467 updates/s against analytic+packed 1,823 (1.35x), compiled
-1,783 against analytic 1,434; batch 64: 3,177 against 2,219; batch 256: 1,380 against 1,127.
+1,783 against analytic 1,434; batch 64: 3,177 against 2,219; batch 256: 1,380 against 1,127;
+a second run with ``updates_per_call: 4`` (load ~6): compiled+packed/4 3,024 (best repeat
+3,205), compiled+packed 2,576, analytic+packed 1,870 (1.62x).
 What is left (``perf``): the matrix products (MKL, ~1/3), the generated kernels (~1/6, the
 minibatch gather's cache misses the largest), the packed draw's ``random_`` and ~1/6 of
 Python around the call. (``max_autotune`` with inductor's C++ GEMM template gave nothing.)
@@ -231,6 +245,7 @@ class CompiledDqnUpdate(AnalyticDqnUpdate):
         max_grad_norm: float,
         masked: bool,
         dropout_draws: DropoutDraws = DropoutDraws.exact,
+        updates_per_call: int = 1,
     ) -> None:
         if cxx_compiler() is None:
             raise RuntimeError(
@@ -261,6 +276,18 @@ class CompiledDqnUpdate(AnalyticDqnUpdate):
         self._powers = torch.empty(2, len(self._online), dtype=torch.float64)
         self._betas = torch.empty(2, 1, dtype=torch.float64)
         self._fast: tuple[Any, ...] | None = None
+        #: updates per :meth:`block` (``agent.dqn.updates_per_call``)
+        self.k = updates_per_call
+        if self.k > 1 and not self._randint:
+            raise ValueError(
+                f"agent.dqn.updates_per_call = {self.k}: needs buffer.sampler = uniform (a "
+                "sampler without replacement ends its passes with a smaller batch)"
+            )
+        self._block: tuple[Any, ...] | None = None
+        self._ar = torch.arange(1, self.k + 1, dtype=torch.float32).view(self.k, 1, 1)
+        self._steps_k = torch.empty(self.k, 1, len(self._online))
+        self._powers_k = torch.empty(self.k, 2, len(self._online), dtype=torch.float64)
+        self._betas_k = self._betas.view(1, 2, 1)
 
     def _draw_inputs(self, plan: Any) -> list[torch.Tensor]:
         """What the graph reads of the dropout draws: packed, each active layer's int16
@@ -319,12 +346,17 @@ class CompiledDqnUpdate(AnalyticDqnUpdate):
         )
 
     def _compile(
-        self, active: tuple[bool, ...], hyper: tuple[float, ...], inputs: list[torch.Tensor]
+        self,
+        active: tuple[bool, ...],
+        hyper: tuple[float, ...],
+        k: int,
+        inputs: list[torch.Tensor],
     ) -> Callable[[list[torch.Tensor]], list[Any]]:
         """Trace the update (``make_fx`` on fake tensors, functionalised: the in-place
         updates of the parameters and Adam's state become copies into those inputs at the
         end) and compile it with inductor (C++ wrapper: no Python between the kernels)."""
         fn = _update_fn(self._spec(active), self.batch_size, self.double, self.masked)
+        n_updates = k
         n_masks, n_leaves, n_params = (
             sum(active),
             len(self._storage_leaves()),
@@ -338,7 +370,14 @@ class CompiledDqnUpdate(AnalyticDqnUpdate):
             k += n_leaves
             on, tg, ea, es = (list(t[k + j * n_params : k + (j + 1) * n_params]) for j in range(4))
             powers, gamma = t[k + 4 * n_params], t[k + 4 * n_params + 1]
-            return (fn(t[0], masks, leaves, on, tg, ea, es, powers, gamma, hyper),)
+            if n_updates == 1:
+                return (fn(t[0], masks, leaves, on, tg, ea, es, powers, gamma, hyper),)
+            # a block: the inputs of the draws stacked, one update after the other
+            losses = [
+                fn(t[0][j], [m[j] for m in masks], leaves, on, tg, ea, es, powers[j], gamma, hyper)
+                for j in range(n_updates)
+            ]
+            return (torch.stack(losses),)
 
         t0 = time.perf_counter()
         try:  # torch-internal entry points: a torch without them fails here, named
@@ -360,7 +399,7 @@ class CompiledDqnUpdate(AnalyticDqnUpdate):
             ) from e
         dt = time.perf_counter() - t0
         self.compile_seconds += dt
-        log.info("agent.dqn.update = compiled: compiled the update graph in %.1f s", dt)
+        log.info("agent.dqn.update = compiled: compiled the graph of %d update(s) in %.1f s", k, dt)
         return graph
 
     def _graph_inputs(self, plan: Any) -> list[torch.Tensor]:
@@ -415,10 +454,11 @@ class CompiledDqnUpdate(AnalyticDqnUpdate):
         the key changes (a resume replaces the first two)."""
         plan = self._plan(self.batch_size)
         inputs = self._graph_inputs(plan)  # makes the optimiser's state if it has none
-        graph = self._graphs.get(key)
+        graph = self._graphs.get((*key, 1))
         if graph is None:
-            graph = self._graphs[key] = self._compile(*key, inputs)
+            graph = self._graphs[(*key, 1)] = self._compile(*key, 1, inputs)
         self._betas.copy_(torch.tensor(key[1][1:3], dtype=torch.float64).view(2, 1))
+        self._block = None  # it reads the betas: prepared again
         # the compiled module's entry point (CompiledFxGraph.__call__ only wraps it in
         # autotuning-cache contexts, which a compiled graph no longer uses)
         run = getattr(graph, "current_callable", None) or graph
@@ -432,3 +472,78 @@ class CompiledDqnUpdate(AnalyticDqnUpdate):
             run,
         )
         return self._fast
+
+    # -- K updates per call ------------------------------------------------------------------
+    def block(self) -> torch.Tensor:
+        """:attr:`k` updates in one graph call; returns their losses (shape ``(k,)``).
+
+        The draws come first, in the order :attr:`k` calls of :meth:`__call__` make them
+        (minibatch 1, dropout draws 1, minibatch 2, ...; each update's draws copied into its
+        row of the graph's stacked inputs), so torch's stream and the updates are those of
+        :attr:`k` single updates (up to float rounding: the graph is another compilation)."""
+        storage = self.rb.storage
+        n = len(storage)
+        if n == 0:
+            raise RuntimeError("DQN update on an empty replay buffer")
+        key = (self._active(), self._hyper())
+        fast = self._block
+        if (
+            fast is None
+            or fast[0] is not self.opt.state
+            or fast[1] is not storage._storage
+            or fast[2] != key
+        ):
+            fast = self._prepare_block(key)
+        _, _, _, draws, copies, idx, steps, inputs, run = fast
+        gen, b = storage._rng, self.batch_size
+        for j in range(self.k):
+            torch.randint(0, n, (b,), generator=gen, out=idx[j])
+            for call in draws:
+                call()
+            for dst, src in copies[j]:
+                dst.copy_(src)
+        torch.add(steps, self._ar, out=self._steps_k)  # the steps of the k updates
+        torch.pow(self._betas_k, self._steps_k, out=self._powers_k)
+        steps.add_(self.k)
+        return run(list(inputs))[0]
+
+    def _prepare_block(self, key: tuple[Any, ...]) -> tuple[Any, ...]:
+        """:meth:`_prepare` for :meth:`block`: stacked buffers of the k updates' draws."""
+        plan = self._plan(self.batch_size)
+        (exp_avgs, exp_avg_sqs, _), steps = self._adam_state()
+        singles = self._draw_inputs(plan)
+        stacked = [torch.empty(self.k, *d.shape, dtype=d.dtype) for d in singles]
+        idx = torch.empty(self.k, self.batch_size, dtype=torch.long)
+        inputs = [
+            idx,
+            *stacked,
+            *self._storage_leaves(),
+            *self._online,
+            *self._target,
+            *exp_avgs,
+            *exp_avg_sqs,
+            self._powers_k,
+            self.gamma,
+        ]
+        gkey = (*key, self.k)
+        graph = self._graphs.get(gkey)
+        if graph is None:
+            graph = self._graphs[gkey] = self._compile(*key, self.k, inputs)
+        self._betas.copy_(torch.tensor(key[1][1:3], dtype=torch.float64).view(2, 1))
+        self._fast = None  # it reads the betas: prepared again
+        run = getattr(graph, "current_callable", None) or graph
+        copies = [
+            [(st[j], d) for st, d in zip(stacked, singles, strict=True)] for j in range(self.k)
+        ]
+        self._block = (
+            self.opt.state,
+            self.rb.storage._storage,
+            key,
+            self._draws(plan),
+            copies,
+            idx,
+            steps,
+            inputs,
+            run,
+        )
+        return self._block
