@@ -51,6 +51,7 @@ from findrl.modules.qnet import HelQNetwork, save_qnet
 from findrl.policies.actor import make_actor
 from findrl.task import FindTask
 from findrl.trainers.dqn_analytic import AnalyticDqnUpdate, DropoutDraws
+from findrl.trainers.dqn_compiled import CompiledDqnUpdate
 from findrl.trainers.dqn_update import FusedDqnUpdate
 from findrl.trainers.selection import selection_score
 from findrl.utils.atomic import atomic_write
@@ -80,6 +81,10 @@ class UpdateImpl(enum.StrEnum):
     #: Linear/ReLU/Dropout network, one flat gradient, fused Adam (findrl.trainers.dqn_analytic;
     #: the same random draws as ``fused``, equal to it up to float rounding)
     analytic = "analytic"
+    #: ``analytic``'s update with everything but its random draws one ``torch.compile``'d
+    #: graph (inductor, CPU; needs a C++ compiler; findrl.trainers.dqn_compiled): the same
+    #: draws as ``analytic``, equal to it up to float rounding; compiles at the first update
+    compiled = "compiled"
 
 
 class BufferSampler(enum.StrEnum):
@@ -139,13 +144,21 @@ class DqnConfig:
     #: how an update runs TorchRL's DQNLoss: fused (plain tensors, ~2x faster; the default)
     #: or torchrl (its tensordict path); both give the same parameters bit for bit
     #: (findrl.trainers.dqn_update); analytic: fused's update with a hand-written backward
-    #: pass and fused Adam, the same up to float rounding (findrl.trainers.dqn_analytic)
+    #: pass and fused Adam, the same up to float rounding (findrl.trainers.dqn_analytic);
+    #: compiled: analytic's update as one inductor graph (needs a C++ compiler; compiles at
+    #: the first update, ~10-20 s; the same draws as analytic; findrl.trainers.dqn_compiled)
     update: UpdateImpl = UpdateImpl.fused
     #: how the analytic update draws its dropout masks: exact (bernoulli_, the numbers fused
     #: draws; the default) or packed (16 random bits per mask entry, one random_ per update:
     #: Bernoulli(p) up to p's 2^-16 quantisation, ~4x cheaper; a different seeded stream).
-    #: packed needs update = analytic (findrl.trainers.dqn_analytic)
+    #: packed needs update = analytic or compiled (findrl.trainers.dqn_analytic)
     dropout_draws: DropoutDraws = DropoutDraws.exact
+    #: updates per call of the compiled update (update = compiled, uniform sampler): K
+    #: minibatches and dropout draws drawn first, in the order K single updates draw them,
+    #: then K updates in one graph (the same stream as 1; compiles a K-times larger graph).
+    #: K must divide updates_per_step and target_update_interval (online schedule) or
+    #: updates_per_optimisation (paper schedule)
+    updates_per_call: int = 1
 
     def __post_init__(self) -> None:
         self.schedule = Schedule(self.schedule)
@@ -157,10 +170,14 @@ class DqnConfig:
                     f"agent.dqn.{name} = {getattr(self, name)!r}: expected one of "
                     f"{[u.value for u in kind]}"
                 ) from None
-        if self.dropout_draws is DropoutDraws.packed and self.update is not UpdateImpl.analytic:
+        if self.dropout_draws is DropoutDraws.packed and self.update not in (
+            UpdateImpl.analytic,
+            UpdateImpl.compiled,
+        ):
             raise ValueError(
-                f"agent.dqn.dropout_draws = packed: needs agent.dqn.update = analytic (given "
-                f"{self.update.value}, which draws its dropout masks with nn.Dropout)"
+                f"agent.dqn.dropout_draws = packed: needs agent.dqn.update = analytic or "
+                f"compiled (given {self.update.value}, which draws its dropout masks with "
+                "nn.Dropout)"
             )
         for name in (
             "episodes",
@@ -175,6 +192,26 @@ class DqnConfig:
         ):
             if getattr(self, name) < 1:
                 raise ValueError(f"agent.dqn.{name} = {getattr(self, name)!r}: expected >= 1")
+        k = self.updates_per_call
+        if not isinstance(k, int) or k < 1:
+            raise ValueError(f"agent.dqn.updates_per_call = {k!r}: expected an integer >= 1")
+        if k > 1:
+            if self.update is not UpdateImpl.compiled:
+                raise ValueError(
+                    f"agent.dqn.updates_per_call = {k}: needs agent.dqn.update = compiled "
+                    f"(given {self.update.value})"
+                )
+            names = (
+                ("updates_per_step", "target_update_interval")
+                if self.schedule is Schedule.online
+                else ("updates_per_optimisation",)
+            )
+            for name in names:
+                if getattr(self, name) % k:
+                    raise ValueError(
+                        f"agent.dqn.updates_per_call = {k}: must divide agent.dqn.{name} "
+                        f"= {getattr(self, name)} (a block of updates runs whole)"
+                    )
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"agent.dqn.gamma = {self.gamma!r}: expected [0, 1]")
         for name in ("lr", "max_grad_norm"):
@@ -266,7 +303,7 @@ class DqnTrainer:
             self.loss.parameters(),
             lr=cfg.lr,
             foreach=cfg.update is UpdateImpl.fused,
-            fused=True if cfg.update is UpdateImpl.analytic else None,
+            fused=True if cfg.update in (UpdateImpl.analytic, UpdateImpl.compiled) else None,
         )
         sampler = (
             RandomSampler()
@@ -289,11 +326,15 @@ class DqnTrainer:
         # the update on plain tensors (fused or analytic); None: TorchRL's tensordict path
         self.fused: FusedDqnUpdate | None = None
         if cfg.update is not UpdateImpl.torchrl:
-            impl = (
-                functools.partial(AnalyticDqnUpdate, dropout_draws=cfg.dropout_draws)
-                if cfg.update is UpdateImpl.analytic
-                else FusedDqnUpdate
-            )
+            impl: Callable[..., FusedDqnUpdate] = FusedDqnUpdate
+            if cfg.update is UpdateImpl.analytic:
+                impl = functools.partial(AnalyticDqnUpdate, dropout_draws=cfg.dropout_draws)
+            elif cfg.update is UpdateImpl.compiled:
+                impl = functools.partial(
+                    CompiledDqnUpdate,
+                    dropout_draws=cfg.dropout_draws,
+                    updates_per_call=cfg.updates_per_call,
+                )
             self.fused = impl(
                 self.loss,
                 net.net,
@@ -331,6 +372,17 @@ class DqnTrainer:
             self.opt.step()
         self.updates += 1
         return loss.item()
+
+    def learn(self) -> list[float]:
+        """``agent.dqn.updates_per_call`` updates (one :meth:`update` where that is 1);
+        returns their losses."""
+        k = self.cfg.updates_per_call
+        if k == 1:
+            return [self.update()]
+        assert isinstance(self.fused, CompiledDqnUpdate)
+        losses = self.fused.block().tolist()
+        self.updates += k
+        return losses
 
     def _eps(self) -> float:
         frac = min(1.0, self.episodes / self.cfg.eps_decay_episodes)
@@ -401,14 +453,17 @@ class DqnTrainer:
             self.net.train()
             if cfg.schedule is Schedule.paper:
                 if self.episodes // cfg.optimise_every > before // cfg.optimise_every:
-                    losses = [self.update() for _ in range(cfg.updates_per_optimisation)]
+                    k = cfg.updates_per_call
+                    losses = [
+                        x for _ in range(cfg.updates_per_optimisation // k) for x in self.learn()
+                    ]
                     self.window["loss"].append(sum(losses) / len(losses))
                 period = cfg.optimise_every * cfg.target_every
                 if self.episodes // period > before // period:
                     self.target_copy.step()
             elif len(self.rb) >= cfg.learning_starts:
-                for _ in range(cfg.updates_per_step):
-                    self.window["loss"].append(self.update())
+                for _ in range(cfg.updates_per_step // cfg.updates_per_call):
+                    self.window["loss"] += self.learn()
                     if self.updates % cfg.target_update_interval == 0:
                         self.target_copy.step()
             self.net.eval()
