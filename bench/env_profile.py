@@ -107,15 +107,16 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--warmup", type=int, default=25, help="steps before measuring")
+    p.add_argument("--compiled", action="store_true", help="env.compiled (the C++ kernel)")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     logging.basicConfig(level=logging.WARNING)
     task = load_task("find_study")
     trials = build_corpus(task, CorpusConfig())
     sim, opening = default_simulator(task, trials=trials), EldOpening.from_trials(trials, task)
+    env_cfg = FindEnvConfig(batch_size=args.batch, compiled=args.compiled)
     env = build_env(
-        task, sim, opening, FindEnvConfig(batch_size=args.batch), ErrorConfig(),
-        PreconditionConfig(), seed=0,
+        task, sim, opening, env_cfg, ErrorConfig(), PreconditionConfig(), seed=0
     )  # fmt: skip
     policy = RandomPolicy(env.base_env.n_pairs)
 

@@ -11,12 +11,19 @@ measures only those batch sizes.
 
 ``--devices`` measures instead the speed devices of :class:`~findrl.envs.FindEnvConfig`
 (``draw_cache``, ``embedding_shortcut``, ``copy_merge``) at batch 64 and 8192: all on (the
-default), each one off, all off, the configurations taking turns within each repeat so that a
-load on the machine falls on all of them; it prints the median moves/s by wall clock and by the
-process' CPU time (steadier on a shared machine) and each one's ratio to the default.
+default), each one off, all off, and ``compiled`` on (the C++ kernel, off by default), the
+configurations taking turns within each repeat so that a load on the machine falls on all of
+them; it prints the median moves/s by wall clock and by the process' CPU time (steadier on a
+shared machine) and each one's ratio to the default.
+
+``--compiled`` measures instead, at each of ``--batches``, the default env (the tensor code)
+and ``env.compiled=true`` (:mod:`findrl.envs.kernel`) in the same process, taking turns, the
+same number of steps each from the same start: median moves/s by wall clock and CPU time, and
+the ratio of the compiled env to the tensor code.
 
     python bench/env_throughput.py [--repeats 5] [--threads 2] [--no-small] [--batches 64,8192]
     python bench/env_throughput.py --devices [--repeats 7] [--threads 1]
+    python bench/env_throughput.py --compiled --batches 64,8192 [--repeats 7] [--threads 1]
 """
 
 from __future__ import annotations
@@ -105,6 +112,7 @@ def devices(task, sim, opening, repeats: int) -> None:
     configs = {"all on (default)": {}}
     configs.update({f"{d}=False": {d: False} for d in DEVICES})
     configs["all off"] = dict.fromkeys(DEVICES, False)
+    configs["compiled=True"] = {"compiled": True}
     for batch in (64, 8192):
         steps = 300 if batch == 64 else 40
         envs = {k: make_env(task, sim, opening, batch, **f) for k, f in configs.items()}
@@ -128,12 +136,39 @@ def devices(task, sim, opening, repeats: int) -> None:
             )
 
 
+def compiled(task, sim, opening, batches: list[int], repeats: int) -> None:
+    """The tensor code against env.compiled at each batch size, taking turns."""
+    for batch in batches:
+        steps = max(20, min(300, 200_000 // batch))
+        envs = {k: make_env(task, sim, opening, batch, compiled=k) for k in (False, True)}
+        tds = dict.fromkeys(envs)
+        for k, env in envs.items():  # past the first resets and the cache's first moves
+            *_, tds[k] = batched_rates(env, steps)
+        wall = {k: [] for k in envs}
+        cpu = {k: [] for k in envs}
+        for _ in range(repeats):
+            for k, env in envs.items():
+                w, c, tds[k] = batched_rates(env, steps, tds[k])
+                wall[k].append(w)
+                cpu[k].append(c)
+        w0, c0 = statistics.median(wall[False]), statistics.median(cpu[False])
+        for k, label in ((False, "tensor code (default)"), (True, "compiled=True")):
+            w, c = statistics.median(wall[k]), statistics.median(cpu[k])
+            print(
+                f"batch {batch:5d} {label:22s} {w:12,.0f} moves/s wall ({w / w0:5.2f}x)  "
+                f"{c:12,.0f} moves/s cpu ({c / c0:5.2f}x, {batch / c * 1e3:6.2f} ms a step)"
+            )
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--no-small", action="store_true", help="skip the hidden (64, 64) line")
     p.add_argument("--devices", action="store_true", help="each speed device on and off")
+    p.add_argument(
+        "--compiled", action="store_true", help="the tensor code against env.compiled=true"
+    )
     p.add_argument("--batches", default="1,64,1024,8192", help="comma-separated batch sizes")
     args = p.parse_args()
     try:
@@ -153,6 +188,13 @@ def main() -> None:
     if args.devices:
         print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, hidden {hidden}")
         devices(task, sim, opening, args.repeats)
+        return
+    if args.compiled:
+        print(
+            f"torch {torch.__version__}, {torch.get_num_threads()} threads, hidden {hidden}, "
+            f"random policy, error 0.25, precondition penalty; median of {args.repeats}"
+        )
+        compiled(task, sim, opening, batches, args.repeats)
         return
     print(
         f"torch {torch.__version__}, {torch.get_num_threads()} threads, simulator hidden {hidden}, "

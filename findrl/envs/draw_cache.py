@@ -50,6 +50,9 @@ class DrawCache:
         return True
 
     def clear(self) -> None:
+        #: Counts the clears: columns kept under one generation never change (a mirror of
+        #: the table, such as env.compiled's, stays valid while it is the same).
+        self.generation = getattr(self, "generation", -1) + 1
         self.n = 0
         self.keys = torch.zeros(0, dtype=self.key_dtype)  # sorted, but for the recent ones
         self.entry = torch.zeros(0, dtype=torch.long)  # their columns

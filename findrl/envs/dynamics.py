@@ -71,7 +71,8 @@ class EldOpening:
 
 class WorldDynamics(PackedState):
     """HEL's moves, ELD's grounding, the observation and new episodes (a mixin of FindEnv:
-    it needs ``cfg``, ``task``, ``user``, ``hearing``, ``_rand`` and ``_rands``)."""
+    it needs ``cfg``, ``task``, ``user``, ``hearing``, ``_rand``, ``_rands`` and
+    ``_kernel_now``)."""
 
     features: SimulatorFeatures
     user: PersonaUser | None
@@ -185,6 +186,9 @@ class WorldDynamics(PackedState):
         """``n`` new episodes, after ELD's opening move (HEL may mishear it: ``request``, the
         reset's input, see :meth:`_ground_eld`); ELD's move as HEL heard it goes to
         ``_opening_heard``."""
+        kernel = self._kernel_now()
+        if kernel is not None:  # env.compiled (findrl.envs.kernel)
+            return self._kernel_new_episodes(kernel, n, request)
         state = torch.zeros(n, self.state_dim, dtype=STATE_DTYPE)
         c, placement, _, _, _ = self._split(state)
         u_place, u_target, u_knows = self._rands(n, self.n_obj, 1, 1)

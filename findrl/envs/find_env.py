@@ -57,6 +57,7 @@ from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from findrl.envs.dynamics import EldOpening, WorldDynamics
+from findrl.envs.kernel import CompiledStep
 from findrl.envs.merge import CopyMerge, ResetParts, copy_rows_, merge_partial_reset
 from findrl.envs.rewards import RewardConfig
 from findrl.envs.sampler import SimulatorSampler
@@ -86,8 +87,8 @@ class SimulatorMode(enum.StrEnum):
 
 @dataclass
 class FindEnvConfig:
-    """The ``env`` config group. The last three are speed devices: each gives the same
-    rollouts on or off (tests/test_find_env.py checks it), the defaults are the faster."""
+    """The ``env`` config group. The last four are speed devices: each gives the same
+    rollouts on or off (tests/test_env_devices.py and tests/test_env_kernel.py check it)."""
 
     #: Episodes run at once (the batch of the TorchRL env).
     batch_size: int = 64
@@ -104,6 +105,9 @@ class FindEnvConfig:
     embedding_shortcut: bool = True
     #: Merge partial resets by copying the reset rows (:mod:`findrl.envs.merge`).
     copy_merge: bool = True
+    #: Run a step's per-row logic as one C++ loop over the batch (:mod:`findrl.envs.kernel`;
+    #: built once, needs a C++ compiler). The same rollouts bit for bit; off by default.
+    compiled: bool = False
 
     def __post_init__(self) -> None:
         if self.batch_size < 1:
@@ -120,12 +124,12 @@ class FindEnvConfig:
             except ValueError:
                 allowed = ", ".join(k.value for k in kind)
                 raise ValueError(f"env.{name} = {value!r}: allowed: {allowed}") from None
-        for name in ("draw_cache", "embedding_shortcut", "copy_merge"):
+        for name in ("draw_cache", "embedding_shortcut", "copy_merge", "compiled"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"env.{name} = {getattr(self, name)!r}: allowed: true, false")
 
 
-class FindEnv(CopyMerge, WorldDynamics, SimulatorSampler, EnvBase):
+class FindEnv(CopyMerge, CompiledStep, WorldDynamics, SimulatorSampler, EnvBase):
     """The Find task, batched; see the module docstring for the spec tree.
 
     Speed (DESIGN §4): on CPU a vector op over the batch costs a few microseconds whatever its
@@ -197,6 +201,9 @@ class FindEnv(CopyMerge, WorldDynamics, SimulatorSampler, EnvBase):
             truncated=Categorical(2, (B, 1), dtype=torch.bool),
             shape=(B,),
         )
+        self._kernel, self._kernel_cfg, self._kernel_hearing = None, None, None
+        if cfg.compiled:  # built now, so that a missing compiler says so at once
+            self._build_kernel()
 
     # -- randomness -----------------------------------------------------------------------
     def _set_seed(self, seed: int | None) -> None:
@@ -245,6 +252,9 @@ class FindEnv(CopyMerge, WorldDynamics, SimulatorSampler, EnvBase):
 
     # -- step -----------------------------------------------------------------------------
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        kernel = self._kernel_now()
+        if kernel is not None:
+            return self._kernel_step(kernel, tensordict)
         state = tensordict.get("state").clone(memory_format=torch.contiguous_format)
         B = state.shape[0]
         pair = tensordict.get("action").reshape(-1)
@@ -280,7 +290,13 @@ class FindEnv(CopyMerge, WorldDynamics, SimulatorSampler, EnvBase):
         trunc: torch.Tensor | None = None,
         heard: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
-        d = dict(self.observe(state, heard), state=state)
+        kernel = self._kernel_now()
+        if kernel is None:
+            d = dict(self.observe(state, heard), state=state)
+        else:
+            obs, hel_state, eld_move, mask = kernel.observe(state, heard)
+            d = dict(observation=obs, hel_state=hel_state, eld_move=eld_move, action_mask=mask)
+            d["state"] = state
         if reward is None:
             zero = torch.zeros(state.shape[0], 1, dtype=torch.bool)
             d.update(done=zero, terminated=zero.clone(), truncated=zero.clone())

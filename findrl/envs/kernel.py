@@ -1,0 +1,265 @@
+"""FindEnv's step as a C++ loop over the batch (``env.compiled``, off by default).
+
+On CPU a vector op over the batch costs microseconds whatever its length, and the tensor code
+of a step (:mod:`~findrl.envs.dynamics`, :mod:`~findrl.envs.sampler`,
+:mod:`~findrl.envs.perception_errors`) is about a thousand of them. With ``env.compiled`` the
+per-row logic (HEL's move with its look and take-out, the draw cache's lookup, ELD's draw
+from the tables, its grounding with mishearing and perception, the turn's end, a new
+episode's world and the observation) runs instead as one loop over the rows in
+:file:`kernel.cpp`, built with :func:`torch.utils.cpp_extension.load` on first use into
+torch's extension folder (``TORCH_EXTENSIONS_DIR``, else ``~/.cache/torch_extensions``; one
+to two minutes, then loaded from there). What stays tensor code: the draw-table cache's
+additions, the simulator's network on the moves it has not met, the corpus' openings
+(``torch.multinomial``), TorchRL's step and the merge of partial resets.
+
+The kernel draws its random numbers with ``at::rand`` on the env's generator, each of the
+size and at the point where the tensor code draws it, and repeats its arithmetic (float32 sums
+and comparisons, truncation to integers), so that a seeded env gives the same rollouts bit for
+bit with the flag on or off (``tests/test_env_kernel.py``). Not covered, and left to the tensor
+code (with a warning): a persona user (``FindEnv(user=...)``), a ``hearing`` other than a
+profile's :class:`~findrl.envs.perception_errors.HeardMoves`, and a task whose move keys
+overflow 62 bits.
+
+Building needs a C++ compiler (``c++``, or ``$CXX``) and ``ninja``; without them
+``env.compiled=true`` raises an error that says so.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import logging
+import os
+import shutil
+from importlib import resources
+from typing import TYPE_CHECKING, Any
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+
+from findrl.envs.draw_cache import DrawCache
+from findrl.envs.sampler import DEDUP_FROM, _distinct
+from findrl.envs.state import MISHEAR, PERCEIVE, STATE_DTYPE, Col
+from findrl.modules.features import BELIEF_HEADS
+from findrl.task import EldAction, HelAction
+
+if TYPE_CHECKING:
+    from findrl.envs.find_env import FindEnv
+
+log = logging.getLogger(__name__)
+
+# What kernel.cpp hard-codes, checked against the Python enums when it is built.
+_KERNEL_COLS = [
+    "TARGET", "TARGET_LOC", "ELD_KNOWS", "INTENDED", "HEL_OT", "HEL_LOC", "HEL_SHOWN",
+    "OT_GIVEN", "L_GIVEN", "B_OT", "B_L", "B_O", "ELD_ACTION", "ELD_DA", "TURN", "REV_OT",
+    "REV_L", "REV_O", "OT_HEARD", "L_HEARD", "LAST_HEL", "LAST_LOC",
+]  # fmt: skip
+_KERNEL_HEL = {"request_ot": 1, "request_l": 2, "verify_ot": 3, "verify_l": 4, "verify_o": 5}
+_KERNEL_HEL["negate"] = 8
+_KERNEL_ELD = {"affirm": 5, "negate": 6}
+#: The facts whose tensor-code dtype is bool (see WorldDynamics._hel_move).
+_BOOL_FACTS = (4, 5, 6)
+
+
+class KernelUnavailable(RuntimeError):
+    """``env.compiled=true`` where the C++ kernel cannot be built (no compiler, no ninja)."""
+
+
+def _check_layout() -> None:
+    if [c.name for c in Col] != _KERNEL_COLS:
+        raise RuntimeError("findrl/envs/kernel.cpp: its Col enum is not findrl.envs.state.Col")
+    for enum, want in ((HelAction, _KERNEL_HEL), (EldAction, _KERNEL_ELD)):
+        if any(int(enum[k]) != v for k, v in want.items()):
+            raise RuntimeError(f"findrl/envs/kernel.cpp: its {enum.__name__} values are stale")
+    if len(BELIEF_HEADS) != 3:
+        raise RuntimeError("findrl/envs/kernel.cpp draws 3 belief heads")
+
+
+@functools.cache
+def load_kernel() -> Any:
+    """The built kernel module (built on first use, see the module docstring).
+
+    Raises:
+        KernelUnavailable: no C++ compiler or no ninja (the message names ``env.compiled``).
+    """
+    _check_layout()
+    cxx = os.environ.get("CXX", "c++")
+    if shutil.which(cxx) is None:
+        raise KernelUnavailable(
+            f"env.compiled = true builds a C++ kernel, but the C++ compiler {cxx!r} is not on "
+            "PATH (install g++ or set CXX), or set env.compiled=false"
+        )
+    if shutil.which("ninja") is None:
+        try:
+            import ninja  # noqa: F401 - pip's ninja puts the binary on PATH
+        except ImportError:
+            raise KernelUnavailable(
+                "env.compiled = true builds a C++ kernel with torch.utils.cpp_extension, which "
+                "needs ninja (pip install ninja), or set env.compiled=false"
+            ) from None
+    from torch.utils.cpp_extension import load
+
+    source = resources.files("findrl") / "envs" / "kernel.cpp"
+    text = source.read_bytes()
+    digest = hashlib.sha256(text + torch.__version__.encode()).hexdigest()[:16]
+    name = f"findrl_env_kernel_{digest}"
+    with resources.as_file(source) as path:
+        # torch's extension folder (TORCH_EXTENSIONS_DIR, else ~/.cache/torch_extensions):
+        # one build per source and torch version, shared by every findrl cache and test run
+        log.info("env.compiled: loading the C++ kernel %s (built on first use)", name)
+        return load(name=name, sources=[str(path)], extra_cflags=["-O3"], verbose=False)
+
+
+class CompiledStep:
+    """The ``env.compiled`` path of :class:`~findrl.envs.FindEnv` (a mixin: it needs the
+    tables of WorldDynamics and SimulatorSampler, ``cfg``, ``user``, ``hearing`` and
+    ``_rng``)."""
+
+    _kernel: Any
+    _kernel_cfg: tuple | None
+    _kernel_hearing: object | None
+    _kernel_mirror: tuple[int, int, torch.Tensor | None] = (-1, 0, None)
+
+    def _build_kernel(self: FindEnv) -> None:
+        """Build the kernel's tables for the config as it is (none where it does not apply)."""
+        self._kernel, self._kernel_hearing = None, None
+        self._kernel_cfg = self._kernel_key()
+        if self.user is not None or self._radix is None:
+            why = "a persona user" if self.user is not None else "move keys past 62 bits"
+            log.warning("env.compiled: not with %s; the step runs the tensor code", why)
+            return
+        mod = load_kernel()
+        cfg = self.cfg
+        k_da = self._eld_da_list.shape[1]
+        ints = [
+            self.n_obj, self.n_loc, self.state_dim, self.n_da, len(EldAction), self.obs_dim,
+            self.n_pairs, cfg.max_turns, self._belief_size, k_da,
+            int(cfg.simulator_mode == "argmax"), int(cfg.observation == "realistic"),
+        ]  # fmt: skip
+        tables = [
+            self._pair_action, self._pair_uses_loc.long(), self._closed.long(),
+            self._gives_ot.long(), self._gives_l.long(), torch.tensor(self._radix),
+            self._eld_da_list, self._score_fresh, self._score_shown, self._obs_table,
+            self._mask_table,
+        ]  # fmt: skip
+        r = self.reward_cfg
+        reals = [float(self._knows_prob), float(r.success), float(r.failure), float(r.step)]
+        self._kernel = mod.Kernel(ints, tables, reals)
+
+    def _kernel_key(self: FindEnv) -> tuple:
+        c, r = self.cfg, self.reward_cfg
+        return (c.max_turns, c.simulator_mode, c.observation, r.success, r.failure, r.step)
+
+    def _kernel_now(self: FindEnv) -> Any:
+        """The kernel if it covers this step or reset, else None (the tensor code runs)."""
+        if not self.cfg.compiled:
+            return None
+        if self._kernel_cfg != self._kernel_key():  # first use, or the config changed
+            self._build_kernel()
+        if self._kernel is None:
+            return None
+        h = self.hearing
+        if h is not None and h is not self._kernel_hearing:
+            from findrl.envs.perception_errors import HeardMoves
+
+            if type(h) is not HeardMoves:
+                return None
+            self._kernel.set_hearing(h._cdf, h._heard_id, h._carries, h._sub, h._lost, h.n_da)
+            self._kernel_hearing = h
+        return self._kernel
+
+    def _kernel_errors(self: FindEnv, request: TensorDictBase | None) -> tuple:
+        """The ``ground`` arguments of the errors a step's or reset's input asks for."""
+        p = None if request is None else request.get(MISHEAR, None)
+        p_ot, p_l = (0.0, 0.0) if p is None else p[0].tolist()
+        perceive = (
+            self.hearing is not None
+            and request is not None
+            and request.get(PERCEIVE, None) is not None
+        )
+        return p is not None, p_ot, p_l, perceive
+
+    def _kernel_step(self: FindEnv, kernel: Any, tensordict: TensorDictBase) -> TensorDictBase:
+        state = tensordict.get("state").clone(memory_format=torch.contiguous_format)
+        if state.dtype != STATE_DTYPE:
+            raise TypeError(f"state: expected {STATE_DTYPE}, got {state.dtype}")
+        B = state.shape[0]
+        pair = tensordict.get("action").reshape(-1).to(torch.long).contiguous()
+        act, key = kernel.hel_move(state, pair, self._rng, self._key_dtype == torch.int32)
+        table, idx = self._kernel_tables(kernel, key)
+        _, reward, terminated, truncated, done, obs, hel_state, eld_move, mask = kernel.answer(
+            table, idx, state, act, self._rng, *self._kernel_errors(tensordict)
+        )
+        out = {
+            "observation": obs, "hel_state": hel_state, "eld_move": eld_move,
+            "action_mask": mask, "state": state, "reward": reward, "terminated": terminated,
+            "truncated": truncated, "done": done,
+        }  # fmt: skip
+        return TensorDict(out, batch_size=[B])
+
+    def _kernel_new_episodes(
+        self: FindEnv, kernel: Any, n: int, request: TensorDictBase | None
+    ) -> torch.Tensor:
+        state = kernel.new_episodes(n, self._rng)
+        if n:
+            pick = torch.multinomial(self._open_w, n, replacement=True, generator=self._rng)
+        else:
+            pick = torch.zeros(0, dtype=torch.long)
+        opening = self._open_keys.index_select(0, pick)
+        action, da = opening[:, 0].contiguous(), opening[:, 1].contiguous()
+        beliefs = opening[:, 2:5].T.contiguous()
+        heard, *_ = kernel.ground(
+            state, action, da, beliefs, None, self._rng, *self._kernel_errors(request)
+        )
+        self._opening_heard = heard
+        return state
+
+    @torch.no_grad()
+    def _kernel_tables(
+        self: FindEnv, kernel: Any, key: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The draw tables, move-major (moves, rows), and each row's move in them
+        (SimulatorSampler._simulate after the key; the cache's lookup in the kernel)."""
+        n = key.shape[0]
+        cache = self._draw_cache
+        if not (self.cfg.draw_cache and cache.valid(self.simulator, self.cfg.simulator_mode)):
+            if n < DEDUP_FROM:
+                table, idx = self._move_tables(_fact_list(kernel, key)), torch.arange(n)
+            else:
+                first, idx = _distinct(key.long())
+                table = self._move_tables(_fact_list(kernel, key.index_select(0, first)))
+            return table.T.contiguous(), idx
+        c = cache
+        entry, miss = kernel.find(
+            key, c.slots, c.key_of, c.keys, c.entry, c.recent, c.recent_entry, c.n
+        )
+        if miss.numel():
+            new, at = torch.unique(key.index_select(0, miss), return_inverse=True)
+            tables = self._move_tables(_fact_list(kernel, new))
+            entry.index_copy_(0, miss, cache.add(new, tables).index_select(0, at))
+        return self._kernel_mirror_of(cache), entry
+
+    def _kernel_mirror_of(self: FindEnv, cache: DrawCache) -> torch.Tensor:
+        """The cache's table move-major, (capacity, rows): a mirror kept in step with it
+        (columns are only appended until the cache is cleared)."""
+        gen, m, mirror = self._kernel_mirror
+        n, rows = cache.n, cache.table.shape[0]
+        if gen != cache.generation or mirror is None or mirror.shape[1] != rows:
+            m, mirror = 0, None
+        if mirror is None or mirror.shape[0] < n:
+            grown = torch.empty(max(n, cache.table.shape[1]), rows)
+            if m:
+                grown[:m] = mirror[:m]
+            mirror = grown
+        if n > m:
+            mirror[m:n] = cache.table[:, m:n].T
+        self._kernel_mirror = (cache.generation, n, mirror)
+        return mirror
+
+
+def _fact_list(kernel: Any, key: torch.Tensor) -> list[torch.Tensor]:
+    """The facts of move keys as the tensor code's list of them (bool where it is bool)."""
+    cols = list(kernel.facts_of(key).unbind(1))
+    for i in _BOOL_FACTS:
+        cols[i] = cols[i].bool()
+    return cols

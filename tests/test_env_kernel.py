@@ -1,0 +1,126 @@
+"""``env.compiled`` (the C++ kernel of findrl/envs/kernel.cpp) gives the rollouts of the tensor
+code bit for bit.
+
+Same seed, same actions (from a generator of their own), 200 steps of ``step_and_maybe_reset``
+with the auto-reset of finished episodes: every tensor of every step's output and of the next
+input is identical with the flag on and off, in each configuration the kernel covers (errors
+on and off, the perception profile, the preconditions' penalty and mask, argmax, the
+realistic observation, the uncached path), and the env's generator is left in the same state.
+The kernel is built on first use (a minute or two); without a C++ compiler these tests skip
+and ``env.compiled=true`` raises an error naming the flag.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+
+import pytest
+import torch
+
+from findrl.envs import FindEnvConfig
+from findrl.envs.make import ErrorConfig, PreconditionConfig, build_env
+from tests.test_env_devices import _assert_same, _trace
+
+needs_compiler = pytest.mark.skipif(
+    shutil.which("c++") is None or shutil.which("ninja") is None,
+    reason="env.compiled needs a C++ compiler and ninja",
+)
+
+
+def _env(task, sim, opening, batch, compiled, *, seed=0, error=None, mode="penalty", **cfg):
+    env_cfg = FindEnvConfig(batch_size=batch, max_turns=6, compiled=compiled, **cfg)
+    error = error or ErrorConfig(p_ot=0.25, p_l=0.25)
+    return build_env(task, sim, opening, env_cfg, error, PreconditionConfig(mode=mode), seed=seed)
+
+
+CONFIGS = {
+    "errors": {},
+    "no errors": {"error": ErrorConfig(p_ot=0.0, p_l=0.0)},
+    "one slot": {"error": ErrorConfig(p_ot=0.0, p_l=0.6)},
+    "perception": {"error": ErrorConfig(kind="perception", profile="text")},
+    "perception wav": {"error": ErrorConfig(kind="perception", profile="wav")},
+    "mask": {"mode": "mask"},
+    "no preconditions": {"mode": "none"},
+    "argmax": {"simulator_mode": "argmax"},
+    "realistic": {"observation": "realistic", "error": ErrorConfig(kind="perception")},
+    "uncached": {"draw_cache": False},
+    "all devices off": {"draw_cache": False, "embedding_shortcut": False, "copy_merge": False},
+}
+
+
+@needs_compiler
+@pytest.mark.parametrize("batch", [8, 300])
+@pytest.mark.parametrize("config", list(CONFIGS))
+def test_compiled_gives_the_rollouts_of_the_tensor_code(
+    study_task, study_simulator, study_opening, config, batch
+):
+    kw = CONFIGS[config]
+    envs = [_env(study_task, study_simulator, study_opening, batch, c, **kw) for c in (False, True)]
+    assert envs[1].base_env._kernel is not None and envs[0].base_env._kernel is None
+    slow, fast = (_trace(e, 200, 1) for e in envs)
+    assert sum(bool(s["next.done"].any()) for s in fast) > 20  # partial resets happened
+    _assert_same(slow, fast)
+    # the same numbers drawn: the generators are in the same state
+    assert torch.equal(envs[0].base_env._rng.get_state(), envs[1].base_env._rng.get_state())
+
+
+@needs_compiler
+def test_compiled_at_a_large_batch_and_another_seed(study_task, study_simulator, study_opening):
+    envs = [
+        _env(study_task, study_simulator, study_opening, 4096, c, seed=7) for c in (False, True)
+    ]
+    _assert_same(*(_trace(e, 40, 3) for e in envs))
+
+
+@needs_compiler
+def test_compiled_switched_on_and_off_between_steps(study_task, study_simulator, study_opening):
+    """The flag read at each step: a rollout that switches it midway is the tensor code's."""
+    ref = _trace(_env(study_task, study_simulator, study_opening, 64, False), 60, 2)
+    env = _env(study_task, study_simulator, study_opening, 64, False)
+    g = torch.Generator().manual_seed(2)
+    td, out = env.reset(), []
+    for t in range(60):
+        env.base_env.cfg.compiled = t % 20 >= 10
+        td.set("action", torch.randint(env.base_env.n_pairs, env.batch_size, generator=g))
+        stepped, td = env.step_and_maybe_reset(td)
+        leaves = stepped.flatten_keys(".").to_dict()
+        leaves.update({f"root.{k}": v for k, v in td.flatten_keys(".").to_dict().items()})
+        out.append(leaves)
+    assert env.base_env._kernel is not None
+    _assert_same(ref, out)
+
+
+@needs_compiler
+def test_a_persona_user_runs_the_tensor_code(study_task, study_simulator, study_opening, caplog):
+    from findrl.participants import persona
+
+    def env(compiled):
+        cfg = FindEnvConfig(batch_size=32, max_turns=6, compiled=compiled)
+        return build_env(study_task, study_simulator, study_opening, cfg, ErrorConfig(),
+                         PreconditionConfig(), seed=0, participant=persona("terse"))  # fmt: skip
+
+    with caplog.at_level(logging.WARNING, logger="findrl.envs.kernel"):
+        fast = env(True)
+    assert fast.base_env._kernel is None and "persona user" in caplog.text
+    _assert_same(_trace(env(False), 40, 1), _trace(fast, 40, 1))
+
+
+def test_no_compiler_is_an_error_naming_the_flag(
+    study_task, study_simulator, study_opening, monkeypatch
+):
+    from findrl.envs import kernel
+
+    kernel.load_kernel.cache_clear()
+    monkeypatch.setenv("CXX", "/nonexistent/c++")
+    try:
+        with pytest.raises(kernel.KernelUnavailable, match=r"env.compiled = true .*compiler"):
+            _env(study_task, study_simulator, study_opening, 8, True)
+    finally:
+        kernel.load_kernel.cache_clear()
+
+
+def test_compiled_must_be_a_bool():
+    with pytest.raises(ValueError, match=r"env.compiled = 'yes': allowed: true, false"):
+        FindEnvConfig(compiled="yes")
+    assert FindEnvConfig().compiled is False
