@@ -58,7 +58,7 @@ from torchrl.envs import EnvBase
 
 from findrl.envs.dynamics import EldOpening, WorldDynamics
 from findrl.envs.kernel import CompiledStep
-from findrl.envs.merge import CopyMerge, ResetParts, copy_rows_, merge_partial_reset
+from findrl.envs.merge import CopyMerge, ResetParts, RowMerge, copy_rows_, merge_partial_reset
 from findrl.envs.rewards import RewardConfig
 from findrl.envs.sampler import SimulatorSampler
 from findrl.envs.state import MISHEAR, N_COLS, PERCEIVE, STATE_DTYPE, Col, state_width
@@ -233,10 +233,12 @@ class FindEnv(CopyMerge, CompiledStep, WorldDynamics, SimulatorSampler, EnvBase)
         rows = reset.reshape(B).nonzero().squeeze(-1)
         state = self._new_episodes(rows.numel(), tensordict)
         part = self._out(state, heard=self._opening_heard)
-        full = {}
+        full, done_keys, kernel = {}, self.done_keys, self._kernel_now()
         for k, v in part.items():
-            if k in self.done_keys:  # False in every row, the reset ones too (see _out)
+            if k in done_keys:  # False in every row, the reset ones too (see _out)
                 full[k] = v.new_zeros((B, *v.shape[1:]))
+            elif kernel is not None:
+                full[k] = kernel.spread_rows(B, rows, v)
             else:
                 full[k] = copy_rows_(v.new_empty((B, *v.shape[1:])), rows, v)
         # the merge (merge.CopyMerge) copies the reset rows from these, not from ``full``
@@ -249,6 +251,10 @@ class FindEnv(CopyMerge, CompiledStep, WorldDynamics, SimulatorSampler, EnvBase)
     def _take_reset_parts(self) -> ResetParts | None:
         parts, self._reset_parts = self._reset_parts, None
         return parts
+
+    def _row_merge(self) -> RowMerge | None:
+        kernel = self._kernel_now()
+        return None if kernel is None else kernel.merge_rows
 
     # -- step -----------------------------------------------------------------------------
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:

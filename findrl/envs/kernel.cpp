@@ -216,6 +216,55 @@ class Kernel {
     return {act, key};
   }
 
+  // The simulator's feature codes (n, 16) of move keys (WorldDynamics._move_codes of their
+  // facts), the blocks in ``set_codes``' order.
+  at::Tensor move_codes(at::Tensor key) {
+    TORCH_CHECK(code_order.size() == 16, "findrl kernel: set_codes first");
+    at::Tensor f = facts_of(key);
+    const int64_t n = f.size(0);
+    at::Tensor codes = at::empty({n, 16}, at::kLong);
+    const int64_t* F = f.data_ptr<int64_t>();
+    int64_t* C = codes.data_ptr<int64_t>();
+    int64_t c[16];
+    for (int64_t b = 0; b < n; ++b) {
+      const int64_t* x = F + b * N_FACTS;
+      const int64_t pair = x[0], loc_match = x[1], ot_match = x[2], shown_match = x[3];
+      const bool neg_absent = x[4], at_target_loc = x[5], touch = x[6];
+      const int64_t a = pair_action[pair];
+      const bool vot = a == H_VERIFY_OT, vl = a == H_VERIFY_L, vo = a == H_VERIFY_O;
+      const int64_t pointing = pointing_of[a];
+      const int64_t held = vot ? ot_match : shown_match;
+      const bool about_loc = vl || vo || neg_absent;
+      // our order: beliefs (3), hel_action, hel_da, pointing_kind, pointing_match, ho_action,
+      // ho_match, hel_ot, loc_has_target, shown_is_target, eld_prev_action, eld_prev_da,
+      // ot_given, l_given
+      c[0] = x[7], c[1] = x[8], c[2] = x[9];
+      c[3] = a, c[4] = pair_da[pair], c[5] = pointing;
+      c[6] = pointing == P_LOCATION ? loc_match : M_NONE;
+      c[7] = touch ? HO_TOUCH : ho_of[a];
+      c[8] = vl ? loc_match : held;
+      c[9] = (vot || vo) ? (ot_match == 1 ? OT_TARGET : OT_OTHER) : OT_NONE;
+      c[10] = about_loc ? (at_target_loc ? SEEN_YES : SEEN_NO) : SEEN_NONE;
+      c[11] = held;
+      c[12] = x[10], c[13] = x[11], c[14] = x[12], c[15] = x[13];
+      for (int64_t i = 0; i < 16; ++i) C[b * 16 + i] = c[code_order[i]];
+    }
+    return codes;
+  }
+
+  // For move_codes: the pairs' DA, each HEL action's pointing kind and H-O code, the enum
+  // values it uses (PointingKind.location, Match.none, HO touch, OtCode none/target/other,
+  // Seen none/yes/no) and, per feature block, its index in our order.
+  void set_codes(at::Tensor pair_da_, at::Tensor pointing_of_, at::Tensor ho_of_,
+                 std::vector<int64_t> values, std::vector<int64_t> order) {
+    TORCH_CHECK(values.size() == 9 && order.size() == 16, "findrl kernel: set_codes arguments");
+    pair_da = longs(pair_da_), pointing_of = longs(pointing_of_), ho_of = longs(ho_of_);
+    P_LOCATION = values[0], M_NONE = values[1], HO_TOUCH = values[2], OT_NONE = values[3];
+    OT_TARGET = values[4], OT_OTHER = values[5], SEEN_NONE = values[6], SEEN_YES = values[7];
+    SEEN_NO = values[8];
+    code_order = order;
+  }
+
   // The facts (n, 14) of move keys: the mixed-radix digits of each key.
   at::Tensor facts_of(at::Tensor key) {
     at::Tensor k64 = key.to(at::kLong).contiguous();
@@ -515,6 +564,30 @@ class Kernel {
     return {heard_out, reward, terminated, truncated, done};
   }
 
+  // New episodes after ELD's opening drawn from the corpus' (WorldDynamics._new_episodes):
+  // the world, torch.multinomial of the openings' weights, ground. Returns the state and
+  // ELD's move as HEL perceived it (undefined without perception).
+  std::vector<at::Tensor> open_episodes(int64_t n, at::Tensor open_w, at::Tensor open_keys,
+                                        at::Generator gen, bool mishear, double p_ot,
+                                        double p_l, bool perceive) {
+    at::Tensor state = new_episodes(n, gen);
+    at::Tensor pick = n ? at::multinomial(open_w, n, true, gen) : at::zeros({0}, at::kLong);
+    at::Tensor keys = open_keys.to(at::kLong).contiguous();
+    TORCH_CHECK(keys.dim() == 2 && keys.size(1) == 2 + N_BELIEFS,
+                "findrl kernel: openings must be (action, DA, 3 beliefs)");
+    const int64_t* KY = keys.data_ptr<int64_t>();
+    const int64_t* PK = pick.data_ptr<int64_t>();
+    buf_a.resize(n), buf_da.resize(n), buf_b.resize(N_BELIEFS * n);
+    for (int64_t b = 0; b < n; ++b) {
+      const int64_t* k = KY + PK[b] * (2 + N_BELIEFS);
+      buf_a[b] = k[0], buf_da[b] = k[1];
+      for (int64_t h = 0; h < N_BELIEFS; ++h) buf_b[h * n + b] = k[2 + h];
+    }
+    auto out = ground_raw(state, buf_a.data(), buf_da.data(), buf_b.data(), nullptr, gen,
+                          mishear, p_ot, p_l, perceive);
+    return {state, out[0]};
+  }
+
   // New episodes before ELD's opening (the start of WorldDynamics._new_episodes).
   at::Tensor new_episodes(int64_t n, at::Generator gen) {
     at::Tensor state = at::zeros({n, K}, at::kShort);
@@ -534,6 +607,51 @@ class Kernel {
       s[HEL_OT] = -1, s[HEL_LOC] = -1, s[HEL_SHOWN] = -1, s[LAST_LOC] = -1;
     }
     return state;
+  }
+
+  // A new tensor: ``old`` with ``part`` in ``rows`` (merge.copy_rows_ of a clone, in one
+  // pass: the bytes of old, then those of part's rows).
+  at::Tensor merge_rows(at::Tensor old, at::Tensor rows, at::Tensor part) {
+    TORCH_CHECK(old.dim() >= 1 && part.dim() == old.dim() && old.scalar_type() == part.scalar_type(),
+                "findrl kernel: merge_rows needs tensors of one dtype and rank");
+    for (int64_t d = 1; d < old.dim(); ++d)
+      TORCH_CHECK(old.size(d) == part.size(d), "findrl kernel: merge_rows: row shapes differ");
+    TORCH_CHECK(rows.scalar_type() == at::kLong && rows.dim() == 1 &&
+                    rows.numel() == part.size(0),
+                "findrl kernel: merge_rows: one int64 row index per row of part");
+    at::Tensor src = old.contiguous(), p = part.contiguous(), r = rows.contiguous();
+    at::Tensor out = at::empty(old.sizes(), old.options().memory_format(at::MemoryFormat::Contiguous));
+    const int64_t n = old.size(0), row_bytes = old.numel() ? old.nbytes() / n : 0;
+    if (old.nbytes()) std::memcpy(out.data_ptr(), src.data_ptr(), old.nbytes());
+    char* O = static_cast<char*>(out.data_ptr());
+    const char* P = static_cast<const char*>(p.data_ptr());
+    const int64_t* R = r.data_ptr<int64_t>();
+    for (int64_t i = 0; i < r.numel(); ++i) {
+      TORCH_CHECK(R[i] >= 0 && R[i] < n, "findrl kernel: merge_rows: row ", R[i], " out of range");
+      std::memcpy(O + R[i] * row_bytes, P + i * row_bytes, row_bytes);
+    }
+    return out;
+  }
+
+  // A new (n, ...) tensor with ``part`` in ``rows`` and the other rows unset (FindEnv._reset's
+  // copy_rows_ into new_empty).
+  at::Tensor spread_rows(int64_t n, at::Tensor rows, at::Tensor part) {
+    TORCH_CHECK(part.dim() >= 1 && rows.scalar_type() == at::kLong && rows.dim() == 1 &&
+                    rows.numel() == part.size(0),
+                "findrl kernel: spread_rows: one int64 row index per row of part");
+    std::vector<int64_t> shape(part.sizes().begin(), part.sizes().end());
+    shape[0] = n;
+    at::Tensor out = at::empty(shape, part.options().memory_format(at::MemoryFormat::Contiguous));
+    at::Tensor p = part.contiguous(), r = rows.contiguous();
+    const int64_t m = p.size(0), row_bytes = m ? p.nbytes() / m : 0;
+    char* O = static_cast<char*>(out.data_ptr());
+    const char* P = static_cast<const char*>(p.data_ptr());
+    const int64_t* R = r.data_ptr<int64_t>();
+    for (int64_t i = 0; i < m; ++i) {
+      TORCH_CHECK(R[i] >= 0 && R[i] < n, "findrl kernel: spread_rows: row ", R[i], " out of range");
+      std::memcpy(O + R[i] * row_bytes, P + i * row_bytes, row_bytes);
+    }
+    return out;
   }
 
   // WorldDynamics.observe: observation, hel_state, eld_move, action_mask.
@@ -592,6 +710,9 @@ class Kernel {
   std::vector<float> h_cdf, h_sub, h_lost;
   std::vector<int64_t> h_heard, h_carries;
   std::vector<int64_t> buf_a, buf_da, buf_b;  // answer's draws, kept across calls
+  std::vector<int64_t> pair_da, pointing_of, ho_of, code_order;
+  int64_t P_LOCATION = 0, M_NONE = 0, HO_TOUCH = 0, OT_NONE = 0, OT_TARGET = 0, OT_OTHER = 0;
+  int64_t SEEN_NONE = 0, SEEN_YES = 0, SEEN_NO = 0;
 };
 
 }  // namespace
@@ -606,5 +727,10 @@ PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
       .def("answer", &Kernel::answer)
       .def("ground", &Kernel::ground)
       .def("new_episodes", &Kernel::new_episodes)
-      .def("observe", &Kernel::observe);
+      .def("open_episodes", &Kernel::open_episodes)
+      .def("move_codes", &Kernel::move_codes)
+      .def("set_codes", &Kernel::set_codes)
+      .def("observe", &Kernel::observe)
+      .def("merge_rows", &Kernel::merge_rows)
+      .def("spread_rows", &Kernel::spread_rows);
 }

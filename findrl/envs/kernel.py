@@ -38,10 +38,10 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 
 from findrl.envs.draw_cache import DrawCache
-from findrl.envs.sampler import DEDUP_FROM, _distinct
+from findrl.envs.sampler import DEDUP_FROM, NET_ROWS, _distinct
 from findrl.envs.state import MISHEAR, PERCEIVE, STATE_DTYPE, Col
-from findrl.modules.features import BELIEF_HEADS
-from findrl.task import EldAction, HelAction
+from findrl.modules.features import BELIEF_HEADS, HO_CODE, Match, OtCode, PointingKind, Seen
+from findrl.task import EldAction, HelAction, HoAction
 
 if TYPE_CHECKING:
     from findrl.envs.find_env import FindEnv
@@ -57,8 +57,12 @@ _KERNEL_COLS = [
 _KERNEL_HEL = {"request_ot": 1, "request_l": 2, "verify_ot": 3, "verify_l": 4, "verify_o": 5}
 _KERNEL_HEL["negate"] = 8
 _KERNEL_ELD = {"affirm": 5, "negate": 6}
-#: The facts whose tensor-code dtype is bool (see WorldDynamics._hel_move).
-_BOOL_FACTS = (4, 5, 6)
+#: The simulator's feature blocks in the order kernel.cpp's move_codes computes them.
+_CODE_BLOCKS = [
+    "belief_ot", "belief_l", "belief_o", "hel_action", "hel_da", "pointing_kind",
+    "pointing_match", "ho_action", "ho_match", "hel_ot", "loc_has_target", "shown_is_target",
+    "eld_prev_action", "eld_prev_da", "ot_given", "l_given",
+]  # fmt: skip
 
 
 class KernelUnavailable(RuntimeError):
@@ -144,7 +148,16 @@ class CompiledStep:
         ]  # fmt: skip
         r = self.reward_cfg
         reals = [float(self._knows_prob), float(r.success), float(r.failure), float(r.step)]
-        self._kernel = mod.Kernel(ints, tables, reals)
+        kernel = mod.Kernel(ints, tables, reals)
+        values = [
+            PointingKind.location, Match.none, HO_CODE[HoAction.touch], OtCode.none,
+            OtCode.target, OtCode.other, Seen.none, Seen.yes, Seen.no,
+        ]  # fmt: skip
+        order = [_CODE_BLOCKS.index(name) for name in self.features.names]
+        kernel.set_codes(
+            self._pair_da, self._pointing_of, self._ho_of, [int(v) for v in values], order
+        )
+        self._kernel = kernel
 
     def _kernel_key(self: FindEnv) -> tuple:
         c, r = self.cfg, self.reward_cfg
@@ -200,18 +213,9 @@ class CompiledStep:
     def _kernel_new_episodes(
         self: FindEnv, kernel: Any, n: int, request: TensorDictBase | None
     ) -> torch.Tensor:
-        state = kernel.new_episodes(n, self._rng)
-        if n:
-            pick = torch.multinomial(self._open_w, n, replacement=True, generator=self._rng)
-        else:
-            pick = torch.zeros(0, dtype=torch.long)
-        opening = self._open_keys.index_select(0, pick)
-        action, da = opening[:, 0].contiguous(), opening[:, 1].contiguous()
-        beliefs = opening[:, 2:5].T.contiguous()
-        heard, *_ = kernel.ground(
-            state, action, da, beliefs, None, self._rng, *self._kernel_errors(request)
+        state, self._opening_heard = kernel.open_episodes(
+            n, self._open_w, self._open_keys, self._rng, *self._kernel_errors(request)
         )
-        self._opening_heard = heard
         return state
 
     @torch.no_grad()
@@ -224,10 +228,10 @@ class CompiledStep:
         cache = self._draw_cache
         if not (self.cfg.draw_cache and cache.valid(self.simulator, self.cfg.simulator_mode)):
             if n < DEDUP_FROM:
-                table, idx = self._move_tables(_fact_list(kernel, key)), torch.arange(n)
+                table, idx = self._kernel_move_tables(kernel, key), torch.arange(n)
             else:
                 first, idx = _distinct(key.long())
-                table = self._move_tables(_fact_list(kernel, key.index_select(0, first)))
+                table = self._kernel_move_tables(kernel, key.index_select(0, first))
             return table.T.contiguous(), idx
         c = cache
         entry, miss = kernel.find(
@@ -235,9 +239,17 @@ class CompiledStep:
         )
         if miss.numel():
             new, at = torch.unique(key.index_select(0, miss), return_inverse=True)
-            tables = self._move_tables(_fact_list(kernel, new))
+            tables = self._kernel_move_tables(kernel, new)
             entry.index_copy_(0, miss, cache.add(new, tables).index_select(0, at))
         return self._kernel_mirror_of(cache), entry
+
+    def _kernel_move_tables(self: FindEnv, kernel: Any, key: torch.Tensor) -> torch.Tensor:
+        """SimulatorSampler._move_tables of move keys, the codes from the kernel."""
+        codes = kernel.move_codes(key)
+        m = codes.shape[0]
+        if 0 < m < NET_ROWS:  # as _move_tables pads them
+            codes = torch.cat([codes, codes[:1].expand(NET_ROWS - m, -1)])
+        return self._tables(self._logits(codes))[:, :m]
 
     def _kernel_mirror_of(self: FindEnv, cache: DrawCache) -> torch.Tensor:
         """The cache's table move-major, (capacity, rows): a mirror kept in step with it
@@ -255,11 +267,3 @@ class CompiledStep:
             mirror[m:n] = cache.table[:, m:n].T
         self._kernel_mirror = (cache.generation, n, mirror)
         return mirror
-
-
-def _fact_list(kernel: Any, key: torch.Tensor) -> list[torch.Tensor]:
-    """The facts of move keys as the tensor code's list of them (bool where it is bool)."""
-    cols = list(kernel.facts_of(key).unbind(1))
-    for i in _BOOL_FACTS:
-        cols[i] = cols[i].bool()
-    return cols

@@ -12,6 +12,7 @@ same result, and falls back on TorchRL's merge for anything it does not handle.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -58,11 +59,17 @@ def copy_rows_(dst: torch.Tensor, rows: torch.Tensor, src: torch.Tensor) -> torc
     return dst.index_copy_(0, rows, src)
 
 
+#: ``merge_rows(old, rows, part)``: a new tensor, ``old`` with ``part`` in ``rows`` (the
+#: result of ``copy_rows_(old.clone(), rows, part)``, e.g. env.compiled's one-pass copy).
+RowMerge = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
+
+
 def merge_partial_reset(
     tensordict: TensorDictBase | None,
     tensordict_reset: TensorDictBase,
     reset_keys: list,
     parts: ResetParts | None = None,
+    merge_rows: RowMerge | None = None,
 ) -> TensorDictBase | None:
     """TorchRL's merge of a partial reset into its input (``_update_during_reset``: the reset
     rows from the reset, the other rows kept, 0 in the rows that a side without the entry
@@ -71,7 +78,8 @@ def merge_partial_reset(
     are new tensors: the input's are those of the step's output. None, the input untouched,
     where TorchRL's merge should run: all rows or none, more than one batch dim or reset key,
     nested or non-tensor entries, shapes or dtypes that differ. ``parts``: what the reset
-    computed of its rows (:class:`ResetParts`), used where it is that reset's."""
+    computed of its rows (:class:`ResetParts`), used where it is that reset's. ``merge_rows``:
+    how an entry's rows are merged (default: a clone, then :func:`copy_rows_`)."""
     if tensordict is None or list(reset_keys) != ["_reset"] or tensordict.batch_dims != 1:
         return None
     reset = tensordict.get("_reset", None)
@@ -95,7 +103,11 @@ def merge_partial_reset(
         elif isinstance(new, torch.Tensor) and new.shape == old.shape and new.dtype == old.dtype:
             part = None if parts is None else parts.rows_of(key, new)
             part = new.index_select(0, rows) if part is None else part
-            out[key] = copy_rows_(old.clone(memory_format=torch.contiguous_format), rows, part)
+            if merge_rows is None:
+                merged = copy_rows_(old.clone(memory_format=torch.contiguous_format), rows, part)
+            else:
+                merged = merge_rows(old, rows, part)
+            out[key] = merged
         else:
             return None
     for key, new in tensordict_reset.items():
@@ -125,6 +137,11 @@ class CopyMerge:
         class that mixes this in says (FindEnv: its own; FindTransformedEnv: its base env's)."""
         return None
 
+    def _row_merge(self) -> RowMerge | None:
+        """How the rows of an entry are merged (None: a clone, then :func:`copy_rows_`; FindEnv
+        with env.compiled: its kernel's one-pass copy; FindTransformedEnv: its base env's)."""
+        return None
+
     def _reset_proc_data(
         self, tensordict: TensorDictBase | None, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
@@ -137,5 +154,7 @@ class CopyMerge:
         if any(d is None or bool(d.any()) for d in done):
             self._reset_check_done(tensordict, tensordict_reset)
         parts = self._take_reset_parts()
-        merged = merge_partial_reset(tensordict, tensordict_reset, self.reset_keys, parts)
+        merged = merge_partial_reset(
+            tensordict, tensordict_reset, self.reset_keys, parts, self._row_merge()
+        )
         return super()._reset_proc_data(tensordict, tensordict_reset) if merged is None else merged

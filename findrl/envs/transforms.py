@@ -17,7 +17,7 @@ from torchrl.data import Categorical, Composite
 from torchrl.envs.transforms import Transform, TransformedEnv
 
 from findrl.envs.find_env import FindEnv
-from findrl.envs.merge import CopyMerge, ResetParts
+from findrl.envs.merge import CopyMerge, ResetParts, RowMerge
 from findrl.envs.state import MISHEAR
 
 
@@ -146,3 +146,6 @@ class FindTransformedEnv(CopyMerge, TransformedEnv):
 
     def _take_reset_parts(self) -> ResetParts | None:
         return self.base_env._take_reset_parts()
+
+    def _row_merge(self) -> RowMerge | None:
+        return self.base_env._row_merge()
