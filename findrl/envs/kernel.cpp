@@ -38,6 +38,11 @@ std::vector<float> floats(const at::Tensor& t) {
   return std::vector<float>(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
 }
 
+// Fetch a row of ``n`` floats into the cache ahead of its use.
+inline void prefetch_row(const float* p, int64_t n) {
+  for (int64_t i = 0; i < n; i += 16) __builtin_prefetch(p + i);
+}
+
 inline int64_t match(int64_t x, int64_t target) { return x < 0 ? 0 : (x == target ? 1 : 2); }
 
 // The first index of the largest pref[i] + u[i] (torch's argmax of a float32 sum).
@@ -265,6 +270,33 @@ class Kernel {
     code_order = order;
   }
 
+  // sampler._cum of softmax weights (V, D, m), in place (the running sums along V, then each
+  // divided by the last), and its rows ``table_rows`` of the (V * D, m) view:
+  // SimulatorSampler._tables after the exponentials.
+  at::Tensor cum_tables(at::Tensor weights, at::Tensor table_rows) {
+    TORCH_CHECK(weights.scalar_type() == at::kFloat && weights.is_contiguous() &&
+                    weights.dim() == 3,
+                "findrl kernel: cum_tables needs contiguous float32 (values, dists, moves)");
+    const int64_t V = weights.size(0), W = weights.size(1) * weights.size(2);
+    const int64_t m = weights.size(2);
+    float* w = weights.data_ptr<float>();
+    for (int64_t i = 1; i < V; ++i)
+      for (int64_t x = 0; x < W; ++x) w[i * W + x] += w[(i - 1) * W + x];
+    std::vector<float> last(w + (V - 1) * W, w + V * W);
+    for (int64_t i = 0; i < V; ++i)
+      for (int64_t x = 0; x < W; ++x) w[i * W + x] /= last[x];
+    at::Tensor rows = table_rows.to(at::kLong).contiguous();
+    const int64_t* RW = rows.data_ptr<int64_t>();
+    const int64_t n_rows = rows.numel(), n_all = V * weights.size(1);
+    at::Tensor out = at::empty({n_rows, m}, at::kFloat);
+    float* O = out.data_ptr<float>();
+    for (int64_t r = 0; r < n_rows; ++r) {
+      TORCH_CHECK(RW[r] >= 0 && RW[r] < n_all, "findrl kernel: cum_tables: row out of range");
+      std::memcpy(O + r * m, w + RW[r] * m, m * sizeof(float));
+    }
+    return out;
+  }
+
   // The facts (n, 14) of move keys: the mixed-radix digits of each key.
   at::Tensor facts_of(at::Tensor key) {
     at::Tensor k64 = key.to(at::kLong).contiguous();
@@ -300,7 +332,9 @@ class Kernel {
     at::Tensor out = at::empty({n}, at::kLong);
     int64_t* O = out.data_ptr<int64_t>();
     std::vector<int64_t> miss;
+    constexpr int64_t AHEAD = 16;
     for (int64_t b = 0; b < n; ++b) {
+      if (n_slots && b + AHEAD < n) __builtin_prefetch(SL + K_[b + AHEAD] % n_slots);
       const int64_t k = K_[b];
       int64_t e = -1;
       if (n_kept && n_slots) {
@@ -373,7 +407,10 @@ class Kernel {
     at::Tensor u = at::rand({N_BELIEFS + 2, n}, gen);
     const float* U = u.data_ptr<float>();
     const int64_t nb = N_BELIEFS * (belief_size - 1);
+    constexpr int64_t AHEAD = 16;  // rows whose tables are fetched ahead (a move is random)
+    for (int64_t b = 0; b < std::min(n, AHEAD); ++b) prefetch_row(t + I[b] * R, R);
     for (int64_t b = 0; b < n; ++b) {
+      if (b + AHEAD < n) prefetch_row(t + I[b + AHEAD] * R, R);
       const float* c = t + I[b] * R;
       for (int64_t h = 0; h < N_BELIEFS; ++h) {
         int64_t cnt = 0;
@@ -729,6 +766,7 @@ PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
       .def("new_episodes", &Kernel::new_episodes)
       .def("open_episodes", &Kernel::open_episodes)
       .def("move_codes", &Kernel::move_codes)
+      .def("cum_tables", &Kernel::cum_tables)
       .def("set_codes", &Kernel::set_codes)
       .def("observe", &Kernel::observe)
       .def("merge_rows", &Kernel::merge_rows)

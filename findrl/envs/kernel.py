@@ -38,7 +38,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 
 from findrl.envs.draw_cache import DrawCache
-from findrl.envs.sampler import DEDUP_FROM, NET_ROWS, _distinct
+from findrl.envs.sampler import DEDUP_FROM, NET_ROWS, _distinct, _weights
 from findrl.envs.state import MISHEAR, PERCEIVE, STATE_DTYPE, Col
 from findrl.modules.features import BELIEF_HEADS, HO_CODE, Match, OtCode, PointingKind, Seen
 from findrl.task import EldAction, HelAction, HoAction
@@ -249,7 +249,13 @@ class CompiledStep:
         m = codes.shape[0]
         if 0 < m < NET_ROWS:  # as _move_tables pads them
             codes = torch.cat([codes, codes[:1].expand(NET_ROWS - m, -1)])
-        return self._tables(self._logits(codes))[:, :m]
+        logits = self._logits(codes)
+        if self.cfg.simulator_mode == "argmax":
+            return self._tables(logits)[:, :m]
+        # SimulatorSampler._tables, the running sums and the rows in the kernel
+        logits = torch.cat([logits.T, logits.new_full((1, logits.shape[0]), -torch.inf)])
+        w = _weights(logits.index_select(0, self._dist_logit).view(*self._dist_shape, -1))
+        return kernel.cum_tables(w.contiguous(), self._table_rows)[:, :m]
 
     def _kernel_mirror_of(self: FindEnv, cache: DrawCache) -> torch.Tensor:
         """The cache's table move-major, (capacity, rows): a mirror kept in step with it
