@@ -124,3 +124,37 @@ def test_compiled_must_be_a_bool():
     with pytest.raises(ValueError, match=r"env.compiled = 'yes': allowed: true, false"):
         FindEnvConfig(compiled="yes")
     assert FindEnvConfig().compiled is False
+
+
+@needs_compiler
+def test_the_kernel_row_merges_are_the_copies_of_merge_py(
+    study_task, study_simulator, study_opening
+):
+    """merge_rows = copy_rows_ into a clone, spread_rows = copy_rows_ into new_empty (on the
+    reset rows), for each dtype and shape a step's entries have."""
+    from findrl.envs import FindEnv
+    from findrl.envs.merge import copy_rows_
+
+    cfg = FindEnvConfig(batch_size=4, compiled=True)
+    kernel = FindEnv(cfg, study_simulator, study_task, study_opening)._kernel
+    g = torch.Generator().manual_seed(0)
+    rows = torch.tensor([0, 3, 4, 9])
+    entries = [((10, 27), torch.float32), ((10, 50), torch.int16), ((10, 1), torch.bool)]
+    entries += [((10, 3), torch.int64), ((10,), torch.float32)]
+    for shape, dtype in entries:
+        old = (torch.rand(shape, generator=g) * 5).to(dtype)
+        part = (torch.rand((4, *shape[1:]), generator=g) * 5).to(dtype)
+        want = copy_rows_(old.clone(), rows, part)
+        got = kernel.merge_rows(old, rows, part)
+        assert got.dtype == dtype and torch.equal(got, want) and got.data_ptr() != old.data_ptr()
+        spread = kernel.spread_rows(10, rows, part)
+        assert spread.shape == old.shape and torch.equal(spread[rows], part)
+    with pytest.raises(RuntimeError, match="out of range"):
+        kernel.merge_rows(old, torch.tensor([0, 3, 4, 10]), part)
+
+
+def test_env_compiled_is_a_config_key():
+    from findrl.config import compose, group
+
+    assert group(compose(["env.compiled=true"]), "env").compiled is True
+    assert group(compose(), "env").compiled is False
