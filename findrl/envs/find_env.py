@@ -105,8 +105,9 @@ class FindEnvConfig:
     embedding_shortcut: bool = True
     #: Merge partial resets by copying the reset rows (:mod:`findrl.envs.merge`).
     copy_merge: bool = True
-    #: Run a step's per-row logic as one C++ loop over the batch (:mod:`findrl.envs.kernel`;
-    #: built once, needs a C++ compiler). The same rollouts bit for bit; off by default.
+    #: Run a step's per-row logic as C++ loops over the batch (:mod:`findrl.envs.kernel`;
+    #: built on first use, needs a C++ compiler and ninja): the same rollouts bit for bit,
+    #: 2.75x faster at batch 8192. Off by default (the build).
     compiled: bool = False
 
     def __post_init__(self) -> None:

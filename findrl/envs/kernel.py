@@ -2,26 +2,34 @@
 
 On CPU a vector op over the batch costs microseconds whatever its length, and the tensor code
 of a step (:mod:`~findrl.envs.dynamics`, :mod:`~findrl.envs.sampler`,
-:mod:`~findrl.envs.perception_errors`) is about a thousand of them. With ``env.compiled`` the
-per-row logic (HEL's move with its look and take-out, the draw cache's lookup, ELD's draw
-from the tables, its grounding with mishearing and perception, the turn's end, a new
-episode's world and the observation) runs instead as one loop over the rows in
-:file:`kernel.cpp`, built with :func:`torch.utils.cpp_extension.load` on first use into
-torch's extension folder (``TORCH_EXTENSIONS_DIR``, else ``~/.cache/torch_extensions``; one
-to two minutes, then loaded from there). What stays tensor code: the draw-table cache's
-additions, the simulator's network on the moves it has not met, the corpus' openings
-(``torch.multinomial``), TorchRL's step and the merge of partial resets.
+:mod:`~findrl.envs.perception_errors`) is about 1,100 of them. With ``env.compiled`` the
+per-row logic runs instead as a few loops over the rows in :file:`kernel.cpp`: HEL's move with
+its look and take-out, the draw cache's lookup, ELD's draw from the tables, its grounding
+with mishearing and perception, the turn's end, a new episode's world and opening, the
+observation, the feature codes and running sums of the moves the cache has not met, and the
+copies of a partial reset's rows (about 440 torch calls a step remain, most of them TorchRL's
+and the simulator's network). What stays tensor code: the simulator's network and its
+exponentials, the draw cache's additions, ``torch.multinomial`` of the openings (called from
+the kernel), TorchRL's step and its transforms (error injection, the precondition penalty).
 
-The kernel draws its random numbers with ``at::rand`` on the env's generator, each of the
-size and at the point where the tensor code draws it, and repeats its arithmetic (float32 sums
-and comparisons, truncation to integers), so that a seeded env gives the same rollouts bit for
-bit with the flag on or off (``tests/test_env_kernel.py``). Not covered, and left to the tensor
-code (with a warning): a persona user (``FindEnv(user=...)``), a ``hearing`` other than a
-profile's :class:`~findrl.envs.perception_errors.HeardMoves`, and a task whose move keys
-overflow 62 bits.
+The kernel draws its random numbers with ``at::rand`` (and ``at::multinomial``) on the env's
+generator, each of the size and at the point where the tensor code draws it, and repeats its
+arithmetic (float32 sums, divisions and comparisons, truncation to integers), so that a
+seeded env gives the same rollouts bit for bit with the flag on or off, and leaves its
+generator in the same state (``tests/test_env_kernel.py``, in eleven configurations). Not
+covered, and left to the tensor code (with a warning): a persona user
+(``FindEnv(user=...)``), a ``hearing`` other than a profile's
+:class:`~findrl.envs.perception_errors.HeardMoves`, and a task whose move keys overflow 62
+bits. The flag is read at each step (it can be switched between steps).
 
-Building needs a C++ compiler (``c++``, or ``$CXX``) and ``ninja``; without them
-``env.compiled=true`` raises an error that says so.
+It is built with :func:`torch.utils.cpp_extension.load` on first use into torch's extension
+folder (``TORCH_EXTENSIONS_DIR``, else ``~/.cache/torch_extensions``; one to two minutes,
+then loaded from there, a new build for a new source or torch version). Building needs a C++
+compiler (``c++``, or ``$CXX``) and ``ninja``; without them ``env.compiled=true`` raises
+:class:`KernelUnavailable`, which names the flag.
+
+Speed (``python bench/env_throughput.py --compiled --batches 64,8192 --threads 1``, CPU time,
+on a loaded machine): 2.75x the tensor code at batch 8192, 3.8x at 64.
 """
 
 from __future__ import annotations
