@@ -153,6 +153,24 @@ def test_the_kernel_row_merges_are_the_copies_of_merge_py(
         kernel.merge_rows(old, torch.tensor([0, 3, 4, 10]), part)
 
 
+@needs_compiler
+def test_a_compiled_env_copies_and_pickles(study_task, study_simulator, study_opening):
+    """The copy rebuilds its kernel on first use and goes on as the original does."""
+    import copy
+    import pickle
+
+    env = _env(study_task, study_simulator, study_opening, 32, True)
+    ref = _trace(env, 30, 1)
+    for clone in (copy.deepcopy, lambda e: pickle.loads(pickle.dumps(e))):
+        other = clone(env)
+        other.base_env.set_seed(0)
+        env.base_env.set_seed(0)
+        assert other.base_env._kernel is None
+        _assert_same(_trace(env, 30, 1), _trace(other, 30, 1))
+        assert other.base_env._kernel is not None
+    assert len(ref) == 30
+
+
 def test_env_compiled_is_a_config_key():
     from findrl.config import compose, group
 

@@ -132,6 +132,16 @@ class CompiledStep:
     _kernel_hearing: object | None
     _kernel_mirror: tuple[int, int, torch.Tensor | None] = (-1, 0, None)
 
+    def __getstate__(self) -> dict:
+        """A copy or a pickle leaves the kernel out (a C++ object); it is rebuilt on first use
+        (the cache-loaded module, no new build)."""
+        parent = super()
+        state = parent.__getstate__() if hasattr(parent, "__getstate__") else self.__dict__
+        state = dict(state)
+        state.update(_kernel=None, _kernel_cfg=None, _kernel_hearing=None)
+        state["_kernel_mirror"] = (-1, 0, None)
+        return state
+
     def _build_kernel(self: FindEnv) -> None:
         """Build the kernel's tables for the config as it is (none where it does not apply)."""
         self._kernel, self._kernel_hearing = None, None
