@@ -154,6 +154,26 @@ def test_the_kernel_row_merges_are_the_copies_of_merge_py(
 
 
 @needs_compiler
+def test_the_kernel_tables_are_the_samplers_bits(study_task, study_simulator, study_opening):
+    """The misses' path of the kernel (codes, logits by functions, shift, running sums) gives
+    SimulatorSampler's tables bit for bit, at sizes below and above the embedding shortcut."""
+    from findrl.envs import FindEnv
+
+    env = FindEnv(FindEnvConfig(batch_size=8, compiled=True), study_simulator, study_task,
+                  study_opening)  # fmt: skip
+    sizes = torch.tensor([s for _, s in env.features.blocks])
+    g = torch.Generator().manual_seed(0)
+    for m in (64, 300, 600):
+        codes = (torch.rand(m, len(sizes), generator=g) * sizes).long()
+        with torch.no_grad():
+            assert torch.equal(env._kernel_logits(codes), env._logits(codes))
+            logits = env._logits(codes) * 3  # wider spreads too
+            weights = env._kernel.shifted_logits(logits).exp_()
+            fast = env._kernel.cum_tables(weights, env._table_rows)
+            assert torch.equal(fast, env._tables(logits))
+
+
+@needs_compiler
 def test_a_compiled_env_copies_and_pickles(study_task, study_simulator, study_opening):
     """The copy rebuilds its kernel on first use and goes on as the original does."""
     import copy

@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <vector>
 
 namespace {
@@ -268,6 +269,43 @@ class Kernel {
     OT_TARGET = values[4], OT_OTHER = values[5], SEEN_NONE = values[6], SEEN_YES = values[7];
     SEEN_NO = values[8];
     code_order = order;
+  }
+
+  // For shifted_logits: the logit row of each (value, distribution) (V * D, the row past the
+  // logits, n_out, an -inf pad).
+  void set_dists(at::Tensor dist_logit, int64_t n_values, int64_t n_dists, int64_t n_out) {
+    dists = longs(dist_logit), d_values = n_values, d_dists = n_dists, d_out = n_out;
+    TORCH_CHECK(static_cast<int64_t>(dists.size()) == n_values * n_dists,
+                "findrl kernel: set_dists: one logit row per (value, distribution)");
+  }
+
+  // SimulatorSampler._tables up to the exponentials: the logits (m, n_out) of each
+  // distribution as (V, D, m), -inf pads, less each distribution's largest (x - x.amax(0)).
+  at::Tensor shifted_logits(at::Tensor logits) {
+    TORCH_CHECK(d_values > 0, "findrl kernel: set_dists first");
+    at::Tensor L = logits.to(at::kFloat).contiguous();
+    TORCH_CHECK(L.dim() == 2 && L.size(1) == d_out, "findrl kernel: logits (m, ", d_out, ")");
+    const int64_t m = L.size(0), V = d_values, D = d_dists;
+    at::Tensor out = at::empty({V, D, m}, at::kFloat);
+    const float* X = L.data_ptr<float>();
+    float* O = out.data_ptr<float>();
+    const float ninf = -std::numeric_limits<float>::infinity();
+    for (int64_t v = 0; v < V; ++v)
+      for (int64_t d = 0; d < D; ++d) {
+        const int64_t row = dists[v * D + d];
+        float* o = O + (v * D + d) * m;
+        if (row == d_out) {
+          for (int64_t x = 0; x < m; ++x) o[x] = ninf;
+        } else {
+          for (int64_t x = 0; x < m; ++x) o[x] = X[x * d_out + row];
+        }
+      }
+    std::vector<float> top(D * m, ninf);
+    for (int64_t v = 0; v < V; ++v)
+      for (int64_t i = 0; i < D * m; ++i) top[i] = std::max(top[i], O[v * D * m + i]);
+    for (int64_t v = 0; v < V; ++v)
+      for (int64_t i = 0; i < D * m; ++i) O[v * D * m + i] -= top[i];
+    return out;
   }
 
   // sampler._cum of softmax weights (V, D, m), in place (the running sums along V, then each
@@ -750,6 +788,8 @@ class Kernel {
   std::vector<int64_t> pair_da, pointing_of, ho_of, code_order;
   int64_t P_LOCATION = 0, M_NONE = 0, HO_TOUCH = 0, OT_NONE = 0, OT_TARGET = 0, OT_OTHER = 0;
   int64_t SEEN_NONE = 0, SEEN_YES = 0, SEEN_NO = 0;
+  std::vector<int64_t> dists;
+  int64_t d_values = 0, d_dists = 0, d_out = 0;
 };
 
 }  // namespace
@@ -767,6 +807,8 @@ PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
       .def("open_episodes", &Kernel::open_episodes)
       .def("move_codes", &Kernel::move_codes)
       .def("cum_tables", &Kernel::cum_tables)
+      .def("set_dists", &Kernel::set_dists)
+      .def("shifted_logits", &Kernel::shifted_logits)
       .def("set_codes", &Kernel::set_codes)
       .def("observe", &Kernel::observe)
       .def("merge_rows", &Kernel::merge_rows)

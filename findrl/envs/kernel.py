@@ -43,12 +43,15 @@ from importlib import resources
 from typing import TYPE_CHECKING, Any
 
 import torch
+import torch.nn.functional as F
 from tensordict import TensorDict, TensorDictBase
+from torch import nn
 
 from findrl.envs.draw_cache import DrawCache
-from findrl.envs.sampler import DEDUP_FROM, NET_ROWS, _distinct, _weights
+from findrl.envs.sampler import DEDUP_FROM, NET_ROWS, SHORTCUT_FROM, _distinct
 from findrl.envs.state import MISHEAR, PERCEIVE, STATE_DTYPE, Col
 from findrl.modules.features import BELIEF_HEADS, HO_CODE, Match, OtCode, PointingKind, Seen
+from findrl.modules.user_simulator import UserSimulator
 from findrl.task import EldAction, HelAction, HoAction
 
 if TYPE_CHECKING:
@@ -175,6 +178,7 @@ class CompiledStep:
         kernel.set_codes(
             self._pair_da, self._pointing_of, self._ho_of, [int(v) for v in values], order
         )
+        kernel.set_dists(self._dist_logit, *self._dist_shape, self.simulator.n_outputs)
         self._kernel = kernel
 
     def _kernel_key(self: FindEnv) -> tuple:
@@ -267,13 +271,32 @@ class CompiledStep:
         m = codes.shape[0]
         if 0 < m < NET_ROWS:  # as _move_tables pads them
             codes = torch.cat([codes, codes[:1].expand(NET_ROWS - m, -1)])
-        logits = self._logits(codes)
+        logits = self._kernel_logits(codes)
         if self.cfg.simulator_mode == "argmax":
             return self._tables(logits)[:, :m]
-        # SimulatorSampler._tables, the running sums and the rows in the kernel
-        logits = torch.cat([logits.T, logits.new_full((1, logits.shape[0]), -torch.inf)])
-        w = _weights(logits.index_select(0, self._dist_logit).view(*self._dist_shape, -1))
-        return kernel.cum_tables(w.contiguous(), self._table_rows)[:, :m]
+        # SimulatorSampler._tables: the gather, shift, running sums and rows in the kernel,
+        # the exponentials torch's
+        weights = kernel.shifted_logits(logits).exp_()
+        return kernel.cum_tables(weights, self._table_rows)[:, :m]
+
+    def _kernel_logits(self: FindEnv, codes: torch.Tensor) -> torch.Tensor:
+        """SimulatorSampler._logits, the layers of a plain simulator (Linear, ReLU, Dropout
+        in eval mode) called as functions (the same ops, without the modules' calls)."""
+        sim, net = self.simulator, self.simulator.net
+        plain = (
+            type(sim).logits is UserSimulator.logits
+            and not any(x.training for x in net.modules())
+            and all(type(x) in (nn.Linear, nn.ReLU, nn.Dropout) for x in net)
+        )
+        if not plain or (self.cfg.embedding_shortcut and codes.shape[0] >= SHORTCUT_FROM):
+            return self._logits(codes)
+        h = self.features.encode(codes, check=False)
+        for layer in net:
+            if type(layer) is nn.Linear:
+                h = F.linear(h, layer.weight, layer.bias)
+            elif type(layer) is nn.ReLU:
+                h = h.relu_()
+        return h
 
     def _kernel_mirror_of(self: FindEnv, cache: DrawCache) -> torch.Tensor:
         """The cache's table move-major, (capacity, rows): a mirror kept in step with it
