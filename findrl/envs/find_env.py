@@ -107,7 +107,7 @@ class FindEnvConfig:
     copy_merge: bool = True
     #: Run a step's per-row logic as C++ loops over the batch (:mod:`findrl.envs.kernel`;
     #: built on first use, needs a C++ compiler and ninja): the same rollouts bit for bit,
-    #: 2.75x faster at batch 8192. Off by default (the build).
+    #: about 3x faster at batch 8192. Off by default (the build, the compiler).
     compiled: bool = False
 
     def __post_init__(self) -> None:

@@ -7,8 +7,8 @@ per-row logic runs instead as a few loops over the rows in :file:`kernel.cpp`: H
 its look and take-out, the draw cache's lookup, ELD's draw from the tables, its grounding
 with mishearing and perception, the turn's end, a new episode's world and opening, the
 observation, the feature codes and running sums of the moves the cache has not met, and the
-copies of a partial reset's rows (about 440 torch calls a step remain, most of them TorchRL's
-and the simulator's network). What stays tensor code: the simulator's network and its
+copies of a partial reset's rows (about 250 torch calls a step remain of 1,100, most of them
+TorchRL's and the simulator's network). What stays tensor code: the simulator's network and its
 exponentials, the draw cache's additions, ``torch.multinomial`` of the openings (called from
 the kernel), TorchRL's step and its transforms (error injection, the precondition penalty).
 
@@ -28,8 +28,9 @@ then loaded from there, a new build for a new source or torch version). Building
 compiler (``c++``, or ``$CXX``) and ``ninja``; without them ``env.compiled=true`` raises
 :class:`KernelUnavailable`, which names the flag.
 
-Speed (``python bench/env_throughput.py --compiled --batches 64,8192 --threads 1``, CPU time,
-on a loaded machine): 2.75x the tensor code at batch 8192, 3.8x at 64.
+Speed (``python bench/env_throughput.py --compiled --batches 64,1024,8192 --threads 1``, CPU
+time, the tensor code in the same process, a loaded machine): 3.1x at batch 8192 (2.5M
+moves/s against 0.82M), 3.5x at 1024, 4.2x at 64.
 """
 
 from __future__ import annotations
