@@ -57,7 +57,8 @@ from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from findrl.envs.dynamics import EldOpening, WorldDynamics
-from findrl.envs.merge import CopyMerge, ResetParts, copy_rows_, merge_partial_reset
+from findrl.envs.kernel import CompiledStep
+from findrl.envs.merge import CopyMerge, ResetParts, RowMerge, copy_rows_, merge_partial_reset
 from findrl.envs.rewards import RewardConfig
 from findrl.envs.sampler import SimulatorSampler
 from findrl.envs.state import MISHEAR, N_COLS, PERCEIVE, STATE_DTYPE, Col, state_width
@@ -86,8 +87,8 @@ class SimulatorMode(enum.StrEnum):
 
 @dataclass
 class FindEnvConfig:
-    """The ``env`` config group. The last three are speed devices: each gives the same
-    rollouts on or off (tests/test_find_env.py checks it), the defaults are the faster."""
+    """The ``env`` config group. The last four are speed devices: each gives the same
+    rollouts on or off (tests/test_env_devices.py and tests/test_env_kernel.py check it)."""
 
     #: Episodes run at once (the batch of the TorchRL env).
     batch_size: int = 64
@@ -104,6 +105,10 @@ class FindEnvConfig:
     embedding_shortcut: bool = True
     #: Merge partial resets by copying the reset rows (:mod:`findrl.envs.merge`).
     copy_merge: bool = True
+    #: Run a step's per-row logic as C++ loops over the batch (:mod:`findrl.envs.kernel`;
+    #: built on first use, needs a C++ compiler and ninja): the same rollouts bit for bit,
+    #: about 3x faster at batch 8192. Off by default (the build, the compiler).
+    compiled: bool = False
 
     def __post_init__(self) -> None:
         if self.batch_size < 1:
@@ -120,12 +125,12 @@ class FindEnvConfig:
             except ValueError:
                 allowed = ", ".join(k.value for k in kind)
                 raise ValueError(f"env.{name} = {value!r}: allowed: {allowed}") from None
-        for name in ("draw_cache", "embedding_shortcut", "copy_merge"):
+        for name in ("draw_cache", "embedding_shortcut", "copy_merge", "compiled"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"env.{name} = {getattr(self, name)!r}: allowed: true, false")
 
 
-class FindEnv(CopyMerge, WorldDynamics, SimulatorSampler, EnvBase):
+class FindEnv(CopyMerge, CompiledStep, WorldDynamics, SimulatorSampler, EnvBase):
     """The Find task, batched; see the module docstring for the spec tree.
 
     Speed (DESIGN §4): on CPU a vector op over the batch costs a few microseconds whatever its
@@ -197,6 +202,9 @@ class FindEnv(CopyMerge, WorldDynamics, SimulatorSampler, EnvBase):
             truncated=Categorical(2, (B, 1), dtype=torch.bool),
             shape=(B,),
         )
+        self._kernel, self._kernel_cfg, self._kernel_hearing = None, None, None
+        if cfg.compiled:  # built now, so that a missing compiler says so at once
+            self._build_kernel()
 
     # -- randomness -----------------------------------------------------------------------
     def _set_seed(self, seed: int | None) -> None:
@@ -226,10 +234,12 @@ class FindEnv(CopyMerge, WorldDynamics, SimulatorSampler, EnvBase):
         rows = reset.reshape(B).nonzero().squeeze(-1)
         state = self._new_episodes(rows.numel(), tensordict)
         part = self._out(state, heard=self._opening_heard)
-        full = {}
+        full, done_keys, kernel = {}, self.done_keys, self._kernel_now()
         for k, v in part.items():
-            if k in self.done_keys:  # False in every row, the reset ones too (see _out)
+            if k in done_keys:  # False in every row, the reset ones too (see _out)
                 full[k] = v.new_zeros((B, *v.shape[1:]))
+            elif kernel is not None:
+                full[k] = kernel.spread_rows(B, rows, v)
             else:
                 full[k] = copy_rows_(v.new_empty((B, *v.shape[1:])), rows, v)
         # the merge (merge.CopyMerge) copies the reset rows from these, not from ``full``
@@ -243,8 +253,15 @@ class FindEnv(CopyMerge, WorldDynamics, SimulatorSampler, EnvBase):
         parts, self._reset_parts = self._reset_parts, None
         return parts
 
+    def _row_merge(self) -> RowMerge | None:
+        kernel = self._kernel_now()
+        return None if kernel is None else kernel.merge_rows
+
     # -- step -----------------------------------------------------------------------------
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        kernel = self._kernel_now()
+        if kernel is not None:
+            return self._kernel_step(kernel, tensordict)
         state = tensordict.get("state").clone(memory_format=torch.contiguous_format)
         B = state.shape[0]
         pair = tensordict.get("action").reshape(-1)
@@ -280,7 +297,13 @@ class FindEnv(CopyMerge, WorldDynamics, SimulatorSampler, EnvBase):
         trunc: torch.Tensor | None = None,
         heard: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
-        d = dict(self.observe(state, heard), state=state)
+        kernel = self._kernel_now()
+        if kernel is None:
+            d = dict(self.observe(state, heard), state=state)
+        else:
+            obs, hel_state, eld_move, mask = kernel.observe(state, heard)
+            d = dict(observation=obs, hel_state=hel_state, eld_move=eld_move, action_mask=mask)
+            d["state"] = state
         if reward is None:
             zero = torch.zeros(state.shape[0], 1, dtype=torch.bool)
             d.update(done=zero, terminated=zero.clone(), truncated=zero.clone())
