@@ -107,12 +107,14 @@ def load_kernel() -> Any:
         )
     if shutil.which("ninja") is None:
         try:
-            import ninja  # noqa: F401 - pip's ninja puts the binary on PATH
+            import ninja  # pip's ninja: its binary, which cpp_extension runs by name
         except ImportError:
             raise KernelUnavailable(
                 "env.compiled = true builds a C++ kernel with torch.utils.cpp_extension, which "
                 "needs ninja (pip install ninja), or set env.compiled=false"
             ) from None
+        # a venv's bin folder is not on PATH unless the venv is activated
+        os.environ["PATH"] = ninja.BIN_DIR + os.pathsep + os.environ.get("PATH", "")
     from torch.utils.cpp_extension import load
 
     source = resources.files("findrl") / "envs" / "kernel.cpp"
