@@ -123,6 +123,13 @@ def test_the_gold_record_is_what_was_said(study_task, parts, tmp_path):
         else:
             assert g.problem and g.heard["problem"] and g.problem == g.heard["problem"]
         assert [w for w, _ in g.gestures] == ([g.pointing] if g.pointing else [])
+        # HEL's move just before the input, as the session logged it
+        hel = [m for m in by_index[g.trial].moves if m.speaker is Speaker.HEL]
+        if g.accepted:
+            before = [m for m in by_index[g.trial].moves[: g.move] if m.speaker is Speaker.HEL]
+            assert g.after == (before[-1].action if before else None)
+        else:
+            assert g.after is None or g.after in {m.action for m in hel}
     assert gestures > 0
     saved = vp.record.save(tmp_path / "gold.json")
     assert ParticipantRecord.load(saved) == vp.record
@@ -474,3 +481,36 @@ def test_acceptable_das_of_corrections_and_plain_moves(tmp_path):
     assert (d["inputs"][0]["da"], d["inputs"][0]["das"]) == ("reply_n", ["reply_n", "instruct"])
     back = ParticipantRecord.load(path)
     assert back.inputs[0].das == ["reply_n", "instruct"] and back.inputs[0].da == "reply_n"
+
+
+def test_a_location_after_hel_asked_where_is_right_as_instruct_and_reply_w(tmp_path):
+    # the corpus' usual DA there is reply_w; the personas' word lists say instruct
+    after = "request_l"
+    assert acceptable_das("instruct", "give_l", None, "shelf", "Shelf.", after=after) == [
+        "instruct",
+        "reply_w",
+    ]
+    assert acceptable_das("reply_w", "give_l", None, "shelf", "Shelf.", after=after) == [
+        "reply_w",
+        "instruct",
+    ]
+    # another DA, another action or another question: the gold alone
+    assert acceptable_das("query_yn", "give_l", None, "shelf", "Shelf?", after=after) == [
+        "query_yn"
+    ]
+    assert acceptable_das("instruct", "give_ot", "red_cup", None, "Red cup.", after=after) == [
+        "instruct"
+    ]
+    for other in (None, "request_ot", "verify_l", "not_here"):
+        assert acceptable_das("instruct", "give_l", None, "shelf", "Shelf.", after=other) == [
+            "instruct"
+        ]
+    # the record keeps HEL's previous action; a record written before it loads as None
+    g = GoldInput(0, 1, "Shelf.", "instruct", "give_l", None, "shelf", None, "Shelf.", after=after)
+    rec = ParticipantRecord("p00", 0, {"red_cup": "shelf"}, ["red_cup"], [True], [g], [])
+    back = ParticipantRecord.load(rec.save(tmp_path / "gold.json"))
+    assert back.inputs[0].after == after and back.inputs[0].das == ["instruct", "reply_w"]
+    d = json.loads((tmp_path / "gold.json").read_text())
+    del d["inputs"][0]["after"]
+    (tmp_path / "old.json").write_text(json.dumps(d))
+    assert ParticipantRecord.load(tmp_path / "old.json").inputs[0].das == ["instruct"]

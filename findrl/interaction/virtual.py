@@ -152,7 +152,19 @@ _QUESTION_DA = "query_yn"
 _INSTRUCTION_DA = "instruct"
 
 
-def acceptable_das(da: str, action: str, ot: str | None, l: str | None, text: str) -> list[str]:
+#: (HEL's previous action, ELD action) -> DAs that are each right for it whichever of them
+#: the gold says: a location given right after "where should I look?" answers a wh-question
+#: (``reply_w``, the corpus' usual DA there: findrl.corpus.calibration.ELD_DA_SHARES_AFTER)
+#: and is worded as an instruction too ("the drawer.", "try the drawer"); the personas' word
+#: lists label it ``instruct`` whatever HEL asked.
+_ANSWER_DAS: dict[tuple[str, str], tuple[str, ...]] = {
+    ("request_l", "give_l"): ("instruct", "reply_w")
+}
+
+
+def acceptable_das(
+    da: str, action: str, ot: str | None, l: str | None, text: str, after: str | None = None
+) -> list[str]:
     """Every DA that is right for a move said as ``text`` with gold ``da``, the gold first.
 
     A move carries two DAs where it is a negation that names a value (a correction, ELD action
@@ -160,13 +172,22 @@ def acceptable_das(da: str, action: str, ot: str | None, l: str | None, text: st
     red cup"): the negation's own DA (``reply_n``, ``state_n``, ``clarify``, ...) and the DA
     of the give action it words, which perception rightly perceives it as (whose DAs hold no
     negation): ``query_yn`` where the words are a question, else ``instruct``. Any other move
-    (a gesture alone included) has its gold DA alone.
+    (a gesture alone included) has its gold DA alone, except an answer to HEL's wh-question
+    (``after``, HEL's previous action): a location given after ``request_l`` is right as
+    ``instruct`` and as ``reply_w`` (:data:`_ANSWER_DAS`).
 
     >>> acceptable_das("reply_n", "negate", None, "shelf", "No, shelf.")
     ['reply_n', 'instruct']
     >>> acceptable_das("reply_n", "negate", None, None, "No.")
     ['reply_n']
+    >>> acceptable_das("instruct", "give_l", None, "shelf", "Shelf.", after="request_l")
+    ['instruct', 'reply_w']
+    >>> acceptable_das("instruct", "give_l", None, "shelf", "Shelf.", after="verify_l")
+    ['instruct']
     """
+    answers = _ANSWER_DAS.get((after or "", action), ())
+    if da in answers and text.strip():
+        return [da, *(x for x in answers if x != da)]
     if action != "negate" or (ot is None and l is None) or not text.strip():
         return [da]
     give = _QUESTION_DA if text.rstrip().endswith("?") else _INSTRUCTION_DA
@@ -205,13 +226,16 @@ class GoldInput:
     #: words alone (no gesture), where the channel recognised speech: SSRE attribution.
     words_gold: list[str | None] | None = None
     words_heard: list[str | None] | None = None
+    #: HEL's action just before it (None: the trial's first input).
+    after: str | None = None
     #: Every DA that is right for it, ``da`` (the primary one) first (:func:`acceptable_das`:
-    #: a correction carries its negation's DA and its give action's). Derived from the gold
-    #: (written in the record for its readers, derived again on load).
+    #: a correction carries its negation's DA and its give action's; a location after HEL's
+    #: request_l, instruct and reply_w). Derived from the gold (written in the record for its
+    #: readers, derived again on load).
     das: list[str] = field(init=False, default_factory=list)
 
     def __post_init__(self) -> None:
-        self.das = acceptable_das(self.da, self.action, self.ot, self.l, self.text)
+        self.das = acceptable_das(self.da, self.action, self.ot, self.l, self.text, self.after)
 
 
 @dataclass
@@ -456,6 +480,7 @@ class VirtualParticipant:
             plan.l,
             plan.pointing,
             line,
+            after=None if self._last_hel is None else self._last_hel.action,
         )
         self.record.inputs.append(self._pending)
         self._inputs += 1
@@ -489,6 +514,7 @@ class VirtualParticipant:
             said.l,
             said.pointing,
             line,
+            after=None if self._last_hel is None else self._last_hel.action,
         )
         self._again = said
         self.record.inputs.append(self._pending)
