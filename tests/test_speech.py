@@ -737,3 +737,40 @@ def test_dither_recovers_the_words_digital_silence_loses(
     monkeypatch.setattr(recognizer, "config", replace(recognizer.config, dither=0.0))
     without = accuracy()
     assert with_dither >= 0.85 and with_dither >= without + 0.15, (with_dither, without)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "allowed"),
+    [
+        ("warp_factors", [], "a non-empty list of distinct factors from 0.7 to 1.3"),
+        ("warp_factors", [0.9, 0.9], "a non-empty list of distinct factors"),
+        ("warp_factors", [1.0, 2.0], "a non-empty list of distinct factors from 0.7 to 1.3"),
+        ("warp_factors", ["x"], "a non-empty list of distinct factors"),
+        ("warp_type", "affine", "inverse_linear, piecewise_linear"),
+        ("warp_choice", "vote", "score, consensus"),
+    ],
+)
+def test_speech_config_rejects_bad_warps(field, value, allowed):
+    with pytest.raises(ValueError, match=rf"speech\.{field} = .*allowed: {allowed}"):
+        SpeechConfig(**{field: value})
+
+
+def test_warp_choice_keeps_the_best_score_or_the_consensus():
+    from findrl.perception.recognition import WarpChoice, _choose_warp
+
+    def dec(words: str, score: float):
+        return ([(tuple(words.split()), score)], 0.5, score)
+
+    decoded = [
+        (0.9, dec("not that one", -100.0)),
+        (1.0, dec("go to that one", -90.0)),
+        (1.1, dec("not that one", -120.0)),
+        (1.2, dec("not the one", -95.0)),
+    ]
+    assert _choose_warp(decoded, WarpChoice.score)[0] == 1.0
+    # Consensus: "not that one" is closest to the others; of its two, the better score.
+    warp, (hyps, _, _) = _choose_warp(decoded, WarpChoice.consensus)
+    assert (warp, hyps[0][0]) == (0.9, ("not", "that", "one"))
+    # A tie of distances goes to the unwarped decode.
+    tie = [(0.9, dec("a b", -1.0)), (1.0, dec("a c", -5.0))]
+    assert _choose_warp(tie, WarpChoice.consensus)[0] == 1.0

@@ -39,6 +39,7 @@ from __future__ import annotations
 import contextlib
 import enum
 import logging
+import math
 import struct
 import tempfile
 import time
@@ -88,8 +89,34 @@ class LanguageModelKind(enum.StrEnum):
     generic = "generic"
 
 
+class WarpType(enum.StrEnum):
+    """pocketsphinx's frequency-warping functions (``-warp_type``), each with one factor
+    (``-warp_params``): ``inverse_linear`` maps frequency f to f / factor; ``piecewise_linear``
+    to f * factor below a cut-off and linearly to the Nyquist frequency above it."""
+
+    inverse_linear = "inverse_linear"
+    piecewise_linear = "piecewise_linear"
+
+
 CHANNELS: tuple[ChannelKind, ...] = tuple(ChannelKind)
 LANGUAGE_MODELS: tuple[LanguageModelKind, ...] = tuple(LanguageModelKind)
+
+
+class WarpChoice(enum.StrEnum):
+    """Which warp factor's hypothesis is kept: ``score``, the best decoder path score (as
+    VTLN picks a speaker's warp by likelihood; the scores of different warps include no
+    Jacobian, so they favour some factors), or ``consensus``, the hypothesis closest to the
+    others (the least total word edit distance to the other factors' hypotheses; ties go to
+    the unwarped decode, then to the better score): a sentence-level vote (ROVER-like)."""
+
+    score = "score"
+    consensus = "consensus"
+
+
+WARP_TYPES: tuple[WarpType, ...] = tuple(WarpType)
+WARP_CHOICES: tuple[WarpChoice, ...] = tuple(WarpChoice)
+#: Bounds of a warp factor (vocal-tract lengths of adults and children are within them).
+WARP_RANGE = (0.7, 1.3)
 
 
 class AudioError(ValueError):
@@ -165,8 +192,26 @@ class SpeechConfig:
     #: decodes the same). Synthetic speech and the padding are digital silence (exact zeros)
     #: between words, which throws pocketsphinx's noise and mean estimates off: espeak-ng's
     #: en-us lost its first words (word accuracy 0.57 -> 0.84 on 20 tuning sentences).
-    dither: float = 16.0
+    #: 32 (session 6; 16 before), measured on the tuning voices only, at the study's 150 wpm:
+    #: on bench/speech_accuracy.py's 30 tuning sentences word accuracy 0.869 -> 0.879 clean
+    #: (espeak en-us 0.833 -> 0.872) and 0.719 -> 0.749 in 20 dB babble; on the 258 inputs of
+    #: a wav user study of another seed (study.seed=1000, flite slt left out) 0.869 -> 0.874,
+    #: espeak en-us's polarity flips ("not that one" heard as "go to that one") 4 -> 2.
+    dither: float = 32.0
     dither_seed: int = 0
+    #: Frequency warping (vocal-tract length normalisation: speaker normalisation): each
+    #: utterance is decoded once per factor of ``warp_factors`` (pocketsphinx's
+    #: ``-warp_type`` and ``-warp_params``; the language model is loaded once, only the
+    #: front end is re-initialised) and the hypothesis with the best decoder path score is
+    #: kept, as VTLN picks a speaker's warp by likelihood. ``[1.0]``: no warping, one decode
+    #: (the decoder as it was before). Each factor costs one more decode per utterance.
+    #: Off by default: on the same study inputs (dither 32) the best decoder score of
+    #: [0.85, 1.0] raised word accuracy 0.874 -> 0.889 (espeak en-us 0.827 -> 0.863, SSRE
+    #: 0.039 -> 0.023), but on the bench's tuning sentences it lowered it (0.879 -> 0.871),
+    #: and ``consensus`` of 3 to 5 factors gained at most 0.005 there: no setting helped both.
+    warp_type: WarpType = WarpType.inverse_linear
+    warp_factors: tuple[float, ...] = (1.0,)
+    warp_choice: WarpChoice = WarpChoice.consensus
     #: Audio with less speech than this (seconds, by the voice-activity detector) is not
     #: decoded: an empty transcript. The decoder, given only silence or hum, makes up a word.
     min_speech_s: float = 0.2
@@ -229,6 +274,22 @@ class SpeechConfig:
             bad("pad_silence_s", "seconds from 0 to 5")
         if not 0.0 <= self.dither <= 1000.0:
             bad("dither", "a standard deviation from 0 (none) to 1000 sample steps")
+        if self.warp_type not in WARP_TYPES:
+            bad("warp_type", ", ".join(WARP_TYPES))
+        if self.warp_choice not in WARP_CHOICES:
+            bad("warp_choice", ", ".join(WARP_CHOICES))
+        self.warp_factors = tuple(self.warp_factors)
+        lo, hi = WARP_RANGE
+        if (
+            not self.warp_factors
+            or len(set(self.warp_factors)) != len(self.warp_factors)
+            or not all(
+                isinstance(w, int | float) and not isinstance(w, bool) and lo <= w <= hi
+                for w in self.warp_factors
+            )
+        ):
+            bad("warp_factors", f"a non-empty list of distinct factors from {lo} to {hi}, "
+                "e.g. [1.0] (no warping) or [0.9, 1.0]")  # fmt: skip
         for name in ("beam", "wbeam"):
             v = getattr(self, name)
             if v is not None and not 0.0 < v < 1.0:
@@ -470,6 +531,30 @@ def lm_phrase_texts(task: FindTask, config: SpeechConfig) -> list[str]:
 # ------------------------------------------------------------------------------------------
 # The recogniser
 # ------------------------------------------------------------------------------------------
+#: One decode: the N-best (words, score) list, the best first; its posterior; its path score.
+Decoded = tuple[list[tuple[tuple[str, ...], float]], float | None, float | None]
+
+
+def _choose_warp(
+    decoded: Sequence[tuple[float | None, Decoded]], choice: WarpChoice
+) -> tuple[float | None, Decoded]:
+    """The (warp factor, decode) :class:`WarpChoice` ``choice`` keeps of one utterance's
+    decodes (each with a hypothesis), in ``config.warp_factors``' order."""
+    if len(decoded) == 1:
+        return decoded[0]
+
+    def score(i: int) -> float:
+        s = decoded[i][1][2]
+        return s if s is not None else -math.inf
+
+    if choice == WarpChoice.score:  # the first one wins ties
+        return decoded[max(range(len(decoded)), key=lambda i: (score(i), -i))]
+    said = [d[1][0][0][0] for d in decoded]
+    cost = [sum(word_errors(a, b).errors for b in said) for a in said]
+    order = range(len(decoded))
+    return decoded[min(order, key=lambda i: (cost[i], decoded[i][0] != 1.0, -score(i), i))]
+
+
 def _filler(word: str) -> bool:
     return word.startswith(("<", "[", "++")) or word in ("", "<sil>")
 
@@ -496,6 +581,10 @@ class SpeechRecognizer:
     ) -> None:
         self.task = task
         self.config = cfg = config or SpeechConfig()
+        #: The front end's (warp type, factor); None: never warped (the decoder as before).
+        self._warp: tuple[str, float] | None = None
+        #: The warp factor of the last decoded utterance's hypothesis (None: no warping).
+        self.last_warp: float | None = None
         #: What the dialogue makes the next utterance likely to hold (set it before listening).
         self.context: Expect = Expect.any
         trials = list(trials) if trials is not None else None
@@ -609,9 +698,7 @@ class SpeechRecognizer:
         x = resample(_as_int16(samples), rate, DECODER_RATE)
         return self._decode(x, x.size / DECODER_RATE)[0]
 
-    def _decode(
-        self, x: np.ndarray, duration: float
-    ) -> tuple[list[tuple[tuple[str, ...], float]], float | None, float | None]:
+    def _decode(self, x: np.ndarray, duration: float) -> Decoded:
         if x.size == 0:
             return [], None, None
         speech_s = self._speech_seconds(x)
@@ -623,13 +710,43 @@ class SpeechRecognizer:
         if self.config.dither > 0:
             noise = np.random.default_rng(self.config.dither_seed).standard_normal(audio.size)
             audio = np.clip(np.round(audio + self.config.dither * noise), -32768, 32767)
+        self.last_warp = None
+        warps = tuple(self.config.warp_factors)
+        if warps == (1.0,):  # no warping: the front end as loaded (or back to no warp)
+            if self._warp is not None:
+                self._set_warp(1.0)
+            warps = (None,)  # type: ignore[assignment]
+        decoded: list[tuple[float | None, Decoded]] = []
+        for warp in warps:
+            if warp is not None:
+                self._set_warp(warp)
+            out = self._decode_once(audio)
+            if out[0]:
+                decoded.append((warp, out))
+        if not decoded:
+            log.info("recognised nothing in %.2f s of audio", duration)
+            return [], None, None
+        self.last_warp, best = _choose_warp(decoded, self.config.warp_choice)
+        return best
+
+    def _set_warp(self, warp: float) -> None:
+        """Re-initialise the decoder's front end (only) with ``config.warp_type`` and factor
+        ``warp``; the acoustic and language models stay loaded."""
+        want = (str(self.config.warp_type), float(warp))
+        if self._warp != want:
+            self._decoder.config["warp_type"] = want[0]
+            self._decoder.config["warp_params"] = f"{warp:g}"
+            self._decoder.reinit_feat()
+            self._warp = want
+
+    def _decode_once(self, audio: np.ndarray) -> Decoded:
+        """One pass of the decoder over the (padded, dithered) ``audio``."""
         d = self._decoder
         d.start_utt()
         d.process_raw(audio.astype("<i2").tobytes(), full_utt=True)
         d.end_utt()
         hyp = d.hyp()
         if hyp is None or not hyp.hypstr.strip():
-            log.info("recognised nothing in %.2f s of audio", duration)
             return [], None, None
         logmath = d.get_logmath()
         said = tuple(w for w in (s.word.split("(")[0] for s in d.seg()) if not _filler(w)) or tuple(
