@@ -16,7 +16,8 @@ tuning on the tuning voices and sentences and prints its table (and then uses it
 "after"). Prints markdown tables.
 
     python bench/speech_accuracy.py [--n 100] [--n-tune 30] [--snr 20] [--noise white]
-        [--tune] [--voices espeak:en-us,flite:slt,...]
+        [--tune] [--voices espeak:en-us,flite:slt,...] [--dither 32]
+        [--warp-factors 0.85,1.0 --warp-choice score]
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ import torch
 from findrl.perception.action_extractor import ActionExtractor
 from findrl.perception.language_model import words
 from findrl.perception.phonetic import PhoneticLexicon, corpus_vocabulary
-from findrl.perception.recognition import SpeechConfig, SpeechRecognizer
+from findrl.perception.recognition import SpeechConfig, SpeechRecognizer, WarpChoice
 from findrl.perception.speech_eval import (
     choose,
     decode,
@@ -63,6 +64,15 @@ def main() -> None:
     p.add_argument("--noise-seed", type=int, default=0)
     p.add_argument("--voices", default=",".join(v.spec for v in VOICE_SET))
     p.add_argument("--tune", action="store_true", help="rerun the tuning first and use it")
+    p.add_argument(
+        "--dither", type=float, default=None, help="the after decoder's dither (default: config)"
+    )
+    p.add_argument(
+        "--warp-factors",
+        default=None,
+        help="the after decoder's warp factors, comma-separated (default: config; 1.0: none)",
+    )
+    p.add_argument("--warp-choice", default=None, choices=[str(c) for c in WarpChoice])
     p.add_argument("--task", default="find_study")
     p.add_argument("--cache", default=None, help="folder for rendered speech (default: temp)")
     args = p.parse_args()
@@ -80,6 +90,13 @@ def main() -> None:
     )
     extractor = ActionExtractor(task, lexicon)
     after_cfg = SpeechConfig()
+    if args.dither is not None:
+        after_cfg = replace(after_cfg, dither=args.dither)
+    if args.warp_factors is not None:
+        factors = tuple(float(w) for w in args.warp_factors.split(","))
+        after_cfg = replace(after_cfg, warp_factors=factors)
+    if args.warp_choice is not None:
+        after_cfg = replace(after_cfg, warp_choice=WarpChoice(args.warp_choice))
     n_words = sum(len(words(s.text)) for s in test)
     with tempfile.TemporaryDirectory(prefix="findrl-bench-speech-") as tmp:
         cache = Path(args.cache) if args.cache else Path(tmp)
@@ -116,7 +133,8 @@ def main() -> None:
             f"test: {len(test)} unseen ELD sentences, {n_words} words (seed {args.test_seed}, "
             f"split seed {args.split_seed}); noise: {args.noise} at {args.snr:g} dB (seed "
             f"{args.noise_seed}); before: no dither, lw default, 1-best; after: dither "
-            f"{after_cfg.dither:g}, lw {after_cfg.lw}, "
+            f"{after_cfg.dither:g}, lw {after_cfg.lw}, warp factors "
+            f"{','.join(f'{w:g}' for w in after_cfg.warp_factors)} ({after_cfg.warp_choice}), "
             f"{after_cfg.n_best}-best, lexicon weight {after_cfg.lexicon_weight}, context "
             f"weight {after_cfg.context_weight}"
         )

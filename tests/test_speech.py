@@ -774,3 +774,31 @@ def test_warp_choice_keeps_the_best_score_or_the_consensus():
     # A tie of distances goes to the unwarped decode.
     tie = [(0.9, dec("a b", -1.0)), (1.0, dec("a c", -5.0))]
     assert _choose_warp(tie, WarpChoice.consensus)[0] == 1.0
+
+
+@needs_espeak
+def test_warping_and_the_dither_recover_a_lost_negation(recognizer, monkeypatch):
+    # espeak-ng's plain en-us at the study's 150 wpm: its utterance-initial "not" was heard as
+    # "go to" / "ah" (polarity flips in the wav study). Measured with this file's LM.
+    en_us = Voice(Engine.espeak, "en-us", 150)
+    x, rate = synthesize(en_us, "Not that one.")
+    plain = recognizer.transcribe_pcm(x, rate).words
+    assert "not" not in plain and recognizer.last_warp is None, plain
+    cfg = recognizer.config
+    monkeypatch.setattr(
+        recognizer, "config", replace(cfg, warp_factors=(0.85, 1.0), warp_choice="score")
+    )
+    assert recognizer.transcribe_pcm(x, rate).words == ("not", "that", "one")
+    assert recognizer.last_warp == 0.85
+    monkeypatch.setattr(recognizer, "config", replace(cfg, warp_type="piecewise_linear",
+                                                      warp_factors=(0.9,)))  # fmt: skip
+    assert recognizer.transcribe_pcm(x, rate).words[-2:] == ("that", "one")
+    assert recognizer._warp == ("piecewise_linear", 0.9)
+    # Back to no warping: the front end is unwarped again, the old words come back.
+    monkeypatch.setattr(recognizer, "config", cfg)
+    assert recognizer.transcribe_pcm(x, rate).words == plain and recognizer.last_warp is None
+    # The dither (32 since session 6; 16 before) on digital silence: "ah there" -> "not there".
+    y, rate = synthesize(en_us, "Not there, it's inside the bottom drawer.")
+    assert recognizer.transcribe_pcm(y, rate).words[:2] == ("not", "there")
+    monkeypatch.setattr(recognizer, "config", replace(cfg, dither=16.0))
+    assert recognizer.transcribe_pcm(y, rate).words[:2] != ("not", "there")

@@ -4,6 +4,10 @@ defaults:
   - schema_perception
   - _self_
 
+# Front-end options (findrl.perception.recognition.SpeechConfig): speech.dither (32),
+# speech.pad_silence_s, and frequency warping (speaker normalisation, off by default):
+# speech.warp_factors=[0.85,1.0] speech.warp_choice=score|consensus
+# speech.warp_type=inverse_linear|piecewise_linear (one decode per factor).
 speech:
   channel: wav
 
