@@ -5,9 +5,10 @@ and espeak-ng's ``en-us+klatt`` voice at 175 wpm, this file's 14 held-out senten
 score 0.92 word accuracy with the task LM (0.81 to 0.86 on seeds 1 to 3), and the first 8 score
 0.64 with pocketsphinx's generic LM (0.46 to 0.68); ``bench/speech_accuracy.py`` gives the
 same picture on 100 sentences. The tests ask for 0.70 and for the task LM to lead the generic
-one by 0.15: a broken LM, dictionary, resampler or decoder set-up fails them. (Those figures
+one: a broken LM, dictionary, resampler or decoder set-up fails them. (Those figures
 predate the dither; with it, en-us+klatt scores 0.95 on the 14 sentences, en-us 0.95, flite
-kal16 0.98.)
+kal16 0.98. With the dither at 32, session 6, the first 8 score 1.0 with the task LM and 0.92
+with the generic one, so the test asks for fewer errors than the generic LM's.)
 """
 
 from __future__ import annotations
@@ -371,7 +372,9 @@ def test_task_lm_recognises_espeak_speech_and_beats_the_generic_lm(recognizer, h
     generic = SpeechRecognizer(recognizer.task, models=SpeechModelFiles.generic())
     base = _accuracy(generic, held_out[:8], spoken[:8])
     task8 = _accuracy(recognizer, held_out[:8], spoken[:8])
-    assert task8.word_accuracy >= base.word_accuracy + 0.15, (task8, base)
+    # With the dither at 32 (session 6) the generic LM scores 0.92 on these 8 (3 errors) and
+    # the task LM 1.0: a lead of 0.15 is no longer possible; the task LM must still err less.
+    assert task8.errors < base.errors, (task8, base)
 
 
 @needs_espeak

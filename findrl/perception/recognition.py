@@ -195,8 +195,9 @@ class SpeechConfig:
     #: 32 (session 6; 16 before), measured on the tuning voices only, at the study's 150 wpm:
     #: on bench/speech_accuracy.py's 30 tuning sentences word accuracy 0.869 -> 0.879 clean
     #: (espeak en-us 0.833 -> 0.872) and 0.719 -> 0.749 in 20 dB babble; on the 258 inputs of
-    #: a wav user study of another seed (study.seed=1000, flite slt left out) 0.869 -> 0.874,
-    #: espeak en-us's polarity flips ("not that one" heard as "go to that one") 4 -> 2.
+    #: a wav user study of another seed (study.seed=1000, flite slt left out) 0.874 -> 0.876,
+    #: SSRE 5% -> 3%, polarity flips 6 -> 3 (espeak en-us's, "not that one" heard as "go to
+    #: that one", 4 -> 1).
     dither: float = 32.0
     dither_seed: int = 0
     #: Frequency warping (vocal-tract length normalisation: speaker normalisation): each
