@@ -5,9 +5,10 @@ and espeak-ng's ``en-us+klatt`` voice at 175 wpm, this file's 14 held-out senten
 score 0.92 word accuracy with the task LM (0.81 to 0.86 on seeds 1 to 3), and the first 8 score
 0.64 with pocketsphinx's generic LM (0.46 to 0.68); ``bench/speech_accuracy.py`` gives the
 same picture on 100 sentences. The tests ask for 0.70 and for the task LM to lead the generic
-one by 0.15: a broken LM, dictionary, resampler or decoder set-up fails them. (Those figures
+one: a broken LM, dictionary, resampler or decoder set-up fails them. (Those figures
 predate the dither; with it, en-us+klatt scores 0.95 on the 14 sentences, en-us 0.95, flite
-kal16 0.98.)
+kal16 0.98. With the dither at 32, session 6, the first 8 score 1.0 with the task LM and 0.92
+with the generic one, so the test asks for fewer errors than the generic LM's.)
 """
 
 from __future__ import annotations
@@ -371,7 +372,9 @@ def test_task_lm_recognises_espeak_speech_and_beats_the_generic_lm(recognizer, h
     generic = SpeechRecognizer(recognizer.task, models=SpeechModelFiles.generic())
     base = _accuracy(generic, held_out[:8], spoken[:8])
     task8 = _accuracy(recognizer, held_out[:8], spoken[:8])
-    assert task8.word_accuracy >= base.word_accuracy + 0.15, (task8, base)
+    # With the dither at 32 (session 6) the generic LM scores 0.92 on these 8 (3 errors) and
+    # the task LM 1.0: a lead of 0.15 is no longer possible; the task LM must still err less.
+    assert task8.errors < base.errors, (task8, base)
 
 
 @needs_espeak
@@ -737,3 +740,68 @@ def test_dither_recovers_the_words_digital_silence_loses(
     monkeypatch.setattr(recognizer, "config", replace(recognizer.config, dither=0.0))
     without = accuracy()
     assert with_dither >= 0.85 and with_dither >= without + 0.15, (with_dither, without)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "allowed"),
+    [
+        ("warp_factors", [], "a non-empty list of distinct factors from 0.7 to 1.3"),
+        ("warp_factors", [0.9, 0.9], "a non-empty list of distinct factors"),
+        ("warp_factors", [1.0, 2.0], "a non-empty list of distinct factors from 0.7 to 1.3"),
+        ("warp_factors", ["x"], "a non-empty list of distinct factors"),
+        ("warp_type", "affine", "inverse_linear, piecewise_linear"),
+        ("warp_choice", "vote", "score, consensus"),
+    ],
+)
+def test_speech_config_rejects_bad_warps(field, value, allowed):
+    with pytest.raises(ValueError, match=rf"speech\.{field} = .*allowed: {allowed}"):
+        SpeechConfig(**{field: value})
+
+
+def test_warp_choice_keeps_the_best_score_or_the_consensus():
+    from findrl.perception.recognition import WarpChoice, _choose_warp
+
+    def dec(words: str, score: float):
+        return ([(tuple(words.split()), score)], 0.5, score)
+
+    decoded = [
+        (0.9, dec("not that one", -100.0)),
+        (1.0, dec("go to that one", -90.0)),
+        (1.1, dec("not that one", -120.0)),
+        (1.2, dec("not the one", -95.0)),
+    ]
+    assert _choose_warp(decoded, WarpChoice.score)[0] == 1.0
+    # Consensus: "not that one" is closest to the others; of its two, the better score.
+    warp, (hyps, _, _) = _choose_warp(decoded, WarpChoice.consensus)
+    assert (warp, hyps[0][0]) == (0.9, ("not", "that", "one"))
+    # A tie of distances goes to the unwarped decode.
+    tie = [(0.9, dec("a b", -1.0)), (1.0, dec("a c", -5.0))]
+    assert _choose_warp(tie, WarpChoice.consensus)[0] == 1.0
+
+
+@needs_espeak
+def test_warping_and_the_dither_recover_a_lost_negation(recognizer, monkeypatch):
+    # espeak-ng's plain en-us at the study's 150 wpm: its utterance-initial "not" was heard as
+    # "go to" / "ah" (polarity flips in the wav study). Measured with this file's LM.
+    en_us = Voice(Engine.espeak, "en-us", 150)
+    x, rate = synthesize(en_us, "Not that one.")
+    plain = recognizer.transcribe_pcm(x, rate).words
+    assert "not" not in plain and recognizer.last_warp is None, plain
+    cfg = recognizer.config
+    monkeypatch.setattr(
+        recognizer, "config", replace(cfg, warp_factors=(0.85, 1.0), warp_choice="score")
+    )
+    assert recognizer.transcribe_pcm(x, rate).words == ("not", "that", "one")
+    assert recognizer.last_warp == 0.85
+    monkeypatch.setattr(recognizer, "config", replace(cfg, warp_type="piecewise_linear",
+                                                      warp_factors=(0.9,)))  # fmt: skip
+    assert recognizer.transcribe_pcm(x, rate).words[-2:] == ("that", "one")
+    assert recognizer._warp == ("piecewise_linear", 0.9)
+    # Back to no warping: the front end is unwarped again, the old words come back.
+    monkeypatch.setattr(recognizer, "config", cfg)
+    assert recognizer.transcribe_pcm(x, rate).words == plain and recognizer.last_warp is None
+    # The dither (32 since session 6; 16 before) on digital silence: "ah there" -> "not there".
+    y, rate = synthesize(en_us, "Not there, it's inside the bottom drawer.")
+    assert recognizer.transcribe_pcm(y, rate).words[:2] == ("not", "there")
+    monkeypatch.setattr(recognizer, "config", replace(cfg, dither=16.0))
+    assert recognizer.transcribe_pcm(y, rate).words[:2] != ("not", "there")
