@@ -46,6 +46,7 @@ VARIANTS: dict[str, tuple[UpdateImpl, DropoutDraws, int]] = {
     "analytic+packed": (UpdateImpl.analytic, DropoutDraws.packed, 1),
     "compiled+packed": (UpdateImpl.compiled, DropoutDraws.packed, 1),
     "compiled+packed/4": (UpdateImpl.compiled, DropoutDraws.packed, 4),
+    "compiled+packed/8": (UpdateImpl.compiled, DropoutDraws.packed, 8),
 }
 
 
@@ -100,6 +101,7 @@ def main() -> None:
                         update=update,
                         dropout_draws=draws,
                         updates_per_call=k,
+                        updates_per_step=max(4, k),
                         target_update_interval=200,
                     ),
                     BufferConfig(batch_size=batch),
