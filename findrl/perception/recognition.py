@@ -9,7 +9,7 @@ PortAudio and an input device exist, a microphone. The n-gram model is the defau
 corpus sentences spoken by espeak-ng it beats both the generic LM and the grammar (see
 ``bench/speech_accuracy.py``).
 
-Before decoding, a seeded Gaussian dither (``dither``, 32 steps; 16 before session 6) is added: synthetic speech
+Before decoding, a seeded Gaussian dither (``dither``, 32 steps) is added: synthetic speech
 and the silence padding are exact zeros, which throws pocketsphinx's noise and mean estimates
 off (espeak-ng's plain en-us lost its first words). With ``n_best > 1`` the decoder's N-best
 list is rescored with the task's lexicon and the dialogue context
