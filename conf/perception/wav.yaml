@@ -11,3 +11,13 @@ speech:
 # sentence in that form (perception.da.speech_form; false for the written sentences alone).
 da:
   speech_form: true
+
+# Question intonation (findrl/perception/prosody.py): a "?" after the recognised words of a
+# WAV whose pitch climbs at its end (rise_semitones from the final voiced stretch's lowest F0
+# to its end), so that "shelf" said as a question reaches the DA classifier as "shelf?" (the
+# classifier learned "?" from its written sentences). Tuned on the dev studies' tuning voices
+# (study seeds 1000, 2000; not flite slt). espeak-ng raises its pitch for "?"; flite does not
+# (its "shelf?" is byte for byte its "shelf."). The microphone channel has no hook (yet).
+prosody:
+  question_intonation: true
+  rise_semitones: 3.0

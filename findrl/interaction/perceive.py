@@ -88,7 +88,8 @@ from findrl.perception.pointing import (
     PointingRecognizer,
     synthetic_pointing,
 )
-from findrl.perception.recognition import AudioError, SpeechConfig
+from findrl.perception.prosody import ProsodyConfig, sounds_like_question
+from findrl.perception.recognition import AudioError, SpeechConfig, read_wav
 from findrl.task import FindTask
 
 log = logging.getLogger(__name__)
@@ -168,6 +169,9 @@ class PerceptionConfig:
     """The robot's perception (the ``perception`` group)."""
 
     speech: SpeechConfig = field(default_factory=SpeechConfig)
+    #: Question intonation (:mod:`findrl.perception.prosody`): a "?" after the recognised
+    #: words of a WAV input whose pitch rises at its end.
+    prosody: ProsodyConfig = field(default_factory=ProsodyConfig)
     da: DaClassifierConfig = field(default_factory=DaClassifierConfig)
     #: A saved DA classifier folder (``DaClassifier.save``); ``None``: train one on the corpus
     #: (cached, see :func:`findrl.interaction.assemble.cached_da_classifier`).
@@ -387,9 +391,23 @@ class Perception:
         if channel == "wav":
             if not words:
                 return "", None
-            transcript = self.recognizer.transcribe_wav(Path(words).expanduser())
-            return transcript.text, _gold_text(Path(words).expanduser().with_suffix(".txt"))
+            path = Path(words).expanduser()
+            transcript = self.recognizer.transcribe_wav(path)
+            return self._intonation(transcript.text, path), _gold_text(path.with_suffix(".txt"))
         return self.recognizer.listen().text, None
+
+    def _intonation(self, text: str, path: Path) -> str:
+        """``text`` with "?" appended where ``perception.prosody.question_intonation`` is on and
+        the WAV's pitch rises at its end (recognised words carry no punctuation; the DA
+        classifier learned "?" from its written sentences)."""
+        cfg = self.cfg.prosody
+        if not cfg.question_intonation or not text.strip() or text.rstrip().endswith("?"):
+            return text
+        samples, rate = read_wav(path)
+        if sounds_like_question(samples, rate, cfg):
+            log.info("final pitch rise in %s: heard as a question", path.name)
+            return text.rstrip() + "?"
+        return text
 
     def _gestures(self, gestures: Sequence[tuple[str, str]]) -> str | None:
         found = None
