@@ -16,8 +16,12 @@ Measured (session 6, the synthesised voices of :mod:`findrl.perception.voices`):
 raises the pitch at the end of a "?" sentence and lowers it after "." ("shelf?" en-us+f2:
 155 -> 205 Hz; "shelf.": 195 -> 144 Hz); flite does not: its WAV of "shelf?" is byte for byte
 the one of "shelf." (kal16, awb, slt), so on flite voices nothing can be heard and the test
-only risks false alarms. The threshold was tuned on the tuning voices' utterances of the dev
-user studies (study seeds 1000 and 2000), never on flite slt nor the seed-0 study.
+only risks false alarms. The threshold (3 semitones) was chosen on the tuning voices'
+utterances of the dev user studies (DQN, study seeds 1000 and 2000, 626 WAVs), never on flite
+slt nor the seed-0 study: a "?" in the spoken sentence detected with precision 0.97, recall
+0.72 on espeak-ng (en-us 0.94/0.61, en-us+f2 1.00/0.84), none on flite kal16 or slt (no false
+alarm), and flite awb 2 of 21 questions with 6 false alarms in 80 statements. Re-classifying
+the dev studies' recognised words offline with the "?" added: wrong DA 18.0% -> 15.4%.
 
 numpy only; about 2 ms per second of 16 kHz audio.
 """
