@@ -17,7 +17,7 @@ da:
 # to its end), so that "shelf" said as a question reaches the DA classifier as "shelf?" (the
 # classifier learned "?" from its written sentences). Tuned on the dev studies' tuning voices
 # (study seeds 1000, 2000; not flite slt). espeak-ng raises its pitch for "?"; flite does not
-# (its "shelf?" is byte for byte its "shelf."). The microphone channel has no hook (yet).
+# (its "shelf?" is byte for byte its "shelf."). The threshold perception.prosody.rise_semitones
+# (3, its default) was tuned there. The microphone channel has no hook (yet).
 prosody:
   question_intonation: true
-  rise_semitones: 3.0
