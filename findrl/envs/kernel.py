@@ -36,7 +36,6 @@ moves/s against 0.82M), 3.5x at 1024, 4.2x at 64.
 from __future__ import annotations
 
 import functools
-import hashlib
 import logging
 import os
 import shutil
@@ -54,6 +53,7 @@ from findrl.envs.state import MISHEAR, PERCEIVE, STATE_DTYPE, Col
 from findrl.modules.features import BELIEF_HEADS, HO_CODE, Match, OtCode, PointingKind, Seen
 from findrl.modules.user_simulator import UserSimulator
 from findrl.task import EldAction, HelAction, HoAction
+from findrl.utils.cache import cache_key
 
 if TYPE_CHECKING:
     from findrl.envs.find_env import FindEnv
@@ -118,8 +118,12 @@ def load_kernel() -> Any:
     from torch.utils.cpp_extension import load
 
     source = resources.files("findrl") / "envs" / "kernel.cpp"
-    text = source.read_bytes()
-    digest = hashlib.sha256(text + torch.__version__.encode()).hexdigest()[:16]
+    # one build per source and torch version (the key's code_version is findrl's too)
+    digest = cache_key(
+        "env_kernel",
+        {"torch": torch.__version__, "source": source.read_text(encoding="utf-8")},
+        version=1,
+    )
     name = f"findrl_env_kernel_{digest}"
     with resources.as_file(source) as path:
         # torch's extension folder (TORCH_EXTENSIONS_DIR, else ~/.cache/torch_extensions):
