@@ -129,3 +129,28 @@ def study_da_folder(study_task, study_corpus, tmp_path_factory):
     )
     classifier, _ = train_da_classifier(study_task, study_corpus, cfg)
     return classifier.save(tmp_path_factory.mktemp("da") / "classifier")
+
+
+@pytest.fixture(scope="module")
+def transitions(study_task, study_simulator, study_opening):
+    """3,072 stored transitions of a random policy, with and without an action mask (the DQN
+    update tests' replay buffers): masked -> (env, pairs, steps)."""
+    from findrl.policies import RandomPolicy
+
+    out = {}
+    for masked in (False, True):
+        env = make_env(
+            study_task,
+            study_simulator,
+            study_opening,
+            batch=64,
+            mode="mask" if masked else "penalty",
+            seed=3,
+        )
+        pairs = env.base_env.pairs
+        policy, td, steps = RandomPolicy(len(pairs), masked=masked, seed=1), env.reset(), []
+        for _ in range(48):
+            o, td = env.step_and_maybe_reset(policy(td))
+            steps.append(o.clone())
+        out[masked] = (env, pairs, steps)
+    return out

@@ -11,39 +11,14 @@ import torch
 
 from findrl.config import compose, group
 from findrl.modules.qnet import HelQNetwork
-from findrl.policies import RandomPolicy
 from findrl.trainers.dqn import BufferConfig, BufferSampler, DqnConfig, DqnTrainer, UpdateImpl
 from findrl.trainers.dqn_compiled import CompiledDqnUpdate, cxx_compiler
 
-from .conftest import make_env
 from .test_dqn_update import _assert_same, _train
 
 needs_cxx = pytest.mark.skipif(
     cxx_compiler() is None, reason="inductor's CPU backend needs a C++ compiler (g++)"
 )
-
-
-@pytest.fixture(scope="module")
-def transitions(study_task, study_simulator, study_opening):
-    """3,072 stored transitions of a random policy, with and without an action mask (as
-    tests/test_dqn_update.py's)."""
-    out = {}
-    for masked in (False, True):
-        env = make_env(
-            study_task,
-            study_simulator,
-            study_opening,
-            batch=64,
-            mode="mask" if masked else "penalty",
-            seed=3,
-        )
-        pairs = env.base_env.pairs
-        policy, td, steps = RandomPolicy(len(pairs), masked=masked, seed=1), env.reset(), []
-        for _ in range(48):
-            o, td = env.step_and_maybe_reset(policy(td))
-            steps.append(o.clone())
-        out[masked] = (env, pairs, steps)
-    return out
 
 
 def _make(tmp_path, transitions, study_task, update, *, draws="packed", masked=False, **buf):

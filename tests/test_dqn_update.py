@@ -13,7 +13,6 @@ from torchrl.objectives import DQNLoss
 
 from findrl.config import compose, group
 from findrl.modules.qnet import HelQNetwork, HelQNetworkConfig
-from findrl.policies import RandomPolicy
 from findrl.trainers.dqn import (
     BufferConfig,
     BufferSampler,
@@ -24,30 +23,6 @@ from findrl.trainers.dqn import (
 )
 from findrl.trainers.dqn_analytic import AnalyticDqnUpdate, DropoutDraws, packed_threshold
 from findrl.trainers.dqn_update import FusedDqnUpdate
-
-from .conftest import make_env
-
-
-@pytest.fixture(scope="module")
-def transitions(study_task, study_simulator, study_opening):
-    """3,072 stored transitions of a random policy, with and without an action mask."""
-    out = {}
-    for masked in (False, True):
-        env = make_env(
-            study_task,
-            study_simulator,
-            study_opening,
-            batch=64,
-            mode="mask" if masked else "penalty",
-            seed=3,
-        )
-        pairs = env.base_env.pairs
-        policy, td, steps = RandomPolicy(len(pairs), masked=masked, seed=1), env.reset(), []
-        for _ in range(48):
-            o, td = env.step_and_maybe_reset(policy(td))
-            steps.append(o.clone())
-        out[masked] = (env, pairs, steps)
-    return out
 
 
 def _trainer(tmp_path, transitions, study_task, update, masked, *, sampler, double, size):
