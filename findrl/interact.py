@@ -1,11 +1,20 @@
-"""``python -m findrl.interact``: the command is :mod:`findrl.cli.interact`.
+"""``python -m findrl.interact``: the command is :mod:`findrl.cli.interact`."""
 
-Run as a script it runs that module as ``__main__`` (``runpy``), so that its start-up Ctrl-C
-handler, installed before its imports, covers this entry point too."""
+import signal
+import sys
 
-import runpy
+if __name__ == "__main__":  # Ctrl-C while the imports load (seconds): no traceback, exit 130
+
+    def _interrupted_at_start_up(signum: int, frame: object) -> None:
+        sys.stderr.write("findrl.interact: interrupted\n")
+        raise SystemExit(130)
+
+    # findrl.cli.entry.hydra_entry puts Ctrl-C back to KeyboardInterrupt once the config is
+    # composed (Hydra's composing, after the imports, is start-up too)
+    _interrupted_at_start_up.findrl_start_up = True  # type: ignore[attr-defined]
+    signal.signal(signal.SIGINT, _interrupted_at_start_up)
+
+from findrl.cli.interact import main  # after the start-up handler
 
 if __name__ == "__main__":
-    runpy.run_module("findrl.cli.interact", run_name="__main__", alter_sys=True)
-else:
-    from findrl.cli.interact import main  # noqa: F401 - the shims' common face
+    main()

@@ -12,6 +12,8 @@ command -v espeak-ng >/dev/null 2>&1 || missing+=(espeak-ng)
 command -v flite >/dev/null 2>&1 || missing+=(flite)
 [ -f /usr/share/wordnet/index.noun ] || missing+=(wordnet-base)
 command -v g++ >/dev/null 2>&1 || missing+=(g++)
+# Python's headers: the compiled builds include Python.h (inductor's C++ wrapper, cpp_extension)
+python3 -c 'import sysconfig, os, sys; sys.exit(not os.path.isfile(os.path.join(sysconfig.get_paths()["include"], "Python.h")))' 2>/dev/null || missing+=(python3-dev)
 [ ${#missing[@]} -eq 0 ] && exit 0
 
 if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then

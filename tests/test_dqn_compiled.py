@@ -229,3 +229,14 @@ def test_updates_per_call_is_checked_at_construction(tmp_path, transitions, stud
     if cxx_compiler() is not None:
         with pytest.raises(ValueError, match=r"needs buffer\.sampler = uniform"):
             _blocks(tmp_path, transitions, study_task, 2, sampler="without_replacement")
+
+
+def test_blocks_of_updates_are_checked_at_compose_time():
+    from findrl.cli.entry import ConfigError, validate_config
+
+    with pytest.raises(ValueError, match=r"agent\.dqn\.updates_per_call = True: expected"):
+        DqnConfig(update="compiled", updates_per_call=True)
+    blocks = ["agent.dqn.update=compiled", "agent.dqn.updates_per_call=2"]
+    with pytest.raises(ConfigError, match=r"updates_per_call = 2: needs buffer\.sampler = uniform"):
+        validate_config(compose([*blocks, "buffer.sampler=without_replacement"]))
+    validate_config(compose(blocks))

@@ -13,18 +13,16 @@ and ``env.compiled=true`` raises an error naming the flag.
 from __future__ import annotations
 
 import logging
-import shutil
 
 import pytest
 import torch
 
-from findrl.envs import FindEnvConfig
+from findrl.envs import FindEnvConfig, kernel
 from findrl.envs.make import ErrorConfig, PreconditionConfig, build_env
 from tests.test_env_devices import _assert_same, _trace
 
 needs_compiler = pytest.mark.skipif(
-    shutil.which("c++") is None or shutil.which("ninja") is None,
-    reason="env.compiled needs a C++ compiler and ninja",
+    kernel.build_tools_missing() is not None, reason=str(kernel.build_tools_missing())
 )
 
 
@@ -196,3 +194,20 @@ def test_env_compiled_is_a_config_key():
 
     assert group(compose(["env.compiled=true"]), "env").compiled is True
     assert group(compose(), "env").compiled is False
+
+
+@needs_compiler
+def test_mishearing_that_differs_by_row_runs_the_tensor_code(
+    study_task, study_simulator, study_opening
+):
+    from tensordict import TensorDict
+
+    from findrl.envs.state import MISHEAR
+
+    base = _env(study_task, study_simulator, study_opening, 4, True).base_env
+    same = TensorDict({MISHEAR: torch.tensor([0.25, 0.1]).expand(4, 2)}, batch_size=[4])
+    equal = TensorDict({MISHEAR: torch.tensor([[0.25, 0.1]] * 4)}, batch_size=[4])
+    differ = TensorDict({MISHEAR: torch.tensor([[0.25, 0.1]] * 3 + [[0.5, 0.1]])}, batch_size=[4])
+    assert base._kernel_now(same) is not None and base._kernel_now(equal) is not None
+    assert base._kernel_now(differ) is None  # the kernel reads one (p_ot, p_l) pair
+    assert base._kernel_now() is not None

@@ -54,6 +54,22 @@ def test_final_rise_of_a_rising_and_a_falling_glide() -> None:
     assert rise_of(np.zeros(RATE), RATE) is None  # silence: nothing voiced
 
 
+def test_f0_stays_in_its_search_range_on_noisy_high_pitch() -> None:
+    # random high, gliding, noisy tones: the parabolic refinement once gave negative F0 here
+    # (a math domain error in final_rise, and a correctly heard input thrown away)
+    rng = np.random.default_rng(0)
+    t = np.arange(RATE // 2) / RATE
+    cfg = ProsodyConfig()
+    for _ in range(200):
+        f, a, s = rng.uniform(300, 1500), rng.uniform(-0.3, 0.3), rng.uniform(0.0, 0.5)
+        x = np.sin(2 * np.pi * f * t * (1 + a * t)) + s * rng.standard_normal(t.size)
+        f0 = f0_track(8000 * x, RATE, cfg.f0_min, cfg.f0_max, cfg.yin_threshold)
+        voiced = f0[~np.isnan(f0)]
+        assert np.all((voiced >= cfg.f0_min) & (voiced <= cfg.f0_max))
+        rise = rise_of(8000 * x, RATE, cfg)
+        assert rise is None or np.isfinite(rise)
+
+
 @needs_espeak
 @pytest.mark.parametrize(
     ("voice", "question", "statement"),

@@ -501,7 +501,11 @@ def test_a_location_after_hel_asked_where_is_right_as_instruct_and_reply_w(tmp_p
     assert acceptable_das("instruct", "give_ot", "red_cup", None, "Red cup.", after=after) == [
         "instruct"
     ]
-    for other in (None, "request_ot", "verify_l", "not_here"):
+    assert acceptable_das("instruct", "give_l", None, "shelf", "Shelf.", after="request_ot") == [
+        "instruct",
+        "reply_w",
+    ]
+    for other in (None, "verify_l", "verify_o", "negate"):
         assert acceptable_das("instruct", "give_l", None, "shelf", "Shelf.", after=other) == [
             "instruct"
         ]

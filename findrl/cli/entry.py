@@ -100,6 +100,14 @@ def validate_config(cfg: DictConfig) -> dict[str, Any]:
         raise ConfigError(
             f"buffer.batch_size = {buffer.batch_size}: expected <= buffer.size ({buffer.size})"
         )
+    agent = groups.get("agent")
+    k = getattr(getattr(agent, "dqn", None), "updates_per_call", 1)
+    if k > 1 and buffer is not None and str(buffer.sampler) != "uniform":
+        raise ConfigError(
+            f"agent.dqn.updates_per_call = {k}: needs buffer.sampler = uniform (given "
+            f"{buffer.sampler}: a sampler without replacement ends its passes with a smaller "
+            "batch)"
+        )
     if getattr(groups.get("trainer"), "seeds", 1) > 1:  # trainer.seeds (multiseed)
         from findrl.trainers.multiseed import check_config
 

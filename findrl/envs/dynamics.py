@@ -186,7 +186,7 @@ class WorldDynamics(PackedState):
         """``n`` new episodes, after ELD's opening move (HEL may mishear it: ``request``, the
         reset's input, see :meth:`_ground_eld`); ELD's move as HEL heard it goes to
         ``_opening_heard``."""
-        kernel = self._kernel_now()
+        kernel = self._kernel_now(request)
         if kernel is not None:  # env.compiled (findrl.envs.kernel)
             return self._kernel_new_episodes(kernel, n, request)
         state = torch.zeros(n, self.state_dim, dtype=STATE_DTYPE)

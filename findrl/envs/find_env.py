@@ -107,7 +107,8 @@ class FindEnvConfig:
     copy_merge: bool = True
     #: Run a step's per-row logic as C++ loops over the batch (:mod:`findrl.envs.kernel`;
     #: built on first use, needs a C++ compiler and ninja): the same rollouts bit for bit,
-    #: about 3x faster at batch 8192. Off by default (the build, the compiler).
+    #: 2.9x the tensor code at batch 8192 (2.2M moves/s, a quiet 2-core machine, README).
+    #: Off by default (the build, the compiler).
     compiled: bool = False
 
     def __post_init__(self) -> None:
@@ -259,7 +260,7 @@ class FindEnv(CopyMerge, CompiledStep, WorldDynamics, SimulatorSampler, EnvBase)
 
     # -- step -----------------------------------------------------------------------------
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        kernel = self._kernel_now()
+        kernel = self._kernel_now(tensordict)
         if kernel is not None:
             return self._kernel_step(kernel, tensordict)
         state = tensordict.get("state").clone(memory_format=torch.contiguous_format)

@@ -39,7 +39,9 @@ import functools
 import logging
 import os
 import shutil
+import sysconfig
 from importlib import resources
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import torch
@@ -91,6 +93,35 @@ def _check_layout() -> None:
         raise RuntimeError("findrl/envs/kernel.cpp draws 3 belief heads")
 
 
+def build_tools_missing() -> str | None:
+    """Why the kernel cannot be built here (a message naming ``env.compiled``), or None.
+
+    Puts a pip-installed ninja's binary on PATH (a venv's bin folder is not on it unless the
+    venv is activated), which is where torch.utils.cpp_extension looks for it."""
+    cxx = os.environ.get("CXX", "c++")
+    if shutil.which(cxx) is None:
+        return (
+            f"env.compiled = true builds a C++ kernel, but the C++ compiler {cxx!r} is not on "
+            "PATH (install g++ or set CXX), or set env.compiled=false"
+        )
+    if shutil.which("ninja") is None:
+        try:
+            import ninja  # pip's ninja: its binary, which cpp_extension runs by name
+        except ImportError:
+            return (
+                "env.compiled = true builds a C++ kernel with torch.utils.cpp_extension, which "
+                "needs ninja (pip install ninja), or set env.compiled=false"
+            )
+        os.environ["PATH"] = ninja.BIN_DIR + os.pathsep + os.environ.get("PATH", "")
+    header = Path(sysconfig.get_paths()["include"]) / "Python.h"
+    if not header.is_file():
+        return (
+            f"env.compiled = true builds a C++ kernel, which needs Python's headers ({header} "
+            "is missing: install python3-dev), or set env.compiled=false"
+        )
+    return None
+
+
 @functools.cache
 def load_kernel() -> Any:
     """The built kernel module (built on first use, see the module docstring).
@@ -99,22 +130,9 @@ def load_kernel() -> Any:
         KernelUnavailable: no C++ compiler or no ninja (the message names ``env.compiled``).
     """
     _check_layout()
-    cxx = os.environ.get("CXX", "c++")
-    if shutil.which(cxx) is None:
-        raise KernelUnavailable(
-            f"env.compiled = true builds a C++ kernel, but the C++ compiler {cxx!r} is not on "
-            "PATH (install g++ or set CXX), or set env.compiled=false"
-        )
-    if shutil.which("ninja") is None:
-        try:
-            import ninja  # pip's ninja: its binary, which cpp_extension runs by name
-        except ImportError:
-            raise KernelUnavailable(
-                "env.compiled = true builds a C++ kernel with torch.utils.cpp_extension, which "
-                "needs ninja (pip install ninja), or set env.compiled=false"
-            ) from None
-        # a venv's bin folder is not on PATH unless the venv is activated
-        os.environ["PATH"] = ninja.BIN_DIR + os.pathsep + os.environ.get("PATH", "")
+    missing = build_tools_missing()
+    if missing is not None:
+        raise KernelUnavailable(missing)
     from torch.utils.cpp_extension import load
 
     source = resources.files("findrl") / "envs" / "kernel.cpp"
@@ -139,6 +157,8 @@ class CompiledStep:
 
     _kernel: Any
     _kernel_cfg: tuple | None
+    #: the fallback for another hearing was logged (once an env)
+    _kernel_warned: bool = False
     _kernel_hearing: object | None
     _kernel_mirror: tuple[int, int, torch.Tensor | None] = (-1, 0, None)
 
@@ -192,10 +212,14 @@ class CompiledStep:
         c, r = self.cfg, self.reward_cfg
         return (c.max_turns, c.simulator_mode, c.observation, r.success, r.failure, r.step)
 
-    def _kernel_now(self: FindEnv) -> Any:
-        """The kernel if it covers this step or reset, else None (the tensor code runs)."""
+    def _kernel_now(self: FindEnv, request: TensorDictBase | None = None) -> Any:
+        """The kernel if it covers this step or reset (``request``: its input), else None (the
+        tensor code runs)."""
         if not self.cfg.compiled:
             return None
+        p = None if request is None else request.get(MISHEAR, None)
+        if p is not None and p.shape[0] > 1 and p.stride(0) != 0 and not bool((p == p[:1]).all()):
+            return None  # mishearing probabilities that differ by row: the kernel reads one pair
         if self._kernel_cfg != self._kernel_key():  # first use, or the config changed
             self._build_kernel()
         if self._kernel is None:
@@ -205,6 +229,12 @@ class CompiledStep:
             from findrl.envs.perception_errors import HeardMoves
 
             if type(h) is not HeardMoves:
+                if not self._kernel_warned:
+                    log.warning(
+                        "env.compiled: the hearing %s is not HeardMoves; the tensor code runs",
+                        type(h).__name__,
+                    )
+                    self._kernel_warned = True
                 return None
             self._kernel.set_hearing(h._cdf, h._heard_id, h._carries, h._sub, h._lost, h.n_da)
             self._kernel_hearing = h

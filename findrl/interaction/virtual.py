@@ -153,12 +153,16 @@ _INSTRUCTION_DA = "instruct"
 
 
 #: (HEL's previous action, ELD action) -> DAs that are each right for it whichever of them
-#: the gold says: a location given right after "where should I look?" answers a wh-question
+#: the gold says: a location given right after "where should I look?" (or "what are you
+#: looking for?") answers a wh-question
 #: (``reply_w``, the corpus' usual DA there: findrl.corpus.calibration.ELD_DA_SHARES_AFTER)
 #: and is worded as an instruction too ("the drawer.", "try the drawer"); the personas' word
 #: lists label it ``instruct`` whatever HEL asked.
 _ANSWER_DAS: dict[tuple[str, str], tuple[str, ...]] = {
-    ("request_l", "give_l"): ("instruct", "reply_w")
+    # HEL's actions that ask a wh-question (find_study's with the DA query_w; perception's
+    # Perception._give_das allows reply_w after the same ones)
+    ("request_l", "give_l"): ("instruct", "reply_w"),
+    ("request_ot", "give_l"): ("instruct", "reply_w"),
 }
 
 
@@ -173,8 +177,8 @@ def acceptable_das(
     of the give action it words, which perception rightly perceives it as (whose DAs hold no
     negation): ``query_yn`` where the words are a question, else ``instruct``. Any other move
     (a gesture alone included) has its gold DA alone, except an answer to HEL's wh-question
-    (``after``, HEL's previous action): a location given after ``request_l`` is right as
-    ``instruct`` and as ``reply_w`` (:data:`_ANSWER_DAS`).
+    (``after``, HEL's previous action): a location given after ``request_l`` or ``request_ot``
+    is right as ``instruct`` and as ``reply_w`` (:data:`_ANSWER_DAS`).
 
     >>> acceptable_das("reply_n", "negate", None, "shelf", "No, shelf.")
     ['reply_n', 'instruct']

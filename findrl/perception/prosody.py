@@ -23,7 +23,7 @@ slt nor the seed-0 study: a "?" in the spoken sentence detected with precision 0
 alarm), and flite awb 2 of 21 questions with 6 false alarms in 80 statements. Re-classifying
 the dev studies' recognised words offline with the "?" added: wrong DA 18.0% -> 15.4%.
 
-numpy only; about 2 ms per second of 16 kHz audio.
+numpy only; about 9 ms of CPU time per second of 16 kHz audio (one core, measured by review).
 """
 
 from __future__ import annotations
@@ -150,7 +150,10 @@ def f0_track(
             t += 1
         a, b, c = row[t - 1], row[t], row[t + 1]
         den = a - 2 * b + c
-        f0[i] = rate / (t + (0.5 * (a - c) / den if den else 0.0))
+        # parabolic refinement only at a true minimum, and within half a lag of it
+        shift = float(np.clip(0.5 * (a - c) / den, -0.5, 0.5)) if den > 0 else 0.0
+        f0[i] = rate / (t + shift)
+    f0[(f0 < f0_min) | (f0 > f0_max)] = np.nan  # outside the search range: not a pitch
     out[loud] = f0
     return _clean(out, min_stretch)
 

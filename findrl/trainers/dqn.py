@@ -193,7 +193,7 @@ class DqnConfig:
             if getattr(self, name) < 1:
                 raise ValueError(f"agent.dqn.{name} = {getattr(self, name)!r}: expected >= 1")
         k = self.updates_per_call
-        if not isinstance(k, int) or k < 1:
+        if not isinstance(k, int) or isinstance(k, bool) or k < 1:
             raise ValueError(f"agent.dqn.updates_per_call = {k!r}: expected an integer >= 1")
         if k > 1:
             if self.update is not UpdateImpl.compiled:

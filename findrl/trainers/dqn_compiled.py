@@ -82,8 +82,10 @@ from __future__ import annotations
 import logging
 import os
 import shutil
+import sysconfig
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -101,16 +103,13 @@ _Layer = tuple[Any, ...]
 
 
 def cxx_compiler() -> str | None:
-    """The C++ compiler inductor's CPU backend would run (``CXX``, else ``g++``/``c++``/
-    ``clang++`` on the PATH), or None where there is none."""
-    env = os.environ.get("CXX")
-    if env:
-        return shutil.which(env)
-    for name in ("g++", "c++", "clang++"):
-        found = shutil.which(name)
-        if found:
-            return found
-    return None
+    """The C++ compiler inductor's CPU backend would run (``CXX``, else ``g++``, as
+    ``torch._inductor.config.cpp.cxx`` searches), or None where there is none or where
+    Python's headers (``Python.h``, which inductor's C++ wrapper includes) are missing."""
+    found = shutil.which(os.environ.get("CXX") or "g++")
+    if found is None or not (Path(sysconfig.get_paths()["include"]) / "Python.h").is_file():
+        return None
+    return found
 
 
 def _update_fn(
@@ -250,9 +249,9 @@ class CompiledDqnUpdate(AnalyticDqnUpdate):
         if cxx_compiler() is None:
             raise RuntimeError(
                 "agent.dqn.update = compiled: torch.compile's CPU backend (inductor) needs a "
-                "C++ compiler and none was found (CXX unset or not found, no g++/c++/clang++ "
-                "on the PATH); install one (e.g. apt-get install g++) or use "
-                "agent.dqn.update = analytic"
+                "C++ compiler ($CXX, else g++ on the PATH) and Python's headers (Python.h), "
+                "and one of them is missing; install them (e.g. apt-get install g++ "
+                "python3-dev) or use agent.dqn.update = analytic"
             )
         super().__init__(
             loss,

@@ -37,8 +37,8 @@ decaying β over 1,500 episodes kept the policy within KL 0.05 of DAgger's for h
 so PPO samples little besides DAgger's moves and learns slower than from scratch.
 ``warm_temperature`` divides DAgger's logits once at the start (the greedy policy, and so
 the first evaluation, unchanged; the KL's target is the softened policy): with decay 400,
-T = 3 gave -1.88 and T = 5 -1.64, the defaults of ``conf/agent/ppo.yaml`` (this dataclass
-keeps the older 1,500 and 1 for the unit tests that build it directly).
+T = 3 gave -1.88 and T = 5 -1.64, :class:`PpoConfig`'s defaults (decay 400, T 5; the unit tests
+pin the older 1,500 and 1 in their own config).
 
 Eligibility-aware training (``non_eligible_penalty``, off by default): the simulated ELD
 answers some moves no person would make as if they were fine (a "No" to its request gets a
