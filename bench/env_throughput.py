@@ -107,6 +107,21 @@ def report(label: str, env, batch: int, repeats: int, one: float) -> None:
     )
 
 
+def taking_turns(envs: dict, steps: int, warm: int, repeats: int) -> dict:
+    """Each env's median moves/s (wall, CPU) over ``repeats`` rounds of ``steps`` steps, the
+    envs taking turns in each round (so a loaded machine slows them alike), after ``warm``
+    steps each (past the first resets and the draw cache's first moves)."""
+    tds = {k: batched_rates(env, warm)[2] for k, env in envs.items()}
+    wall: dict = {k: [] for k in envs}
+    cpu: dict = {k: [] for k in envs}
+    for _ in range(repeats):
+        for k, env in envs.items():
+            w, c, tds[k] = batched_rates(env, steps, tds[k])
+            wall[k].append(w)
+            cpu[k].append(c)
+    return {k: (statistics.median(wall[k]), statistics.median(cpu[k])) for k in envs}
+
+
 def devices(task, sim, opening, repeats: int) -> None:
     """Each speed device off against all on, at batch 64 and 8192, taking turns."""
     configs = {"all on (default)": {}}
@@ -116,20 +131,9 @@ def devices(task, sim, opening, repeats: int) -> None:
     for batch in (64, 8192):
         steps = 300 if batch == 64 else 40
         envs = {k: make_env(task, sim, opening, batch, **f) for k, f in configs.items()}
-        tds = dict.fromkeys(configs)
-        for k, env in envs.items():  # past the first resets and the cache's first moves
-            *_, tds[k] = batched_rates(env, 4 * steps)
-        wall = {k: [] for k in configs}
-        cpu = {k: [] for k in configs}
-        for _ in range(repeats):
-            for k, env in envs.items():
-                w, c, tds[k] = batched_rates(env, steps, tds[k])
-                wall[k].append(w)
-                cpu[k].append(c)
-        base_w = statistics.median(wall["all on (default)"])
-        base_c = statistics.median(cpu["all on (default)"])
-        for k in configs:
-            w, c = statistics.median(wall[k]), statistics.median(cpu[k])
+        rates = taking_turns(envs, steps, 4 * steps, repeats)
+        base_w, base_c = rates["all on (default)"]
+        for k, (w, c) in rates.items():
             print(
                 f"batch {batch:5d} {k:28s} {w:12,.0f} moves/s wall ({w / base_w:5.2f}x)  "
                 f"{c:12,.0f} moves/s cpu ({c / base_c:5.2f}x)"
@@ -141,19 +145,10 @@ def compiled(task, sim, opening, batches: list[int], repeats: int) -> None:
     for batch in batches:
         steps = max(20, min(300, 200_000 // batch))
         envs = {k: make_env(task, sim, opening, batch, compiled=k) for k in (False, True)}
-        tds = dict.fromkeys(envs)
-        for k, env in envs.items():  # past the first resets and the cache's first moves
-            *_, tds[k] = batched_rates(env, steps)
-        wall = {k: [] for k in envs}
-        cpu = {k: [] for k in envs}
-        for _ in range(repeats):
-            for k, env in envs.items():
-                w, c, tds[k] = batched_rates(env, steps, tds[k])
-                wall[k].append(w)
-                cpu[k].append(c)
-        w0, c0 = statistics.median(wall[False]), statistics.median(cpu[False])
+        rates = taking_turns(envs, steps, steps, repeats)
+        w0, c0 = rates[False]
         for k, label in ((False, "tensor code (default)"), (True, "compiled=True")):
-            w, c = statistics.median(wall[k]), statistics.median(cpu[k])
+            w, c = rates[k]
             print(
                 f"batch {batch:5d} {label:22s} {w:12,.0f} moves/s wall ({w / w0:5.2f}x)  "
                 f"{c:12,.0f} moves/s cpu ({c / c0:5.2f}x, {batch / c * 1e3:6.2f} ms a step)"

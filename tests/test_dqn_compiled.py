@@ -14,7 +14,7 @@ from findrl.modules.qnet import HelQNetwork
 from findrl.trainers.dqn import BufferConfig, BufferSampler, DqnConfig, DqnTrainer, UpdateImpl
 from findrl.trainers.dqn_compiled import CompiledDqnUpdate, cxx_compiler
 
-from .test_dqn_update import _assert_same, _train
+from .test_dqn_update import _assert_same, _train, filled_trainer
 
 needs_cxx = pytest.mark.skipif(
     cxx_compiler() is None, reason="inductor's CPU backend needs a C++ compiler (g++)"
@@ -22,22 +22,9 @@ needs_cxx = pytest.mark.skipif(
 
 
 def _make(tmp_path, transitions, study_task, update, *, draws="packed", masked=False, **buf):
-    env, pairs, steps = transitions[masked]
-    torch.manual_seed(0)
-    trainer = DqnTrainer(
-        env,
-        HelQNetwork(30, len(pairs)),
-        DqnConfig(update=update, dropout_draws=draws),
-        BufferConfig(**{"size": 20_000, "batch_size": 128, **buf}),
-        tmp_path / f"{update}-{draws}-{masked}",
-        task=study_task,
-        pairs=pairs,
-        masked=masked,
-        tensorboard=False,
-    )
-    for o in steps:
-        trainer.rb.extend(o.select(*trainer.keys).clone())
-    return trainer
+    dqn = DqnConfig(update=update, dropout_draws=draws)
+    name = f"{update}-{draws}-{masked}"
+    return filled_trainer(tmp_path, transitions, study_task, dqn, masked=masked, name=name, **buf)
 
 
 def _assert_close(ref, new, n):
@@ -159,26 +146,10 @@ def test_compiled_update_is_a_choice_with_clear_errors(
 
 
 def _blocks(tmp_path, transitions, study_task, k, sampler="uniform"):
-    env, pairs, steps = transitions[False]
-    torch.manual_seed(0)
-    trainer = DqnTrainer(
-        env,
-        HelQNetwork(30, len(pairs)),
-        DqnConfig(
-            update="compiled",
-            dropout_draws="packed",
-            updates_per_call=k,
-            target_update_interval=200,
-        ),
-        BufferConfig(size=20_000, batch_size=128, sampler=sampler),
-        tmp_path / f"k{k}",
-        task=study_task,
-        pairs=pairs,
-        masked=False,
-        tensorboard=False,
+    dqn = DqnConfig(
+        update="compiled", dropout_draws="packed", updates_per_call=k, target_update_interval=200
     )
-    for o in steps:
-        trainer.rb.extend(o.select(*trainer.keys).clone())
+    trainer = filled_trainer(tmp_path, transitions, study_task, dqn, name=f"k{k}", sampler=sampler)
     trainer.net.train()
     return trainer
 

@@ -25,15 +25,20 @@ from findrl.trainers.dqn_analytic import AnalyticDqnUpdate, DropoutDraws, packed
 from findrl.trainers.dqn_update import FusedDqnUpdate
 
 
-def _trainer(tmp_path, transitions, study_task, update, masked, *, sampler, double, size):
+def filled_trainer(
+    tmp_path, transitions, study_task, dqn, *, masked=False, name="run", net_cfg=None, **buffer
+):
+    """A DqnTrainer (seed 0) whose replay buffer holds the ``transitions`` fixture's steps
+    (``masked``: the action-masked env's); ``buffer``: BufferConfig fields over size 20,000
+    and batch 128."""
     env, pairs, steps = transitions[masked]
     torch.manual_seed(0)
     trainer = DqnTrainer(
         env,
-        HelQNetwork(30, len(pairs)),
-        DqnConfig(update=update, double_dqn=double),
-        BufferConfig(size=size, sampler=sampler, batch_size=128),
-        tmp_path / str(update),
+        HelQNetwork(30, len(pairs), net_cfg),
+        dqn,
+        BufferConfig(**{"size": 20_000, "batch_size": 128, **buffer}),
+        tmp_path / name,
         task=study_task,
         pairs=pairs,
         masked=masked,
@@ -42,6 +47,20 @@ def _trainer(tmp_path, transitions, study_task, update, masked, *, sampler, doub
     for o in steps:
         trainer.rb.extend(o.select(*trainer.keys).clone())
     return trainer
+
+
+def _trainer(tmp_path, transitions, study_task, update, masked, *, sampler, double, size):
+    dqn = DqnConfig(update=update, double_dqn=double)
+    return filled_trainer(
+        tmp_path,
+        transitions,
+        study_task,
+        dqn,
+        masked=masked,
+        name=str(update),
+        size=size,
+        sampler=sampler,
+    )
 
 
 def _train(trainer, n, target_every=50):
@@ -167,22 +186,11 @@ def test_analytic_gradients_equal_autograds(
     """On the same parameters and the same random draws (minibatch, dropout masks), the
     hand-written backward pass gives autograd's gradients (the fused path's ``backward``),
     on random batches and after the parameters have moved."""
-    env, pairs, steps = transitions[masked]
-    torch.manual_seed(0)
     cfg = HelQNetworkConfig(dropout=0.0 if dropout == "p=0" else 0.1, output_relu=output_relu)
-    trainer = DqnTrainer(
-        env,
-        HelQNetwork(30, len(pairs), cfg),
-        DqnConfig(update=UpdateImpl.analytic, double_dqn=double),
-        BufferConfig(size=20_000, batch_size=128),
-        tmp_path,
-        task=study_task,
-        pairs=pairs,
-        masked=masked,
-        tensorboard=False,
+    dqn = DqnConfig(update=UpdateImpl.analytic, double_dqn=double)
+    trainer = filled_trainer(
+        tmp_path, transitions, study_task, dqn, masked=masked, name="", net_cfg=cfg
     )
-    for o in steps:
-        trainer.rb.extend(o.select(*trainer.keys).clone())
     analytic = trainer.fused
     assert isinstance(analytic, AnalyticDqnUpdate)
     # autograd's gradients on the very same parameters, buffer and optimiser
@@ -313,21 +321,9 @@ def test_analytic_update_refuses_what_it_does_not_reproduce(transitions):
 
 
 def _packed(tmp_path, transitions, study_task, masked=False, double=True, draws="packed"):
-    env, pairs, steps = transitions[masked]
-    torch.manual_seed(0)
-    trainer = DqnTrainer(
-        env,
-        HelQNetwork(30, len(pairs)),
-        DqnConfig(update=UpdateImpl.analytic, dropout_draws=draws, double_dqn=double),
-        BufferConfig(size=20_000, batch_size=128),
-        tmp_path / f"{draws}-{masked}-{double}",
-        task=study_task,
-        pairs=pairs,
-        masked=masked,
-        tensorboard=False,
-    )
-    for o in steps:
-        trainer.rb.extend(o.select(*trainer.keys).clone())
+    dqn = DqnConfig(update=UpdateImpl.analytic, dropout_draws=draws, double_dqn=double)
+    name = f"{draws}-{masked}-{double}"
+    trainer = filled_trainer(tmp_path, transitions, study_task, dqn, masked=masked, name=name)
     trainer.net.train()
     return trainer
 
