@@ -518,3 +518,36 @@ def test_a_location_after_hel_asked_where_is_right_as_instruct_and_reply_w(tmp_p
     del d["inputs"][0]["after"]
     (tmp_path / "old.json").write_text(json.dumps(d))
     assert ParticipantRecord.load(tmp_path / "old.json").inputs[0].das == ["instruct"]
+
+
+def test_an_indirect_request_is_right_as_instruct_and_as_query_yn():
+    # a request worded as a question about the hearer: query_yn in form (the corpus'
+    # convention), instruct in function (the personas'); either gold DA takes the other
+    for said in (
+        "Can you bring me the red cup?",
+        "Hey, hmm, could you get me the red cup?",
+        "Do you mind fetching the red cup?",
+        "Have you got my red cup, please?",
+    ):
+        assert acceptable_das("instruct", "give_ot", "red_cup", None, said) == [
+            "instruct",
+            "query_yn",
+        ], said
+        assert acceptable_das("query_yn", "give_ot", "red_cup", None, said) == [
+            "query_yn",
+            "instruct",
+        ], said
+    # after "where should I look?" it answers the question too
+    assert acceptable_das(
+        "instruct", "give_l", None, "shelf", "Could you look on the shelf?", after="request_l"
+    ) == ["instruct", "reply_w", "query_yn"]
+    # a yes/no question about the world, a plain instruction, a slot-less move: unchanged
+    assert acceptable_das("query_yn", "give_l", None, "shelf", "Could it be on the shelf?") == [
+        "query_yn"
+    ]
+    assert acceptable_das("instruct", "give_ot", "red_cup", None, "Bring me the red cup.") == [
+        "instruct"
+    ]
+    assert acceptable_das("reply_y", "affirm", None, None, "Can you believe it? Yes.") == [
+        "reply_y"
+    ]

@@ -24,7 +24,10 @@ perception made of it, and the true situation at each HEL move). Definitions as 
   ``das``): its negation's DA (``reply_n``, ``state_n``, ``clarify``) and the DA of the give
   action it words (``instruct``, or ``query_yn`` for a question). Perception rightly takes
   such a correction for the give action it names, whose DAs hold no negation, so with the
-  negation's DA alone it could never be right. **Wrong DA (single label)** —
+  negation's DA alone it could never be right. Two more moves carry two or three: a
+  location given right after HEL asked where to look (``instruct`` and ``reply_w``), and a
+  give worded as an indirect request ("can you bring me the red cup?": ``instruct`` and
+  ``query_yn``, the personas' and the corpus' conventions). **Wrong DA (single label)** —
   ``wrong_da_single_label``, reported beside it: the perceived DA differs from the primary
   gold DA (``da``, the one the session log's corpus format would hold), every correction
   perceived as a give counting as wrong. **Wrong DA (classifier)** — the same two with the DA
