@@ -7,7 +7,8 @@ LM's corpus does not have, split (seeded, ``--split-seed``) into ``--n-tune`` tu
 and the test sentences. Each voice of :data:`findrl.perception.voices.VOICE_SET` speaks the
 test sentences; the held-out voice (flite ``slt``, marked) is never used to tune anything.
 "before" is the decoder as session 2 left it (no dither, pocketsphinx's default language
-weight, its 1-best); "after" the :class:`~findrl.perception.recognition.SpeechConfig` defaults (the
+weight and word insertion penalty, no pronunciation addenda, no warping, its 1-best); "after"
+the :class:`~findrl.perception.recognition.SpeechConfig` defaults (the
 tuned dither and LM weight, N-best rescoring with the task lexicon and HEL's last action as
 context where tuning kept it). Noise (``--noise`` white or
 babble, made from the tuning sentences spoken by the other voices) is mixed at ``--snr`` dB,
@@ -124,7 +125,15 @@ def main() -> None:
                 context_weight=result.rescore.context_weight,
             )
         before_cfg = replace(
-            after_cfg, dither=0.0, lw=None, n_best=1, lexicon_weight=0.0, context_weight=0.0
+            after_cfg,
+            dither=0.0,
+            lw=None,
+            wip=None,
+            pronunciation_addenda=None,
+            warp_factors=(1.0,),
+            n_best=1,
+            lexicon_weight=0.0,
+            context_weight=0.0,
         )
         before = SpeechRecognizer(task, trials=train, config=before_cfg)  # no correction
         after = SpeechRecognizer(task, trials=train, config=after_cfg, lexicon=lexicon)
@@ -132,8 +141,9 @@ def main() -> None:
             f"task={args.task} LM corpus: {args.train_trials} trials (seed {args.train_seed}); "
             f"test: {len(test)} unseen ELD sentences, {n_words} words (seed {args.test_seed}, "
             f"split seed {args.split_seed}); noise: {args.noise} at {args.snr:g} dB (seed "
-            f"{args.noise_seed}); before: no dither, lw default, 1-best; after: dither "
-            f"{after_cfg.dither:g}, lw {after_cfg.lw}, warp factors "
+            f"{args.noise_seed}); before: no dither, lw and wip default, no addenda, 1-best; "
+            f"after: dither {after_cfg.dither:g}, lw {after_cfg.lw}, wip {after_cfg.wip}, "
+            f"addenda {after_cfg.pronunciation_addenda}, warp factors "
             f"{','.join(f'{w:g}' for w in after_cfg.warp_factors)} ({after_cfg.warp_choice}), "
             f"{after_cfg.n_best}-best, lexicon weight {after_cfg.lexicon_weight}, context "
             f"weight {after_cfg.context_weight}"

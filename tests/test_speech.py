@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 import shutil
 import struct
 import subprocess
@@ -230,6 +231,65 @@ def test_pronunciation_sources_and_dropped_words(study_task, monkeypatch, caplog
     assert "zqxjv" not in lm.vocabulary
 
 
+def test_the_shipped_addenda_use_the_acoustic_models_phones_and_add_variants():
+    addenda = lmmod.read_addenda("builtin")
+    assert ("Y", "EH") in addenda["yeah"] and ("M", "HH", "M") in addenda["mm-hmm"]
+    # the phone set is the one of pocketsphinx's own dictionary
+    used = {p for prons in lmmod._pocketsphinx_dict().values() for pron in prons for p in pron}
+    assert used == set(lmmod.ARPABET_PHONES)
+    lex, missing = PronunciationDict.for_words(
+        ["yeah", "correct", "cup"], espeak_fallback=False, addenda=addenda
+    )
+    assert missing == []
+    # the dictionary's own pronunciation first, then the variants; nothing repeated or lost
+    assert lex.entries["yeah"] == [("Y", "AE"), ("Y", "EH"), ("Y", "EH", "AH")]
+    assert lex.entries["correct"] == [("K", "ER", "EH", "K", "T"), ("K", "AH", "R", "EH", "K", "T")]
+    assert lex.entries["cup"] == [("K", "AH", "P")]
+    # a word in no dictionary that the addenda know is kept
+    lex, missing = PronunciationDict.for_words(["erm"], espeak_fallback=False, addenda=addenda)
+    assert missing == [] and lex.entries["erm"] == [("ER", "M"), ("AH", "M")]
+    assert PronunciationDict.for_words(["erm"], espeak_fallback=False)[1] == ["erm"]
+
+
+@pytest.mark.parametrize(
+    ("line", "problem"),
+    [
+        ("yeah Y EH\nnah N AX\n", r":2: word 'nah': unknown phone\(s\) AX; allowed: AA AE"),
+        ("yeah\n", r":1: word 'yeah' has no phones"),
+        ("Yeah Y EH\n", r":1: word 'Yeah' is not a lower-case word"),
+        ("# a comment\n\nyeah(2) Y EH\n", r":3: word 'yeah\(2\)' is not a lower-case word"),
+        ("yeah Y EH1\n", r":1: word 'yeah': unknown phone\(s\) EH1"),
+    ],
+)
+def test_bad_addenda_lines_raise_errors_naming_file_and_line(tmp_path, line, problem):
+    path = tmp_path / "addenda.dict"
+    path.write_text(line)
+    with pytest.raises(LanguageModelError, match=re.escape(str(path)) + problem):
+        lmmod.read_addenda(path)
+    with pytest.raises(LanguageModelError, match="is not a file; allowed: 'builtin'"):
+        lmmod.read_addenda(tmp_path / "missing.dict")
+
+
+def test_the_recognisers_dictionary_has_the_addenda_variants(study_task, train_corpus, tmp_path):
+    dics = {}
+    for name, addenda in (("with", "builtin"), ("without", None)):
+        cfg = SpeechConfig(pronunciation_addenda=addenda, lm_phrases=None)
+        files = build_speech_models(
+            study_task, corpus_sentences(train_corpus), tmp_path / name, cfg
+        )
+        dics[name] = PronunciationDict.read(files.dictionary).entries
+    assert dics["without"]["yeah"] == [("Y", "AE")]
+    assert dics["with"]["yeah"] == [("Y", "AE"), ("Y", "EH"), ("Y", "EH", "AH")]
+    assert dics["with"]["cup"] == dics["without"]["cup"]
+    # only words of the LM's vocabulary: the addenda add variants, never words
+    assert set(dics["with"]) == set(dics["without"])
+    from pocketsphinx import Decoder
+
+    d = Decoder(dict=str(tmp_path / "with" / "task.dic"), lm=str(tmp_path / "with" / "task.lm"),
+                loglevel="FATAL", wip=SpeechConfig().wip)  # fmt: skip
+    assert d.lookup_word("yeah(2)") == "Y EH"
+
+
 @needs_espeak
 def test_espeak_fallback_gives_a_pronunciation_for_words_in_no_dictionary():
     lex, missing = PronunciationDict.for_words(["ballie", "cup"])
@@ -425,6 +485,8 @@ def test_text_channel_returns_transcripts_through_the_same_interface():
         ("context_weight", -0.5, "a weight from 0 to 100"),
         ("lm_phrases", " ", "'builtin', a YAML file of DA phrases, or null"),
         ("lm_phrase_fills", 0, "an integer >= 1"),
+        ("wip", 0.0, "None or a word insertion probability in"),
+        ("pronunciation_addenda", "", "'builtin', a file of 'WORD PH1 PH2 ...' lines, or null"),
     ],
 )
 def test_speech_config_rejects_bad_values(field, value, allowed):

@@ -16,7 +16,10 @@ list is rescored with the task's lexicon and the dialogue context
 (:mod:`findrl.perception.rescoring`); the dither, the language weight (4) and the rescoring
 weights were tuned on the tuning voices of :mod:`findrl.perception.voices` only
 (:mod:`findrl.perception.speech_eval`), and rescoring, which lowered tuning accuracy at every
-weight tried, is off by default.
+weight tried, is off by default. The dictionary adds hand-written variants of discourse words
+(``pronunciation_addenda``: "yeah" as Y EH, "mm-hmm" as M HH M) and the word insertion
+penalty is 0.3 (session 7, chosen on the dev user studies' WAVs and the bench's tuning
+sentences, never on the held-out voice; see :class:`SpeechConfig`).
 
 Channels share one interface, ``listen() -> Transcript``, so a session can swap speech for
 typed text (:class:`TextChannel`), WAV files (:class:`WavChannel`) or a microphone
@@ -59,6 +62,7 @@ from findrl.perception.language_model import (
     build_language_model,
     corpus_sentences,
     pocketsphinx_model_path,
+    read_addenda,
     task_phrases,
     words,
 )
@@ -182,6 +186,11 @@ class SpeechConfig:
     lm_phrases: str | None = "builtin"
     #: Fillings of each phrase with placeholders (seeded with 0, as the classifier's).
     lm_phrase_fills: int = 3
+    #: Hand-written pronunciation variants of discourse words ("yeah" Y EH, "mm-hmm" M HH M;
+    #: :func:`~findrl.perception.language_model.read_addenda`): ``builtin`` (the shipped
+    #: ``findrl/data/pronunciation_addenda.dict``, which says what it was measured on), a file
+    #: of ``WORD PH1 PH2 ...`` lines, or null (the dictionaries alone).
+    pronunciation_addenda: str | None = "builtin"
     #: Where the LM, dictionary and grammar files go (``None``: a temporary folder).
     model_dir: str | None = None
     #: Silence added before and after each utterance, seconds: the decoder's silence model and
@@ -221,6 +230,15 @@ class SpeechConfig:
     beam: float | None = None
     wbeam: float | None = None
     lw: float | None = 4.0
+    #: pocketsphinx's word insertion penalty (``-wip``, a probability; ``None``: its default
+    #: 0.65); smaller penalises each hypothesised word more. Note that ``-lw`` weighs the
+    #: first (tree) pass only: pocketsphinx's later passes use ``-fwdflatlw`` (8.5) and
+    #: ``-bestpathlw`` (9.5) whatever ``lw`` is. 0.3 (session 7) was chosen on the tuning data
+    #: only (the dev user studies' WAVs of seeds 1000 and 2000 re-decoded, flite slt left out:
+    #: insertions were a third of espeak-ng en-us's errors; with the pronunciation addenda,
+    #: word accuracy en-us 0.846 -> 0.853, en-us+f2 0.859 -> 0.867, flite kal16 and awb
+    #: unchanged; 0.1 gained nothing more on en-us).
+    wip: float | None = 0.3
     #: N-best rescoring (:mod:`findrl.perception.rescoring`): how many of pocketsphinx's
     #: hypotheses to weigh (1: the decoder's best, no rescoring), and the weights of task
     #: words and of fitting the dialogue context. Tuned on the tuning voices only: every
@@ -297,6 +315,11 @@ class SpeechConfig:
                 bad(name, "None or a probability in (0, 1), e.g. 1e-48")
         if self.lw is not None and not 0.0 < self.lw <= 50.0:
             bad("lw", "None or a language weight in (0, 50]")
+        if self.wip is not None and not 0.0 < self.wip <= 1.0:
+            bad("wip", "None or a word insertion probability in (0, 1], e.g. 0.3")
+        addenda = self.pronunciation_addenda
+        if addenda is not None and (not isinstance(addenda, str) or not addenda.strip()):
+            bad("pronunciation_addenda", "'builtin', a file of 'WORD PH1 PH2 ...' lines, or null")
         if not isinstance(self.n_best, int) or not 1 <= self.n_best <= 100:
             bad("n_best", "an integer from 1 (no rescoring) to 100")
         for name in ("lexicon_weight", "context_weight"):
@@ -499,7 +522,9 @@ def build_speech_models(
     out = Path(out_dir)
     texts = [*sentences, *cfg.extra_sentences]
     vocab = {w for t in [*texts, *task_phrases(task)] for w in words(t)}
-    lexicon, _ = PronunciationDict.for_words(sorted(vocab))  # warns of words it drops
+    addenda = read_addenda(cfg.pronunciation_addenda) if cfg.pronunciation_addenda else None
+    # warns of words it drops
+    lexicon, _ = PronunciationDict.for_words(sorted(vocab), addenda=addenda)
     lm = build_language_model(
         task,
         texts,
@@ -636,7 +661,7 @@ class SpeechRecognizer:
             kwargs["lm"] = str(models.lm)
         else:
             kwargs["jsgf"] = str(models.jsgf)
-        for name in ("beam", "wbeam", "lw"):
+        for name in ("beam", "wbeam", "lw", "wip"):
             if getattr(self.config, name) is not None:
                 kwargs[name] = float(getattr(self.config, name))
         try:
