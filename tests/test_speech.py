@@ -783,8 +783,9 @@ def test_dither_recovers_the_words_digital_silence_loses(
     # Measured on these 14 sentences, espeak-ng en-us, the LM of the corpus alone: 0.667
     # without dither, 0.95 with 16. (With the DA phrases in the LM, the default, 0.77 and 0.86:
     # the phrases help hand-written wordings and cost these grammar sentences a little.)
+    # (Measured unwarped; warping, on since session 7, hears 0.75 of them without dither.)
     recognizer = SpeechRecognizer(
-        study_task, trials=train_corpus, config=SpeechConfig(lm_phrases=None)
+        study_task, trials=train_corpus, config=SpeechConfig(lm_phrases=None, warp_factors=(1.0,))
     )
     audio = [synthesize(Voice(Engine.espeak, "en-us"), s) for s in held_out]
 
@@ -842,28 +843,31 @@ def test_warp_choice_keeps_the_best_score_or_the_consensus():
 
 
 @needs_espeak
-def test_warping_and_the_dither_recover_a_lost_negation(recognizer, monkeypatch):
+def test_warping_and_the_dither_recover_a_lost_negation(recognizer, train_corpus):
     # espeak-ng's plain en-us at the study's 150 wpm: its utterance-initial "not" was heard as
     # "go to" / "ah" (polarity flips in the wav study). Measured with this file's LM.
     en_us = Voice(Engine.espeak, "en-us", 150)
     x, rate = synthesize(en_us, "Not that one.")
+    default = recognizer.config
+    assert (default.warp_factors, default.warp_choice) == ((0.85, 1.0), "score")  # session 7
+    # the defaults (warping, wip 0.3, the pronunciation addenda) hear it
+    assert recognizer.transcribe_pcm(x, rate).words == ("not", "that", "one")
+    # the decoder as session 6 left it (no warping, pocketsphinx's wip, no addenda) did not
+    cfg = replace(default, warp_factors=(1.0,), wip=None, pronunciation_addenda=None)
+    recognizer = SpeechRecognizer(recognizer.task, trials=train_corpus, config=cfg)
     plain = recognizer.transcribe_pcm(x, rate).words
     assert "not" not in plain and recognizer.last_warp is None, plain
-    cfg = recognizer.config
-    monkeypatch.setattr(
-        recognizer, "config", replace(cfg, warp_factors=(0.85, 1.0), warp_choice="score")
-    )
+    recognizer.config = replace(cfg, warp_factors=(0.85, 1.0), warp_choice="score")
     assert recognizer.transcribe_pcm(x, rate).words == ("not", "that", "one")
     assert recognizer.last_warp == 0.85
-    monkeypatch.setattr(recognizer, "config", replace(cfg, warp_type="piecewise_linear",
-                                                      warp_factors=(0.9,)))  # fmt: skip
+    recognizer.config = replace(cfg, warp_type="piecewise_linear", warp_factors=(0.9,))
     assert recognizer.transcribe_pcm(x, rate).words[-2:] == ("that", "one")
     assert recognizer._warp == ("piecewise_linear", 0.9)
     # Back to no warping: the front end is unwarped again, the old words come back.
-    monkeypatch.setattr(recognizer, "config", cfg)
+    recognizer.config = cfg
     assert recognizer.transcribe_pcm(x, rate).words == plain and recognizer.last_warp is None
     # The dither (32 since session 6; 16 before) on digital silence: "ah there" -> "not there".
     y, rate = synthesize(en_us, "Not there, it's inside the bottom drawer.")
     assert recognizer.transcribe_pcm(y, rate).words[:2] == ("not", "there")
-    monkeypatch.setattr(recognizer, "config", replace(cfg, dither=16.0))
+    recognizer.config = replace(cfg, dither=16.0)
     assert recognizer.transcribe_pcm(y, rate).words[:2] != ("not", "there")

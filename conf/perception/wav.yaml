@@ -5,9 +5,10 @@ defaults:
   - _self_
 
 # Front-end options (findrl.perception.recognition.SpeechConfig): speech.dither (32),
-# speech.pad_silence_s, and frequency warping (speaker normalisation, off by default):
-# speech.warp_factors=[0.85,1.0] speech.warp_choice=score|consensus
-# speech.warp_type=inverse_linear|piecewise_linear (one decode per factor).
+# speech.pad_silence_s, frequency warping (speaker normalisation; by default
+# speech.warp_factors=[0.85,1.0] speech.warp_choice=score, one decode per factor; [1.0]: off;
+# speech.warp_type=inverse_linear|piecewise_linear), speech.wip (word insertion penalty, 0.3)
+# and speech.pronunciation_addenda (builtin: findrl/data/pronunciation_addenda.dict; null: none).
 speech:
   channel: wav
 

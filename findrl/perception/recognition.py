@@ -215,13 +215,19 @@ class SpeechConfig:
     #: front end is re-initialised) and the hypothesis with the best decoder path score is
     #: kept, as VTLN picks a speaker's warp by likelihood. ``[1.0]``: no warping, one decode
     #: (the decoder as it was before). Each factor costs one more decode per utterance.
-    #: Off by default: on the same study inputs (dither 32) the best decoder score of
+    #: Session 6 left it off: on the same study inputs (dither 32) the best decoder score of
     #: [0.85, 1.0] raised word accuracy 0.874 -> 0.889 (espeak en-us 0.827 -> 0.863, SSRE
     #: 0.039 -> 0.023), but on the bench's tuning sentences it lowered it (0.879 -> 0.871),
-    #: and ``consensus`` of 3 to 5 factors gained at most 0.005 there: no setting helped both.
+    #: and ``consensus`` of 3 to 5 factors gained at most 0.005 there. On (session 7) with
+    #: ``wip`` 0.3 and the pronunciation addenda, where [0.85, 1.0] by ``score`` no longer
+    #: costs the tuning sentences (30 tuning sentences x 4 tuning voices, clean, 20 dB white
+    #: and babble: mean word accuracy 0.875 -> 0.876, SSRE 0.050 -> 0.058) and raised the dev
+    #: user studies' (WAVs of study seeds 1000 and 2000 re-decoded, flite slt left out) espeak
+    #: en-us 0.853 -> 0.871, en-us+f2 0.867 -> 0.886, flite awb 0.936 -> 0.947, flite kal16
+    #: 0.933 -> 0.927. It doubles the decoding time.
     warp_type: WarpType = WarpType.inverse_linear
-    warp_factors: tuple[float, ...] = (1.0,)
-    warp_choice: WarpChoice = WarpChoice.consensus
+    warp_factors: tuple[float, ...] = (0.85, 1.0)
+    warp_choice: WarpChoice = WarpChoice.score
     #: Audio with less speech than this (seconds, by the voice-activity detector) is not
     #: decoded: an empty transcript. The decoder, given only silence or hum, makes up a word.
     min_speech_s: float = 0.2
