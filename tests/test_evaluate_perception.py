@@ -163,6 +163,29 @@ def test_an_empty_last_after_may_lose_its_tab(tmp_path, study_task):
     assert items[0].after is None
 
 
+def test_pointing_column_adds_the_gesture_to_the_words(tmp_path, study_task):
+    text = (
+        "text\tda\taction\tobject\tlocation\tafter\tpointing\n"
+        "over there?\tquery_yn\tgive_l\t\tcabinet\trequest_l\tcupboard\n"
+        "a <b> okay\tacknowledge\tacknowledge\t\t\t\n"  # both optional fields' tabs dropped
+    )
+    items = read_annotations(_write(tmp_path, text), study_task)
+    assert [(u.pointing, u.after) for u in items] == [("cabinet", "request_l"), (None, None)]
+    p = ScriptedPerception(
+        {
+            "over there? <point cabinet>": Heard("", "query_yn", "give_l", l="cabinet"),
+            "a  b> okay": Heard("", "acknowledge", "acknowledge"),  # a "<" in the words: no gesture
+        }
+    )
+    r = evaluate_lines(study_task, p, items)
+    assert r.intent_accuracy == 1.0 and r.lines[0]["pointing"] == "cabinet"
+    bad = _write(
+        tmp_path, "text\tda\taction\tobject\tlocation\tpointing\nok\tnone\tnone\t\t\tattic\n"
+    )
+    with pytest.raises(AnnotationError, match=r":2: field 'pointing' = 'attic': not a location"):
+        read_annotations(bad, study_task)
+
+
 def test_pair_outside_the_task_is_a_warning_not_an_error(tmp_path, study_task, caplog):
     p = _write(tmp_path, HEADER + "where did you look?\tquery_w\tnone\t\t\t\n")
     items = read_annotations(p, study_task)

@@ -10,8 +10,8 @@ verification can be affirmed", read it always). The overrides are Hydra's, as fo
 ``python -m findrl.interact`` (``task=kitchen``, ``perception.da.context=previous_hel``,
 ``perception.da_checkpoint=DIR``, ``corpus.seed=1``, ...).
 
-**The file** (tab-separated, UTF-8, a header line first; column order free, ``after``
-optional; blank lines and lines starting with ``#`` are skipped):
+**The file** (tab-separated, UTF-8, a header line first; column order free, ``after`` and
+``pointing`` optional; blank lines and lines starting with ``#`` are skipped):
 
 =========  ======================================================================================
 text       what ELD says
@@ -22,6 +22,8 @@ object     the O_T the move gives: a full object name (``red cup``), a kind or a
            (``mug``), a colour, or empty
 location   the location the move gives (a name or a synonym), or empty
 after      HEL's previous action (a name of the task's ``hel_actions``), or empty
+pointing   a location ELD points at while saying the words (a name or a synonym: perception
+           sees the line's words with ``<point LOCATION>``, as a session does), or empty
 =========  ======================================================================================
 
 A malformed file, an unknown tag, action, object word or location is an error naming the file,
@@ -81,7 +83,7 @@ __all__ = [
 ]
 
 REQUIRED_COLUMNS = ("text", "da", "action", "object", "location")
-OPTIONAL_COLUMNS = ("after",)
+OPTIONAL_COLUMNS = ("after", "pointing")
 
 
 class AnnotationError(ValueError):
@@ -108,6 +110,8 @@ class AnnotatedUtterance:
     object_kind: str | None
     location: str | None
     after: str | None
+    #: The location ELD points at with the words (a location name), or None.
+    pointing: str | None = None
 
     @property
     def main_da(self) -> str:
@@ -135,6 +139,7 @@ class PerceivedLine:
     action_ok: bool
     object_ok: bool
     location_ok: bool
+    pointing: str | None = None
 
     @property
     def intent_ok(self) -> bool:
@@ -277,8 +282,8 @@ def read_annotations(path: str | Path, task: FindTask) -> list[AnnotatedUtteranc
         )
     out = []
     for line, row in numbered[1:]:
-        if len(row) == len(header) - 1 and header[-1] in OPTIONAL_COLUMNS:
-            row = [*row, ""]  # an empty optional last field whose tab an editor dropped
+        while len(row) < len(header) and header[len(row)] in OPTIONAL_COLUMNS:
+            row = [*row, ""]  # empty optional last fields whose tabs an editor dropped
         if len(row) != len(header):
             raise AnnotationError(
                 path,
@@ -329,14 +334,17 @@ def _check_row(
     obj = _gold_object(task, kinds, rec["object"])
     if isinstance(obj, str):
         raise fail("object", obj)
-    loc = None
-    if rec["location"]:
-        loc = locations.get(" ".join(rec["location"].lower().replace("_", " ").split()))
-        if loc is None:
-            raise fail(
-                "location",
-                f"not a location of task '{task.name}'; allowed: {', '.join(sorted(locations))}",
-            )
+    place: dict[str, str | None] = {"location": None, "pointing": None}
+    for name in place:
+        if rec.get(name):
+            place[name] = locations.get(" ".join(rec[name].lower().replace("_", " ").split()))
+            if place[name] is None:
+                raise fail(
+                    name,
+                    f"not a location of task '{task.name}'; allowed: "
+                    f"{', '.join(sorted(locations))}" + (" or empty" if name == "pointing" else ""),
+                )
+    loc = place["location"]
     after = rec.get("after") or None
     if after is not None and not task.has("hel", after):
         raise fail(
@@ -360,6 +368,7 @@ def _check_row(
         object_kind=obj[1],
         location=loc,
         after=after,
+        pointing=place["pointing"],
     )
 
 
@@ -377,7 +386,7 @@ def _object_ok(u: AnnotatedUtterance, ot: str | None) -> bool:
 def evaluate_lines(
     task: FindTask, perception: Any, items: Sequence[AnnotatedUtterance], file: str = ""
 ) -> PerceptionReport:
-    """Perceive every line alone (after HEL's ``after``) and score it.
+    """Perceive every line alone (after HEL's ``after``, with its ``pointing``) and score it.
 
     ``perception`` is a :class:`~findrl.interaction.perceive.Perception` (or anything with its
     ``perceive(line, tracker)``).
@@ -395,8 +404,11 @@ def evaluate_lines(
         if u.after is not None:
             da = task.hel_action(u.after).das[0]
             tracker.last_hel = HelMoveResult(action=u.after, da=da, ot=None, l=None, o=None)
-        # The words alone: a "<" would read as a gesture.
-        heard = perception.perceive(u.text.replace("<", " "), tracker)
+        # The words alone (a "<" would read as a gesture), and the line's pointing gesture.
+        line = u.text.replace("<", " ")
+        if u.pointing is not None:
+            line += f" <point {u.pointing}>"
+        heard = perception.perceive(line, tracker)
         reprompt = heard.problem is not None
         da, action = ("none", "none") if reprompt else (heard.da, heard.action)
         ot = None if reprompt else heard.ot
@@ -420,6 +432,7 @@ def evaluate_lines(
                 action_ok=action == u.action,
                 object_ok=_object_ok(u, ot),
                 location_ok=loc == u.location,
+                pointing=u.pointing,
             )
         )
     n = len(done)
@@ -512,7 +525,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m findrl.evaluate_perception",
         description="Score the robot's text perception on an annotated TSV of ELD utterances.",
     )
-    parser.add_argument("file", help="the TSV (text, da, action, object, location[, after])")
+    parser.add_argument(
+        "file", help="the TSV (text, da, action, object, location[, after, pointing])"
+    )
     parser.add_argument("overrides", nargs="*", help="Hydra overrides (task=..., perception...)")
     parser.add_argument("--out", help="the JSON report (default: FILE-STEM.perception.json)")
     parser.add_argument(
