@@ -263,6 +263,21 @@ def test_words_that_say_no_are_never_an_acceptance(study_task, after, text):
     assert heard.confidence == pytest.approx(0.9)
 
 
+@pytest.mark.parametrize("after", ["request_l", "request_ot"])
+@pytest.mark.parametrize("text", ["not sure", "no idea at all", "no"])
+def test_a_no_to_a_request_for_a_value_is_no_negation(study_task, after, text):
+    # "where is it?" "not sure": nothing to negate; the answer "I don't know" (none, reply_w),
+    # the negation's own DAs' probability counted for reply_w
+    proba = {"reply_n": 0.5, "state_n": 0.2, "instruct": 0.1, "reply_w": 0.1, "acknowledge": 0.1}
+    heard = _perception(study_task, FixedProba(proba)).perceive(text, _after(study_task, after))
+    assert heard.problem is None and (heard.action, heard.da) == ("none", "reply_w"), heard
+    assert heard.confidence == pytest.approx(0.8 / 0.9)  # instruct: no action left to own it
+    # the same words still negate a verification, and elsewhere
+    for hel in ("verify_l", "verify_o", "verify_ot", "negate", None):
+        heard = _perception(study_task, FixedProba(proba)).perceive(text, _after(study_task, hel))
+        assert (heard.action, heard.da) == ("negate", "reply_n"), (hel, heard)
+
+
 @pytest.mark.parametrize("after", [None, "verify_o", "request_l", "acknowledge"])
 def test_a_wh_question_to_the_robot_is_recognised_as_action_none(study_task, after):
     # no ELD action of find_study allows query_w: perception still perceives it, as action none

@@ -26,6 +26,11 @@ give O_T and L; the ALBERT DA classifier gives the dialogue act. How the two com
   most probable DA among theirs decides, and a DA shared by several (``instruct`` is both an
   affirmation and a negation in the corpus) goes to negate when the words say no ("no",
   "not", ...) or send HEL on ("put it back", "somewhere else", "another one");
+* a negation needs something to negate: right after HEL asked for a value (a wh-question:
+  request_ot, request_l) a move with no slot is never negate; "not sure" or "no idea" there
+  is the answer "I don't know" (the action none with ``reply_w``, as in the corpus, where ELD
+  never negates right after a request), the probability of negate's own DAs (``reply_n``,
+  ``state_n``, ...) going to ``reply_w``;
 * an acceptance needs something to accept: only right after HEL's verification (verify_ot,
   verify_l, verify_o) can a move be affirm. Elsewhere "okay", "sure", "yes" are no more than
   an acknowledgement, whatever DA the classifier gives them (affirm and its DAs are left out
@@ -493,11 +498,31 @@ class Perception:
             for d in unused_eld_das(self.task):
                 if d in proba:
                     owners[d] = ["none"]
+        negation_only = {d for d, own in owners.items() if own == ["negate"]}
         proba = dict(proba)
         if previous_hel not in VERIFICATIONS or says_no:
             # nothing to accept; or the words say no and not yes ("no thanks", "i don't think
             # that's it"): accepting ends the trial, so a no is never taken for a yes
             owners = {d: [a for a in own if a != "affirm"] for d, own in owners.items()}
+        if (
+            previous_hel in self._asks_value
+            and "negate" in names
+            and "none" in names
+            and REPLY_W in self.task.eld_action("none").das
+        ):
+            # nothing to negate: HEL asked for a value ("where is it?"), and a no with no value
+            # ("not sure", "no idea") is no rejection but the answer "I don't know" (the action
+            # none, reply_w, as the corpus has it: ELD never negates right after a request);
+            # a DA of the negation alone (reply_n, state_n, clarify) gives its probability to
+            # reply_w, a DA it shares (instruct) is left to the other actions
+            for d, own in list(owners.items()):
+                if "negate" not in own:
+                    continue
+                owners[d] = [a for a in own if a != "negate"]
+                if d in negation_only:
+                    proba[REPLY_W] = proba.get(REPLY_W, 0.0) + proba.pop(d, 0.0)
+                if not owners[d]:
+                    del owners[d]
         answer = {False: "affirm", True: "negate"}[says_no]
         if previous_hel in VERIFICATIONS and answer in names:
             # ELD answers HEL's question: "okay" / "right" to "is this it?" is a yes, "no
