@@ -332,6 +332,28 @@ def test_a_correction_is_perceived_as_an_instruction(study_task, after, text):
     assert p.perceive(text, _after(study_task, after)).da == "query_yn"
 
 
+@pytest.mark.parametrize("after", ["verify_o", "verify_ot", "request_l", "acknowledge", None])
+def test_words_that_correct_make_a_give_action_a_correction(study_task, after):
+    # "hang on, I meant the red cup": a correction wherever it is said, as the gold has it
+    from findrl.interaction.virtual import acceptable_das
+
+    p = _perception(study_task, FixedProba({"explain": 0.5, "check": 0.3, "instruct": 0.2}))
+    for text in ("hang on i meant the red cup", "sorry i mean the red cup", "actually the red cup"):
+        heard = p.perceive(text, _after(study_task, after))
+        assert (heard.action, heard.ot, heard.da) == ("give_ot", "red_cup", "instruct"), heard
+        assert heard.da in acceptable_das("clarify", "negate", "red_cup", None, text)
+    # with a word that says yes ("i mean the red cup, yes?") or none that corrects, the
+    # classifier's DA
+    for text in (
+        "i mean the red cup yes",
+        "the red cup",
+        "you mean the red cup",
+        "the red cup you know which one i mean",
+    ):
+        heard = p.perceive(text, _after(study_task, after))
+        assert heard.da == "explain", (text, heard)
+
+
 @pytest.mark.parametrize("after", ["verify_o", "verify_l", "acknowledge", "negate", None])
 def test_a_reply_to_a_wh_question_only_answers_a_request(study_task, after):
     # "drawer" after a verification, an acknowledgement or at the start answers no wh-question

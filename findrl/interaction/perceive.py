@@ -19,9 +19,10 @@ give O_T and L; the ALBERT DA classifier gives the dialogue act. How the two com
   DAs the task allows for it, less two the dialogue rules out (:meth:`Perception._give_das`):
   a reply to a wh-question (``reply_w``) only right after HEL asked one (request_ot,
   request_l: "drawer" after "is it here?" answers no wh-question), and a correction (words
-  that say no right after HEL's verification: "no, try the drawer") is an instruction or a
-  yes/no question (``instruct``, ``query_yn``), the DA of the give action the correction
-  words;
+  that say no right after HEL's verification: "no, try the drawer"; or, anywhere, words that
+  correct what was said: "hang on, I meant the red cup", "actually, the shelf") is an
+  instruction or a yes/no question (``instruct``, ``query_yn``), the DA of the give action the
+  correction words;
 * otherwise the move is one of ELD's slot-less actions (acknowledge, affirm, negate, none): the
   most probable DA among theirs decides, and a DA shared by several (``instruct`` is both an
   affirmation and a negation in the corpus) goes to negate when the words say no ("no",
@@ -71,6 +72,7 @@ word the corpus, the task, the short answers or the classifier know, even drawn 
 
 from __future__ import annotations
 
+import itertools
 import logging
 import re
 import unicodedata
@@ -131,6 +133,12 @@ _DRAWN_OUT = re.compile(r"(.)\1{2,}")
 _REJECTING = _NEGATIVE | frozenset(
     {"back", "else", "elsewhere", "another", "other", "different", "again", "away", "down", "leave"}
 )
+#: Words that correct what was said or understood ("actually, the shelf", "the drawer
+#: instead"), and the speaker's own "I mean" before what it names ("hang on, I meant the red
+#: cup"; "you mean the cupboard?" and "you know which one I mean?" are checks): a give action
+#: with them is a correction.
+_CORRECTING = frozenset({"actually", "instead"})
+_CORRECTING_AFTER_I = frozenset({"mean", "meant"})
 _SLOTLESS = ("acknowledge", "affirm", "negate", "none")
 #: Yes/no/okay words a person says whether or not the corpus has them: never "unknown words".
 _SHORT_ANSWERS = frozenset(
@@ -463,18 +471,28 @@ class Perception:
           find_study's request_ot and request_l). After a verification "shelf" is no reply to
           a wh-question but a correction.
         * A correction (the words say no right after HEL's verification: "no, try the
-          drawer", "not there, it's on the shelf") negates what HEL showed and names another
-          value. Its give action's DA is an instruction, or a yes/no question where it asks
-          one (:data:`CORRECTION_DAS`, the give DA that the user study's gold gives a
-          correction, :func:`~findrl.interaction.virtual.acceptable_das`); the classifier
-          chooses between them.
+          drawer", "not there, it's on the shelf"; or, after any move, words that correct
+          what was said or understood, :data:`_CORRECTING` or "I mean(t)", and none that says
+          yes: "hang on, I meant the red cup", "sorry, I mean the yellow one", "actually, the
+          shelf"; not "you mean the cupboard?", a check)
+          negates what HEL showed or understood and names another value. Its give action's
+          DA is an instruction, or a yes/no question where it asks one
+          (:data:`CORRECTION_DAS`, the give DA that the user study's gold gives a correction,
+          :func:`~findrl.interaction.virtual.acceptable_das`); the classifier chooses between
+          them.
 
         Where a rule would leave none of the action's DAs, it is not applied.
         """
         das = [d for d in self.task.eld_action(action).das if d != "none"]
         if previous_hel not in self._asks_value:
             das = [d for d in das if d != REPLY_W] or das
-        if previous_hel in VERIFICATIONS and _says_no(tokens):
+        forms = _word_forms(tokens)
+        # "I meant" before the value it names (not "you know which one I mean?")
+        says_i_mean = any(
+            a == "i" and b in _CORRECTING_AFTER_I for a, b in itertools.pairwise(tokens[:-1])
+        )
+        corrects = bool(forms & _CORRECTING or says_i_mean) and not forms & _YES
+        if (previous_hel in VERIFICATIONS and _says_no(tokens)) or corrects:
             das = [d for d in das if d in CORRECTION_DAS] or das
         return das
 
