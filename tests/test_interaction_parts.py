@@ -354,6 +354,25 @@ def test_words_that_correct_make_a_give_action_a_correction(study_task, after):
         assert heard.da == "explain", (text, heard)
 
 
+@pytest.mark.parametrize("after", [None, "request_l", "request_ot", "acknowledge", "verify_o"])
+def test_words_heard_as_a_question_are_a_question(study_task, after):
+    # "green cup?" (a typed "?", or the "?" of the recogniser's question intonation): the
+    # classifier's likeliest question DA, never an instruction, explanation or reply
+    proba = {"instruct": 0.5, "reply_w": 0.2, "explain": 0.1, "query_yn": 0.15, "check": 0.05}
+    p = _perception(study_task, FixedProba(proba))
+    for text, action in (("green cup?", "give_ot"), ("the drawer?", "give_l")):
+        heard = p.perceive(text, _after(study_task, after))
+        assert (heard.action, heard.da) == (action, "query_yn"), (text, heard)
+        assert heard.classifier_da == "instruct"
+        # said flat, the classifier's DA among the action's
+        assert p.perceive(text.rstrip("?"), _after(study_task, after)).da == "instruct"
+    p = _perception(study_task, FixedProba({"instruct": 0.6, "check": 0.3, "query_yn": 0.1}))
+    assert p.perceive("the red cup?", _after(study_task, after)).da == "check"
+    # a question that corrects is a yes/no question
+    if after == "verify_o":
+        assert p.perceive("no, the red cup?", _after(study_task, after)).da == "query_yn"
+
+
 @pytest.mark.parametrize("after", ["verify_o", "verify_l", "acknowledge", "negate", None])
 def test_a_reply_to_a_wh_question_only_answers_a_request(study_task, after):
     # "drawer" after a verification, an acknowledgement or at the start answers no wh-question

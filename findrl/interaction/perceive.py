@@ -16,13 +16,15 @@ give O_T and L; the ALBERT DA classifier gives the dialogue act. How the two com
 (the paper leaves it open):
 
 * an extracted give action keeps its action, with the classifier's most probable DA among the
-  DAs the task allows for it, less two the dialogue rules out (:meth:`Perception._give_das`):
+  DAs the task allows for it, less those the dialogue rules out (:meth:`Perception._give_das`):
   a reply to a wh-question (``reply_w``) only right after HEL asked one (request_ot,
   request_l: "drawer" after "is it here?" answers no wh-question), and a correction (words
   that say no right after HEL's verification: "no, try the drawer"; or, anywhere, words that
   correct what was said: "hang on, I meant the red cup", "actually, the shelf") is an
   instruction or a yes/no question (``instruct``, ``query_yn``), the DA of the give action the
-  correction words;
+  correction words; and words heard as a question (ending in "?": typed, or the question
+  intonation the recogniser heard, ``perception.prosody``: "green cup?", "over there?") are
+  a question (``query_yn``, ``check``), never an instruction, an explanation or a reply;
 * otherwise the move is one of ELD's slot-less actions (acknowledge, affirm, negate, none): the
   most probable DA among theirs decides, and a DA shared by several (``instruct`` is both an
   affirmation and a negation in the corpus) goes to negate when the words say no ("no",
@@ -104,6 +106,7 @@ log = logging.getLogger(__name__)
 __all__ = [
     "CORRECTION_DAS",
     "MAX_UTTERANCE_CHARS",
+    "QUESTION_DAS",
     "REPLY_W",
     "VERIFICATIONS",
     "Perception",
@@ -153,6 +156,9 @@ _QUERY_W = "query_w"
 #: instruction, or a yes/no question where the words ask one (as the user study's gold has it,
 #: :func:`findrl.interaction.virtual.acceptable_das`).
 CORRECTION_DAS = ("instruct", "query_yn")
+#: The DAs of a give action heard as a question (its words end with "?"): a yes/no question or a
+#: check ("green cup?", "the drawer, right?").
+QUESTION_DAS = ("query_yn", "check")
 
 
 @dataclass
@@ -357,7 +363,8 @@ class Perception:
         confidence = None
         classifier_da = max(proba, key=lambda d: proba[d]) if proba else None
         if action in _GIVES:
-            da = _best(proba, self._give_das(action, tokens, previous_hel))
+            asked = text.rstrip().endswith("?")
+            da = _best(proba, self._give_das(action, tokens, previous_hel, asked=asked))
         else:
             action, da, confidence = self._slotless(proba, tokens, previous_hel)
             if confidence < self.cfg.da.min_confidence:
@@ -462,7 +469,9 @@ class Perception:
             found = seen if seen is not None else found
         return found
 
-    def _give_das(self, action: str, tokens: Sequence[str], previous_hel: str | None) -> list[str]:
+    def _give_das(
+        self, action: str, tokens: Sequence[str], previous_hel: str | None, *, asked: bool = False
+    ) -> list[str]:
         """The DAs a perceived give action can have here (the classifier's likeliest of them
         is its DA): the action's DAs (``none`` aside), less those the dialogue rules out.
 
@@ -480,6 +489,12 @@ class Perception:
           (:data:`CORRECTION_DAS`, the give DA that the user study's gold gives a correction,
           :func:`~findrl.interaction.virtual.acceptable_das`); the classifier chooses between
           them.
+        * A question (``asked``: the words end with "?", typed or the question intonation the
+          recogniser heard, :mod:`findrl.perception.prosody`) is a yes/no question or a check
+          (:data:`QUESTION_DAS`), never an instruction, an explanation or a reply: "green
+          cup?", "over there?" (the words alone would be an instruction). A question that
+          corrects is a yes/no question. A false rise makes a statement a question ("i'm after
+          the yellow cup?"): the price of hearing elliptic questions, which only the rise says.
 
         Where a rule would leave none of the action's DAs, it is not applied.
         """
@@ -494,6 +509,8 @@ class Perception:
         corrects = bool(forms & _CORRECTING or says_i_mean) and not forms & _YES
         if (previous_hel in VERIFICATIONS and _says_no(tokens)) or corrects:
             das = [d for d in das if d in CORRECTION_DAS] or das
+        if asked:
+            das = [d for d in das if d in QUESTION_DAS] or das
         return das
 
     def _slotless(
