@@ -263,6 +263,21 @@ def test_words_that_say_no_are_never_an_acceptance(study_task, after, text):
     assert heard.confidence == pytest.approx(0.9)
 
 
+@pytest.mark.parametrize("after", ["request_l", "request_ot"])
+@pytest.mark.parametrize("text", ["not sure", "no idea at all", "no"])
+def test_a_no_to_a_request_for_a_value_is_no_negation(study_task, after, text):
+    # "where is it?" "not sure": nothing to negate; the answer "I don't know" (none, reply_w),
+    # the negation's own DAs' probability counted for reply_w
+    proba = {"reply_n": 0.5, "state_n": 0.2, "instruct": 0.1, "reply_w": 0.1, "acknowledge": 0.1}
+    heard = _perception(study_task, FixedProba(proba)).perceive(text, _after(study_task, after))
+    assert heard.problem is None and (heard.action, heard.da) == ("none", "reply_w"), heard
+    assert heard.confidence == pytest.approx(0.8 / 0.9)  # instruct: no action left to own it
+    # the same words still negate a verification, and elsewhere
+    for hel in ("verify_l", "verify_o", "verify_ot", "negate", None):
+        heard = _perception(study_task, FixedProba(proba)).perceive(text, _after(study_task, hel))
+        assert (heard.action, heard.da) == ("negate", "reply_n"), (hel, heard)
+
+
 @pytest.mark.parametrize("after", [None, "verify_o", "request_l", "acknowledge"])
 def test_a_wh_question_to_the_robot_is_recognised_as_action_none(study_task, after):
     # no ELD action of find_study allows query_w: perception still perceives it, as action none
@@ -315,6 +330,47 @@ def test_a_correction_is_perceived_as_an_instruction(study_task, after, text):
     # a question among the correction's DAs, where the classifier finds one likelier
     p = _perception(study_task, FixedProba({"reply_w": 0.5, "query_yn": 0.3, "instruct": 0.2}))
     assert p.perceive(text, _after(study_task, after)).da == "query_yn"
+
+
+@pytest.mark.parametrize("after", ["verify_o", "verify_ot", "request_l", "acknowledge", None])
+def test_words_that_correct_make_a_give_action_a_correction(study_task, after):
+    # "hang on, I meant the red cup": a correction wherever it is said, as the gold has it
+    from findrl.interaction.virtual import acceptable_das
+
+    p = _perception(study_task, FixedProba({"explain": 0.5, "check": 0.3, "instruct": 0.2}))
+    for text in ("hang on i meant the red cup", "sorry i mean the red cup", "actually the red cup"):
+        heard = p.perceive(text, _after(study_task, after))
+        assert (heard.action, heard.ot, heard.da) == ("give_ot", "red_cup", "instruct"), heard
+        assert heard.da in acceptable_das("clarify", "negate", "red_cup", None, text)
+    # with a word that says yes ("i mean the red cup, yes?") or none that corrects, the
+    # classifier's DA
+    for text in (
+        "i mean the red cup yes",
+        "the red cup",
+        "you mean the red cup",
+        "the red cup you know which one i mean",
+    ):
+        heard = p.perceive(text, _after(study_task, after))
+        assert heard.da == "explain", (text, heard)
+
+
+@pytest.mark.parametrize("after", [None, "request_l", "request_ot", "acknowledge", "verify_o"])
+def test_words_heard_as_a_question_are_a_question(study_task, after):
+    # "green cup?" (a typed "?", or the "?" of the recogniser's question intonation): the
+    # classifier's likeliest question DA, never an instruction, explanation or reply
+    proba = {"instruct": 0.5, "reply_w": 0.2, "explain": 0.1, "query_yn": 0.15, "check": 0.05}
+    p = _perception(study_task, FixedProba(proba))
+    for text, action in (("green cup?", "give_ot"), ("the drawer?", "give_l")):
+        heard = p.perceive(text, _after(study_task, after))
+        assert (heard.action, heard.da) == (action, "query_yn"), (text, heard)
+        assert heard.classifier_da == "instruct"
+        # said flat, the classifier's DA among the action's
+        assert p.perceive(text.rstrip("?"), _after(study_task, after)).da == "instruct"
+    p = _perception(study_task, FixedProba({"instruct": 0.6, "check": 0.3, "query_yn": 0.1}))
+    assert p.perceive("the red cup?", _after(study_task, after)).da == "check"
+    # a question that corrects is a yes/no question
+    if after == "verify_o":
+        assert p.perceive("no, the red cup?", _after(study_task, after)).da == "query_yn"
 
 
 @pytest.mark.parametrize("after", ["verify_o", "verify_l", "acknowledge", "negate", None])

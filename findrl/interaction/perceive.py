@@ -16,16 +16,24 @@ give O_T and L; the ALBERT DA classifier gives the dialogue act. How the two com
 (the paper leaves it open):
 
 * an extracted give action keeps its action, with the classifier's most probable DA among the
-  DAs the task allows for it, less two the dialogue rules out (:meth:`Perception._give_das`):
+  DAs the task allows for it, less those the dialogue rules out (:meth:`Perception._give_das`):
   a reply to a wh-question (``reply_w``) only right after HEL asked one (request_ot,
   request_l: "drawer" after "is it here?" answers no wh-question), and a correction (words
-  that say no right after HEL's verification: "no, try the drawer") is an instruction or a
-  yes/no question (``instruct``, ``query_yn``), the DA of the give action the correction
-  words;
+  that say no right after HEL's verification: "no, try the drawer"; or, anywhere, words that
+  correct what was said: "hang on, I meant the red cup", "actually, the shelf") is an
+  instruction or a yes/no question (``instruct``, ``query_yn``), the DA of the give action the
+  correction words; and words heard as a question (ending in "?": typed, or the question
+  intonation the recogniser heard, ``perception.prosody``: "green cup?", "over there?") are
+  a question (``query_yn``, ``check``), never an instruction, an explanation or a reply;
 * otherwise the move is one of ELD's slot-less actions (acknowledge, affirm, negate, none): the
   most probable DA among theirs decides, and a DA shared by several (``instruct`` is both an
   affirmation and a negation in the corpus) goes to negate when the words say no ("no",
   "not", ...) or send HEL on ("put it back", "somewhere else", "another one");
+* a negation needs something to negate: right after HEL asked for a value (a wh-question:
+  request_ot, request_l) a move with no slot is never negate; "not sure" or "no idea" there
+  is the answer "I don't know" (the action none with ``reply_w``, as in the corpus, where ELD
+  never negates right after a request), the probability of negate's own DAs (``reply_n``,
+  ``state_n``, ...) going to ``reply_w``;
 * an acceptance needs something to accept: only right after HEL's verification (verify_ot,
   verify_l, verify_o) can a move be affirm. Elsewhere "okay", "sure", "yes" are no more than
   an acknowledgement, whatever DA the classifier gives them (affirm and its DAs are left out
@@ -66,6 +74,7 @@ word the corpus, the task, the short answers or the classifier know, even drawn 
 
 from __future__ import annotations
 
+import itertools
 import logging
 import re
 import unicodedata
@@ -97,6 +106,7 @@ log = logging.getLogger(__name__)
 __all__ = [
     "CORRECTION_DAS",
     "MAX_UTTERANCE_CHARS",
+    "QUESTION_DAS",
     "REPLY_W",
     "VERIFICATIONS",
     "Perception",
@@ -126,6 +136,12 @@ _DRAWN_OUT = re.compile(r"(.)\1{2,}")
 _REJECTING = _NEGATIVE | frozenset(
     {"back", "else", "elsewhere", "another", "other", "different", "again", "away", "down", "leave"}
 )
+#: Words that correct what was said or understood ("actually, the shelf", "the drawer
+#: instead"), and the speaker's own "I mean" before what it names ("hang on, I meant the red
+#: cup"; "you mean the cupboard?" and "you know which one I mean?" are checks): a give action
+#: with them is a correction.
+_CORRECTING = frozenset({"actually", "instead"})
+_CORRECTING_AFTER_I = frozenset({"mean", "meant"})
 _SLOTLESS = ("acknowledge", "affirm", "negate", "none")
 #: Yes/no/okay words a person says whether or not the corpus has them: never "unknown words".
 _SHORT_ANSWERS = frozenset(
@@ -140,6 +156,9 @@ _QUERY_W = "query_w"
 #: instruction, or a yes/no question where the words ask one (as the user study's gold has it,
 #: :func:`findrl.interaction.virtual.acceptable_das`).
 CORRECTION_DAS = ("instruct", "query_yn")
+#: The DAs of a give action heard as a question (its words end with "?"): a yes/no question or a
+#: check ("green cup?", "the drawer, right?").
+QUESTION_DAS = ("query_yn", "check")
 
 
 @dataclass
@@ -344,7 +363,8 @@ class Perception:
         confidence = None
         classifier_da = max(proba, key=lambda d: proba[d]) if proba else None
         if action in _GIVES:
-            da = _best(proba, self._give_das(action, tokens, previous_hel))
+            asked = text.rstrip().endswith("?")
+            da = _best(proba, self._give_das(action, tokens, previous_hel, asked=asked))
         else:
             action, da, confidence = self._slotless(proba, tokens, previous_hel)
             if confidence < self.cfg.da.min_confidence:
@@ -449,7 +469,9 @@ class Perception:
             found = seen if seen is not None else found
         return found
 
-    def _give_das(self, action: str, tokens: Sequence[str], previous_hel: str | None) -> list[str]:
+    def _give_das(
+        self, action: str, tokens: Sequence[str], previous_hel: str | None, *, asked: bool = False
+    ) -> list[str]:
         """The DAs a perceived give action can have here (the classifier's likeliest of them
         is its DA): the action's DAs (``none`` aside), less those the dialogue rules out.
 
@@ -458,19 +480,37 @@ class Perception:
           find_study's request_ot and request_l). After a verification "shelf" is no reply to
           a wh-question but a correction.
         * A correction (the words say no right after HEL's verification: "no, try the
-          drawer", "not there, it's on the shelf") negates what HEL showed and names another
-          value. Its give action's DA is an instruction, or a yes/no question where it asks
-          one (:data:`CORRECTION_DAS`, the give DA that the user study's gold gives a
-          correction, :func:`~findrl.interaction.virtual.acceptable_das`); the classifier
-          chooses between them.
+          drawer", "not there, it's on the shelf"; or, after any move, words that correct
+          what was said or understood, :data:`_CORRECTING` or "I mean(t)", and none that says
+          yes: "hang on, I meant the red cup", "sorry, I mean the yellow one", "actually, the
+          shelf"; not "you mean the cupboard?", a check)
+          negates what HEL showed or understood and names another value. Its give action's
+          DA is an instruction, or a yes/no question where it asks one
+          (:data:`CORRECTION_DAS`, the give DA that the user study's gold gives a correction,
+          :func:`~findrl.interaction.virtual.acceptable_das`); the classifier chooses between
+          them.
+        * A question (``asked``: the words end with "?", typed or the question intonation the
+          recogniser heard, :mod:`findrl.perception.prosody`) is a yes/no question or a check
+          (:data:`QUESTION_DAS`), never an instruction, an explanation or a reply: "green
+          cup?", "over there?" (the words alone would be an instruction). A question that
+          corrects is a yes/no question. A false rise makes a statement a question ("i'm after
+          the yellow cup?"): the price of hearing elliptic questions, which only the rise says.
 
         Where a rule would leave none of the action's DAs, it is not applied.
         """
         das = [d for d in self.task.eld_action(action).das if d != "none"]
         if previous_hel not in self._asks_value:
             das = [d for d in das if d != REPLY_W] or das
-        if previous_hel in VERIFICATIONS and _says_no(tokens):
+        forms = _word_forms(tokens)
+        # "I meant" before the value it names (not "you know which one I mean?")
+        says_i_mean = any(
+            a == "i" and b in _CORRECTING_AFTER_I for a, b in itertools.pairwise(tokens[:-1])
+        )
+        corrects = bool(forms & _CORRECTING or says_i_mean) and not forms & _YES
+        if (previous_hel in VERIFICATIONS and _says_no(tokens)) or corrects:
             das = [d for d in das if d in CORRECTION_DAS] or das
+        if asked:
+            das = [d for d in das if d in QUESTION_DAS] or das
         return das
 
     def _slotless(
@@ -493,11 +533,31 @@ class Perception:
             for d in unused_eld_das(self.task):
                 if d in proba:
                     owners[d] = ["none"]
+        negation_only = {d for d, own in owners.items() if own == ["negate"]}
         proba = dict(proba)
         if previous_hel not in VERIFICATIONS or says_no:
             # nothing to accept; or the words say no and not yes ("no thanks", "i don't think
             # that's it"): accepting ends the trial, so a no is never taken for a yes
             owners = {d: [a for a in own if a != "affirm"] for d, own in owners.items()}
+        if (
+            previous_hel in self._asks_value
+            and "negate" in names
+            and "none" in names
+            and REPLY_W in self.task.eld_action("none").das
+        ):
+            # nothing to negate: HEL asked for a value ("where is it?"), and a no with no value
+            # ("not sure", "no idea") is no rejection but the answer "I don't know" (the action
+            # none, reply_w, as the corpus has it: ELD never negates right after a request);
+            # a DA of the negation alone (reply_n, state_n, clarify) gives its probability to
+            # reply_w, a DA it shares (instruct) is left to the other actions
+            for d, own in list(owners.items()):
+                if "negate" not in own:
+                    continue
+                owners[d] = [a for a in own if a != "negate"]
+                if d in negation_only:
+                    proba[REPLY_W] = proba.get(REPLY_W, 0.0) + proba.pop(d, 0.0)
+                if not owners[d]:
+                    del owners[d]
         answer = {False: "affirm", True: "negate"}[says_no]
         if previous_hel in VERIFICATIONS and answer in names:
             # ELD answers HEL's question: "okay" / "right" to "is this it?" is a yes, "no
