@@ -337,3 +337,17 @@ def test_an_unknown_persona_is_an_error_naming_it():
         group(compose(["study.personas=[corpus,patient]"]), "study")
     with pytest.raises(ValueError, match=r"study\.personas = \[\]"):
         StudyConfig(personas=[])
+
+
+def test_a_give_l_drawn_without_a_da_is_a_gesture_not_silence(study_task, monkeypatch):
+    # the corpus' give L has DA none 7% of the time: a pointing gesture alone; a persona
+    # that drew it without pointing fell silent, asked again until the trial ran out
+    who = persona("changes_mind")
+    vp = VirtualParticipant(study_task, ParticipantConfig(), seed=0, persona=who)
+    monkeypatch.setattr(vp, "_da", lambda action: "none")
+    said = vp.mind._say("give_l", None, l="shelf", pointing=None)
+    assert (said.action, said.da, said.l, said.pointing) == ("give_l", "none", "shelf", "shelf")
+    # a worded give L keeps the gesture it drew (here none)
+    monkeypatch.setattr(vp, "_da", lambda action: "instruct")
+    said = vp.mind._say("give_l", None, l="shelf", pointing=None)
+    assert (said.da, said.pointing) == ("instruct", None)
