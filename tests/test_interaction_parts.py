@@ -373,6 +373,31 @@ def test_words_heard_as_a_question_are_a_question(study_task, after):
         assert p.perceive("no, the red cup?", _after(study_task, after)).da == "query_yn"
 
 
+@pytest.mark.parametrize("after", [None, "request_l", "acknowledge"])
+def test_an_indirect_request_heard_as_a_question_is_query_yn_not_check(study_task, after):
+    # "can you bring me the red cup?": the gold takes instruct or query_yn
+    # (acceptable_das), never check, so the question rule leaves it query_yn alone
+    from findrl.interaction.virtual import acceptable_das
+
+    p = _perception(study_task, FixedProba({"instruct": 0.55, "check": 0.25, "query_yn": 0.2}))
+    for text, action, ot, l in (
+        ("could you look on the shelf?", "give_l", None, "shelf"),
+        ("hey, can you bring me the red cup?", "give_ot", "red_cup", None),
+    ):
+        heard = p.perceive(text, _after(study_task, after))
+        assert (heard.action, heard.da) == (action, "query_yn"), (text, heard)
+        assert heard.da in acceptable_das("instruct", action, ot, l, text)
+    # a plain question keeps check
+    assert p.perceive("the red cup?", _after(study_task, after)).da == "check"
+
+
+@pytest.mark.parametrize("text", ["green cup?!", 'green cup?"', "green cup? ", "green cup ?)"])
+def test_a_question_mark_before_closing_punctuation_is_still_a_question(study_task, text):
+    p = _perception(study_task, FixedProba({"instruct": 0.6, "query_yn": 0.3, "check": 0.1}))
+    assert p.perceive(text, _after(study_task, None)).da == "query_yn"
+    assert p.perceive("green cup? no, red", _after(study_task, None)).da == "instruct"
+
+
 @pytest.mark.parametrize("after", ["verify_o", "verify_l", "acknowledge", "negate", None])
 def test_a_reply_to_a_wh_question_only_answers_a_request(study_task, after):
     # "drawer" after a verification, an acknowledgement or at the start answers no wh-question

@@ -105,6 +105,7 @@ log = logging.getLogger(__name__)
 
 __all__ = [
     "CORRECTION_DAS",
+    "INDIRECT_REQUEST",
     "MAX_UTTERANCE_CHARS",
     "QUESTION_DAS",
     "REPLY_W",
@@ -156,9 +157,25 @@ _QUERY_W = "query_w"
 #: instruction, or a yes/no question where the words ask one (as the user study's gold has it,
 #: :func:`findrl.interaction.virtual.acceptable_das`).
 CORRECTION_DAS = ("instruct", "query_yn")
+#: A request worded as a yes/no question about the hearer ("can you bring me the red cup?",
+#: "could you look in the drawer?", "do you mind checking the shelf?", "have you got my
+#: mug?") or as a suggestion ("what about the shelf?"), after any greeting or filler ("hey,
+#: hmm, could you ..."): a yes/no question in form, an instruction in function. Both
+#: conventions are in use: the corpus grammar, calibrated on the paper's annotated data,
+#: labels "can you get my {ot}?" ``query_yn``; the Map Task coding manual codes a move by
+#: its function (``instruct``), as the personas' word lists do. Matched on lower-case text.
+INDIRECT_REQUEST = re.compile(
+    r"^(?:(?:hey|hi|hello|oh|ah|um|uh|erm|hmm|well|so|okay|ok|please|robot|there)\b[\s,.!]*)*"
+    r"(?:(?:can|could|would|will)\s+you\b|(?:do|would)\s+you\s+mind\b|have\s+you\s+got\b"
+    r"|(?:what|how)\s+about\b)"
+)
+#: Words heard as a question: a final "?", after which only closing quotes, brackets, "!" or
+#: spaces may come ("green cup?", "green cup?!", 'green cup?"').
+_ASKED = re.compile(r"\?[\s!\"'\u201d\u2019)\]]*$")
 #: The DAs of a give action heard as a question (its words end with "?"): a yes/no question or a
 #: check ("green cup?", "the drawer, right?").
-QUESTION_DAS = ("query_yn", "check")
+_QUERY_YN = "query_yn"
+QUESTION_DAS = (_QUERY_YN, "check")
 
 
 @dataclass
@@ -363,7 +380,7 @@ class Perception:
         confidence = None
         classifier_da = max(proba, key=lambda d: proba[d]) if proba else None
         if action in _GIVES:
-            asked = text.rstrip().endswith("?")
+            asked = _ASKED.search(text) is not None
             da = _best(proba, self._give_das(action, tokens, previous_hel, asked=asked))
         else:
             action, da, confidence = self._slotless(proba, tokens, previous_hel)
@@ -493,7 +510,9 @@ class Perception:
           recogniser heard, :mod:`findrl.perception.prosody`) is a yes/no question or a check
           (:data:`QUESTION_DAS`), never an instruction, an explanation or a reply: "green
           cup?", "over there?" (the words alone would be an instruction). A question that
-          corrects is a yes/no question. A false rise makes a statement a question ("i'm after
+          corrects is a yes/no question, and so is an indirect request ("can you get the red
+          cup?", :data:`INDIRECT_REQUEST`: the gold takes it as ``instruct`` or ``query_yn``,
+          never ``check``). A false rise makes a statement a question ("i'm after
           the yellow cup?"): the price of hearing elliptic questions, which only the rise says.
 
         Where a rule would leave none of the action's DAs, it is not applied.
@@ -510,7 +529,11 @@ class Perception:
         if (previous_hel in VERIFICATIONS and _says_no(tokens)) or corrects:
             das = [d for d in das if d in CORRECTION_DAS] or das
         if asked:
-            das = [d for d in das if d in QUESTION_DAS] or das
+            # an indirect request ("can you get the red cup?") asks nothing to check: a
+            # yes/no question in form, as either gold convention allows
+            indirect = INDIRECT_REQUEST.match(" ".join(tokens)) is not None
+            question = (_QUERY_YN,) if indirect else QUESTION_DAS
+            das = [d for d in das if d in question] or das
         return das
 
     def _slotless(

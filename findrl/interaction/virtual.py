@@ -59,7 +59,6 @@ import enum
 import json
 import logging
 import random
-import re
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -69,6 +68,7 @@ from findrl.corpus.calibration import ELD_DAS_BY_ACTION
 from findrl.corpus.generator import SyntheticCorpusConfig
 from findrl.corpus.grammar import UtteranceContext, UtteranceGrammar
 from findrl.corpus.schema import Move
+from findrl.interaction.perceive import INDIRECT_REQUEST
 from findrl.interaction.persona_eld import GESTURE, PersonaMind, Said
 from findrl.interaction.persona_words import PersonaWords
 from findrl.interaction.session import GIVE_UP, Heard, Perceiver
@@ -167,19 +167,8 @@ _ANSWER_DAS: dict[tuple[str, str], tuple[str, ...]] = {
 }
 
 
-#: A request worded as a yes/no question about the hearer ("can you bring me the red cup?",
-#: "could you look in the drawer?", "do you mind checking the shelf?", "have you got my
-#: mug?") or as a suggestion ("what about the shelf?"), after any greeting or filler ("hey,
-#: hmm, could you ..."): a yes/no question in form, an instruction in function. Both
-#: conventions are in use: the corpus grammar, calibrated on the paper's annotated data,
-#: labels "can you get my {ot}?" ``query_yn``; the Map Task coding manual codes a move by
-#: its function (``instruct``), as the personas' word lists do.
-_INDIRECT_REQUEST = re.compile(
-    r"^(?:(?:hey|hi|hello|oh|ah|um|uh|erm|hmm|well|so|okay|ok|please|robot|there)\b[\s,.!]*)*"
-    r"(?:(?:can|could|would|will)\s+you\b|(?:do|would)\s+you\s+mind\b|have\s+you\s+got\b"
-    r"|(?:what|how)\s+about\b)"
-)
-#: The give actions (a slot value given), whose request DAs :data:`_INDIRECT_REQUEST` pairs.
+#: The give actions (a slot value given), whose request DAs an indirect request
+#: (:data:`~findrl.interaction.perceive.INDIRECT_REQUEST`) pairs.
 _GIVE_ACTIONS = frozenset({"give_ot", "give_l", "give_ot_l"})
 _REQUEST_DAS = (_INSTRUCTION_DA, _QUESTION_DA)
 
@@ -197,7 +186,8 @@ def acceptable_das(
     (a gesture alone included) has its gold DA alone, except an answer to HEL's wh-question
     (``after``, HEL's previous action): a location given after ``request_l`` or ``request_ot``
     is right as ``instruct`` and as ``reply_w`` (:data:`_ANSWER_DAS`), and a give worded as
-    an indirect request ("can you bring me the red cup?", :data:`_INDIRECT_REQUEST`) is
+    an indirect request ("can you bring me the red cup?",
+    :data:`~findrl.interaction.perceive.INDIRECT_REQUEST`) is
     right as ``instruct`` and as ``query_yn``, whichever of them the gold says.
 
     >>> acceptable_das("reply_n", "negate", None, "shelf", "No, shelf.")
@@ -218,7 +208,7 @@ def acceptable_das(
     answers = _ANSWER_DAS.get((after or "", action), ())
     if da in answers and said:
         out += [x for x in answers if x not in out]
-    if da in _REQUEST_DAS and action in _GIVE_ACTIONS and _INDIRECT_REQUEST.match(said.lower()):
+    if da in _REQUEST_DAS and action in _GIVE_ACTIONS and INDIRECT_REQUEST.match(said.lower()):
         out += [x for x in _REQUEST_DAS if x not in out]
     if len(out) > 1:
         return out
