@@ -182,6 +182,9 @@ def main() -> None:
     wrong_lines = []
     for run, inputs, tsv in runs:
         spoken = [u for u in inputs if u.text and not u.text.startswith("#")]
+        if not spoken:  # nothing to replay (read_annotations would find no lines)
+            print(f"| {run.name:<16} | {len(inputs):>8} | no spoken inputs: skipped")
+            continue
         report = evaluate_lines(task, perception, read_annotations(tsv, task), file=str(tsv))
         study_wrong = sum(u.study_da not in u.gold_das for u in inputs)
         spoken_wrong = sum(u.study_da not in u.gold_das for u in spoken)
@@ -203,6 +206,8 @@ def main() -> None:
             if not p["da_ok"]:
                 wrong_lines.append((run.name, u, p))
     n, sw, ns, spw, rw, ag, rr = totals
+    if ns == 0:
+        return
     print(
         f"| {'all':<16} | {n:>8} | {sw:>4} {sw / n:>7.2%}    | {ns:>8} | {spw:>13} | {rw:>14} | "
         f"{ag / ns:>6.1%} | {rr / n:>17.2%} |"

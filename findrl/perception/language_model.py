@@ -176,7 +176,7 @@ def addenda_path(addenda: str | Path) -> Path:
         from findrl.paths import DATA_DIR
 
         return DATA_DIR / "pronunciation_addenda.dict"
-    return Path(addenda)
+    return Path(addenda).expanduser()
 
 
 @cache
@@ -218,7 +218,7 @@ def read_addenda(addenda: str | Path) -> dict[str, tuple[tuple[str, ...], ...]]:
     path = addenda_path(addenda)
     if not path.is_file():
         raise LanguageModelError(
-            f"pronunciation addenda {str(addenda)!r}: {path} is not a file; allowed: "
+            f"speech.pronunciation_addenda = {str(addenda)!r}: {path} is not a file; allowed: "
             f"{BUILTIN_ADDENDA!r} or the path of a file of 'WORD PH1 PH2 ...' lines"
         )
     return _read_addenda_cached(path.resolve())
