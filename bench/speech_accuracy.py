@@ -9,8 +9,9 @@ test sentences; the held-out voice (flite ``slt``, marked) is never used to tune
 "before" is the decoder as session 2 left it (no dither, pocketsphinx's default language
 weight and word insertion penalty, no pronunciation addenda, no warping, its 1-best); "after"
 the :class:`~findrl.perception.recognition.SpeechConfig` defaults (the
-tuned dither and LM weight, N-best rescoring with the task lexicon and HEL's last action as
-context where tuning kept it). Noise (``--noise`` white or
+tuned dither, LM weight and word insertion penalty, the pronunciation addenda, frequency warping
+over 0.85 and 1.0, N-best rescoring with the task lexicon and HEL's last action as context where
+tuning kept it). Noise (``--noise`` white or
 babble, made from the tuning sentences spoken by the other voices) is mixed at ``--snr`` dB,
 seeded. SSRE as :mod:`findrl.perception.speech_eval` defines it. ``--tune`` first reruns the
 tuning on the tuning voices and sentences and prints its table (and then uses its result for
@@ -18,7 +19,7 @@ tuning on the tuning voices and sentences and prints its table (and then uses it
 
     python bench/speech_accuracy.py [--n 100] [--n-tune 30] [--snr 20] [--noise white]
         [--tune] [--voices espeak:en-us,flite:slt,...] [--dither 32]
-        [--warp-factors 0.85,1.0 --warp-choice score]
+        [--warp-factors 1.0 (no warping) --warp-choice score|consensus]
 """
 
 from __future__ import annotations

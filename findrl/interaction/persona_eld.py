@@ -216,10 +216,10 @@ class PersonaMind:
         """A move worded by ``style`` (its DA drawn among those the style has; the corpus'
         DA distribution where the grammar words it)."""
         da = self.vp._da(action) if style is None else self.words.da(style, action, self.rng)
-        if action == "give_l" and da == "none" and gold.get("l") is not None:
+        if action == "give_l" and da == "none" and gold.get("pointing") is None:
             # give L with no DA is a pointing gesture alone (the corpus' 7%): without the
             # gesture it would be silence, asked again until the trial ran out
-            gold["pointing"] = gold["l"]
+            gold["pointing"] = gold.get("l")
         return Said(action, da, style=style, **gold)
 
     def _style(self) -> str | None:

@@ -18,8 +18,10 @@ weights were tuned on the tuning voices of :mod:`findrl.perception.voices` only
 (:mod:`findrl.perception.speech_eval`), and rescoring, which lowered tuning accuracy at every
 weight tried, is off by default. The dictionary adds hand-written variants of discourse words
 (``pronunciation_addenda``: "yeah" as Y EH, "mm-hmm" as M HH M) and the word insertion
-penalty is 0.3 (session 7, chosen on the dev user studies' WAVs and the bench's tuning
-sentences, never on the held-out voice; see :class:`SpeechConfig`).
+penalty is 0.3, and each utterance is decoded once per frequency-warp factor (0.85 and 1.0,
+the best decoder score kept: twice the decoding time) (session 7, chosen on the dev user
+studies' WAVs and the bench's tuning sentences, never on the held-out voice; see
+:class:`SpeechConfig`).
 
 Channels share one interface, ``listen() -> Transcript``, so a session can swap speech for
 typed text (:class:`TextChannel`), WAV files (:class:`WavChannel`) or a microphone
