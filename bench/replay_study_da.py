@@ -40,11 +40,18 @@ import json
 import logging
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
+from findrl.cli.evaluate_perception import (
+    OPTIONAL_COLUMNS,
+    REQUIRED_COLUMNS,
+    compose_task,
+    evaluate_lines,
+    read_annotations,
+    text_perception,
+)
 from findrl.utils.atomic import atomic_write_text
 
-HEADER = ("text", "da", "action", "object", "location", "after", "pointing")
+HEADER = (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS)
 #: perception=wav trains its classifier on each sentence as recognition writes it too.
 WAV_OVERRIDES = ("perception.da.speech_form=true",)
 
@@ -104,12 +111,16 @@ def _field(value: str | None) -> str:
     return "" if value is None else value.replace("_", " ")
 
 
+def spoken(inputs: list[StudyInput]) -> list[StudyInput]:
+    """The inputs with recognised words (a gesture alone has none; a TSV line cannot start
+    with "#", a comment)."""
+    return [u for u in inputs if u.text and not u.text.startswith("#")]
+
+
 def write_tsv(inputs: list[StudyInput], path: Path) -> int:
     """The spoken inputs (those with recognised words) as an annotated TSV; the line count."""
     rows = ["\t".join(HEADER)]
-    for u in inputs:
-        if not u.text or u.text.startswith("#"):
-            continue
+    for u in spoken(inputs):
         rows.append(
             "\t".join(
                 [
@@ -125,23 +136,6 @@ def write_tsv(inputs: list[StudyInput], path: Path) -> int:
         )
     atomic_write_text(path, "\n".join(rows) + "\n")
     return len(rows) - 1
-
-
-def _perception(overrides: list[str]) -> tuple[Any, Any]:
-    from omegaconf import OmegaConf
-
-    from findrl.config import compose, group
-    from findrl.corpus.source import build_corpus
-    from findrl.interaction.assemble import build_perception
-    from findrl.task import task_from_dict
-
-    cfg = compose(overrides)
-    task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), source="task")
-    corpus = group(cfg, "corpus")
-    perception = build_perception(
-        task, build_corpus(task, corpus), corpus, group(cfg, "perception")
-    )
-    return task, perception
 
 
 def main() -> None:
@@ -168,9 +162,8 @@ def main() -> None:
         runs.append((run, inputs, tsv))
     if args.no_eval:
         return
-    from findrl.cli.evaluate_perception import evaluate_lines, read_annotations
-
-    task, perception = _perception([*WAV_OVERRIDES, *args.override])
+    cfg, task = compose_task([*WAV_OVERRIDES, *args.override])
+    perception = text_perception(cfg, task)
     print(f"overrides: {' '.join([*WAV_OVERRIDES, *args.override])}")
     head = (
         f"| {'run':<16} | taken in | wrong DA (study) | replayed | wrong (study) | "
@@ -181,28 +174,28 @@ def main() -> None:
     totals = [0, 0, 0, 0, 0, 0, 0]
     wrong_lines = []
     for run, inputs, tsv in runs:
-        spoken = [u for u in inputs if u.text and not u.text.startswith("#")]
-        if not spoken:  # nothing to replay (read_annotations would find no lines)
+        said = spoken(inputs)
+        if not said:  # nothing to replay (read_annotations would find no lines)
             print(f"| {run.name:<16} | {len(inputs):>8} | no spoken inputs: skipped")
             continue
         report = evaluate_lines(task, perception, read_annotations(tsv, task), file=str(tsv))
         study_wrong = sum(u.study_da not in u.gold_das for u in inputs)
-        spoken_wrong = sum(u.study_da not in u.gold_das for u in spoken)
+        spoken_wrong = sum(u.study_da not in u.gold_das for u in said)
         replay_wrong = sum(not p["da_ok"] for p in report.lines)
-        agree = sum(p["da"] == u.study_da for p, u in zip(report.lines, spoken, strict=True))
+        agree = sum(p["da"] == u.study_da for p, u in zip(report.lines, said, strict=True))
         replayed_rate = (study_wrong - spoken_wrong + replay_wrong) / len(inputs)
         print(
             f"| {run.name:<16} | {len(inputs):>8} | {study_wrong:>4} "
-            f"{study_wrong / len(inputs):>7.2%}    | {len(spoken):>8} | {spoken_wrong:>13} | "
+            f"{study_wrong / len(inputs):>7.2%}    | {len(said):>8} | {spoken_wrong:>13} | "
             f"{replay_wrong:>14} | "
-            f"{agree / len(spoken):>6.1%} | {replayed_rate:>17.2%} |"
+            f"{agree / len(said):>6.1%} | {replayed_rate:>17.2%} |"
         )
         for i, v in enumerate(
-            (len(inputs), study_wrong, len(spoken), spoken_wrong, replay_wrong, agree)
+            (len(inputs), study_wrong, len(said), spoken_wrong, replay_wrong, agree)
         ):
             totals[i] += v
         totals[6] += study_wrong - spoken_wrong + replay_wrong
-        for p, u in zip(report.lines, spoken, strict=True):
+        for p, u in zip(report.lines, said, strict=True):
             if not p["da_ok"]:
                 wrong_lines.append((run.name, u, p))
     n, sw, ns, spw, rw, ag, rr = totals

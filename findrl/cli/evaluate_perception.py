@@ -478,6 +478,32 @@ def as_speech(items: Sequence[AnnotatedUtterance]) -> list[AnnotatedUtterance]:
     return [replace(u, text=speech_form(u.text)) for u in items]
 
 
+def compose_task(overrides: Sequence[str]) -> tuple[Any, FindTask]:
+    """The composed config of ``overrides`` and its task."""
+    from findrl.config import compose
+    from findrl.task import task_from_dict
+
+    cfg = compose(list(overrides))
+    return cfg, task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), source="task")
+
+
+def text_perception(cfg: Any, task: FindTask) -> Any:
+    """The session's perception of typed text, built from the composed config ``cfg`` (its
+    classifier trained, or loaded from the cache, on the configured corpus)."""
+    from findrl.config import group
+    from findrl.corpus.source import build_corpus
+    from findrl.interaction.assemble import build_perception
+
+    perception_cfg = group(cfg, "perception")
+    if str(perception_cfg.speech.channel) != "text":
+        raise ValueError(
+            f"perception.speech.channel = {perception_cfg.speech.channel!r}: the file holds "
+            "typed text; expected 'text' (perception=text)"
+        )
+    corpus = group(cfg, "corpus")
+    return build_perception(task, build_corpus(task, corpus), corpus, perception_cfg)
+
+
 def run(
     file: str | Path,
     overrides: Sequence[str],
@@ -488,25 +514,11 @@ def run(
     write the JSON report to ``out`` (default ``FILE-STEM.perception.json``, or
     ``FILE-STEM.speech.perception.json`` with ``speech_form``). ``speech_form``: score the
     lines as a recogniser would write them (:func:`as_speech`) instead of as typed."""
-    from findrl.config import compose, group
-    from findrl.corpus.source import build_corpus
-    from findrl.interaction.assemble import build_perception
-    from findrl.task import task_from_dict
-
-    cfg = compose(list(overrides))
-    task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), source="task")
+    cfg, task = compose_task(overrides)
     items = read_annotations(file, task)  # before the classifier: a bad file fails at once
     if speech_form:
         items = as_speech(items)
-    perception_cfg = group(cfg, "perception")
-    if str(perception_cfg.speech.channel) != "text":
-        raise ValueError(
-            f"perception.speech.channel = {perception_cfg.speech.channel!r}: the file holds "
-            "typed text; expected 'text' (perception=text)"
-        )
-    corpus = group(cfg, "corpus")
-    trials = build_corpus(task, corpus)
-    perception = build_perception(task, trials, corpus, perception_cfg)
+    perception = text_perception(cfg, task)
     report = evaluate_lines(task, perception, items, file=str(file))
     report.settings = {
         "task": task.name,

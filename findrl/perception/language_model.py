@@ -37,7 +37,7 @@ import math
 import re
 import shutil
 from collections import Counter, defaultdict
-from collections.abc import Callable, Container, Iterable, Mapping, Sequence
+from collections.abc import Callable, Container, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -139,12 +139,13 @@ def pocketsphinx_model_path(*parts: str) -> Path:
     return Path(pocketsphinx.get_model_path()).joinpath(*parts)
 
 
-def _read_dict_file(path: Path) -> dict[str, list[tuple[str, ...]]]:
-    out: dict[str, list[tuple[str, ...]]] = defaultdict(list)
+def _dict_lines(path: Path, what: str) -> Iterator[tuple[int, str, list[str]]]:
+    """``(line number, word, phones)`` of each ``WORD PH1 PH2 ...`` line of ``path`` (``#``
+    comments and blank lines skipped); a line without phones raises naming file and line."""
     try:
         lines = path.read_text(encoding="utf-8").splitlines()
     except (OSError, UnicodeDecodeError) as e:
-        raise LanguageModelError(f"{path}: cannot read the pronunciation dictionary: {e}") from e
+        raise LanguageModelError(f"{path}: cannot read the {what}: {e}") from e
     for n, line in enumerate(lines, 1):
         line = line.split("#", 1)[0].strip()
         if not line:
@@ -154,6 +155,12 @@ def _read_dict_file(path: Path) -> dict[str, list[tuple[str, ...]]]:
             raise LanguageModelError(
                 f"{path}:{n}: word {head!r} has no phones; expected 'WORD PH1 PH2 ...'"
             )
+        yield n, head, phones
+
+
+def _read_dict_file(path: Path) -> dict[str, list[tuple[str, ...]]]:
+    out: dict[str, list[tuple[str, ...]]] = defaultdict(list)
+    for _, head, phones in _dict_lines(path, "pronunciation dictionary"):
         out[re.sub(r"\(\d+\)$", "", head)].append(tuple(phones))
     return out
 
@@ -181,16 +188,8 @@ def addenda_path(addenda: str | Path) -> Path:
 
 @cache
 def _read_addenda_cached(path: Path) -> dict[str, tuple[tuple[str, ...], ...]]:
-    entries = _read_dict_file(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except (OSError, UnicodeDecodeError) as e:  # pragma: no cover - read just above
-        raise LanguageModelError(f"{path}: cannot read the pronunciation addenda: {e}") from e
-    for n, line in enumerate(lines, 1):
-        line = line.split("#", 1)[0].strip()
-        if not line:
-            continue
-        head, *phones = line.split()
+    entries: dict[str, list[tuple[str, ...]]] = defaultdict(list)
+    for n, head, phones in _dict_lines(path, "pronunciation addenda"):
         if _TOKEN.fullmatch(head) is None or head.endswith("-") or "(" in head:
             raise LanguageModelError(
                 f"{path}:{n}: word {head!r} is not a lower-case word as the recogniser "
@@ -203,6 +202,7 @@ def _read_addenda_cached(path: Path) -> dict[str, tuple[tuple[str, ...], ...]]:
                 f"{path}:{n}: word {head!r}: unknown phone(s) {', '.join(bad)}; allowed: "
                 f"{' '.join(sorted(ARPABET_PHONES))} (ARPAbet, no stress digits)"
             )
+        entries[head].append(tuple(phones))
     return {w: tuple(dict.fromkeys(prons)) for w, prons in entries.items()}
 
 
